@@ -1,0 +1,130 @@
+//! Fresnel reflectance of a planar interface between two dielectrics.
+//!
+//! Spec 1.1 step 2 (paper eq. 2 in another form): with `cos_i = mu` and Snell's law
+//! `n1 sin_i = n2 sin_t`, the ray is totally reflected when `(n1/n2)^2 (1 - cos_i^2) >= 1`;
+//! otherwise the unpolarised reflectance is `F = (r_s^2 + r_p^2) / 2` with
+//!
+//! ```text
+//! r_s = (n1 cos_i - n2 cos_t) / (n1 cos_i + n2 cos_t)
+//! r_p = (n1 cos_t - n2 cos_i) / (n1 cos_t + n2 cos_i)
+//! ```
+
+/// The result of meeting an interface: the reflectance and the transmitted cosine.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fresnel {
+    /// Unpolarised reflectance `F` in `[0, 1]`.
+    pub reflectance: f64,
+    /// `cos_t`, the cosine of the refracted ray with the normal (0 under total internal
+    /// reflection).
+    pub cos_t: f64,
+}
+
+/// Reflectance for a ray arriving with `cos_i` in `[0, 1]` from index `n1` onto `n2`.
+#[inline(always)]
+pub fn fresnel(cos_i: f64, n1: f64, n2: f64) -> Fresnel {
+    let eta = n1 / n2;
+    let sin2_t = eta * eta * (1.0 - cos_i * cos_i);
+    if sin2_t >= 1.0 {
+        return Fresnel {
+            reflectance: 1.0,
+            cos_t: 0.0,
+        };
+    }
+    let cos_t = (1.0 - sin2_t).sqrt();
+    let a = n1 * cos_i;
+    let b = n2 * cos_t;
+    let c = n1 * cos_t;
+    let d = n2 * cos_i;
+    let r_s = (a - b) / (a + b);
+    let r_p = (c - d) / (c + d);
+    Fresnel {
+        reflectance: 0.5 * (r_s * r_s + r_p * r_p),
+        cos_t,
+    }
+}
+
+/// The s- and p-polarised amplitude ratios `(r_s, r_p)` (for tests and documentation).
+pub fn amplitudes(cos_i: f64, n1: f64, n2: f64) -> Option<(f64, f64)> {
+    let eta = n1 / n2;
+    let sin2_t = eta * eta * (1.0 - cos_i * cos_i);
+    if sin2_t >= 1.0 {
+        return None;
+    }
+    let cos_t = (1.0 - sin2_t).sqrt();
+    Some((
+        (n1 * cos_i - n2 * cos_t) / (n1 * cos_i + n2 * cos_t),
+        (n1 * cos_t - n2 * cos_i) / (n1 * cos_t + n2 * cos_i),
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn normal_incidence_reflects_four_percent() {
+        let f = fresnel(1.0, 1.0, 1.5);
+        assert!((f.reflectance - 0.04).abs() < 1e-15);
+        for (n1, n2) in [(1.0, 1.6), (1.41, 1.0), (1.0, 1.42), (1.6, 1.0)] {
+            let expect = ((n1 - n2) / (n1 + n2) as f64).powi(2);
+            assert!((fresnel(1.0, n1, n2).reflectance - expect).abs() < 1e-15);
+        }
+    }
+
+    #[test]
+    fn brewster_angle_cancels_p_polarisation() {
+        for (n1, n2) in [(1.0f64, 1.5f64), (1.5, 1.0), (1.0, 1.6)] {
+            let theta_b = (n2 / n1).atan();
+            let (r_s, r_p) = amplitudes(theta_b.cos(), n1, n2).unwrap();
+            assert!(r_p.abs() < 1e-12, "r_p {r_p}");
+            assert!(r_s.abs() > 0.01);
+        }
+    }
+
+    #[test]
+    fn total_internal_reflection_past_the_critical_angle() {
+        let (n1, n2) = (1.5f64, 1.0f64);
+        let theta_c = (n2 / n1).asin();
+        let past = (theta_c + 1e-6).cos();
+        let before = (theta_c - 1e-3).cos();
+        assert_eq!(fresnel(past, n1, n2).reflectance, 1.0);
+        assert!(fresnel(before, n1, n2).reflectance < 1.0);
+        assert_eq!(fresnel(0.0, n1, n2).reflectance, 1.0);
+    }
+
+    #[test]
+    fn equal_indices_reflect_nothing() {
+        for c in [0.1, 0.5, 1.0] {
+            let f = fresnel(c, 1.4, 1.4);
+            assert!(f.reflectance.abs() < 1e-15);
+            assert!((f.cos_t - c).abs() < 1e-15);
+        }
+    }
+
+    #[test]
+    fn reflected_and_transmitted_power_sum_to_one() {
+        // Energy at one interface: R + T = 1 with T from the transmitted amplitudes
+        // t_s = 2 n1 cos_i / (n1 cos_i + n2 cos_t), t_p = 2 n1 cos_i / (n1 cos_t + n2 cos_i),
+        // power T_x = (n2 cos_t)/(n1 cos_i) t_x^2.
+        for (n1, n2) in [(1.0f64, 1.6f64), (1.41, 1.0), (1.6, 1.0), (1.0, 1.42)] {
+            for i in 1..=99 {
+                let cos_i = i as f64 / 100.0;
+                let f = fresnel(cos_i, n1, n2);
+                if f.reflectance == 1.0 {
+                    continue;
+                }
+                let ct = f.cos_t;
+                let ts = 2.0 * n1 * cos_i / (n1 * cos_i + n2 * ct);
+                let tp = 2.0 * n1 * cos_i / (n1 * ct + n2 * cos_i);
+                let t = (n2 * ct) / (n1 * cos_i) * 0.5 * (ts * ts + tp * tp);
+                assert!((f.reflectance + t - 1.0).abs() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn grazing_incidence_reflects_everything() {
+        let f = fresnel(0.0, 1.0, 1.5);
+        assert!((f.reflectance - 1.0).abs() < 1e-15);
+    }
+}

@@ -1,0 +1,28 @@
+//! phyllo-core: the algorithmic BDF model of plant leaves (Baranoski & Rokne 1997) and
+//! its descendants, as one random walk over a data-driven stack of interfaces, with
+//! estimators and virtual instruments kept apart from it.
+//!
+//! Data flow: leaf parameters -> model ([`models`]) -> [`stack::Stack`] -> [`walk`] ->
+//! [`estimator`] -> instrument ([`spectrophotometer`]) -> numbers with standard errors.
+//! The physics is defined in `shared/docs/abm-spec.md`; equation numbers in the doc
+//! comments refer to it or to the paper.
+
+pub mod control;
+pub mod data;
+pub mod error;
+pub mod estimator;
+pub mod fresnel;
+pub mod lobe;
+pub mod models;
+pub mod presets;
+pub mod rng;
+pub mod spectrophotometer;
+pub mod stack;
+pub mod vec3;
+pub mod walk;
+
+pub use control::Control;
+pub use error::{Error, Result};
+pub use models::Leaf;
+pub use spectrophotometer::{Request, Source, Spectrophotometer, Spectrum};
+pub use walk::Side;

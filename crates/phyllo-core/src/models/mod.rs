@@ -1,0 +1,185 @@
+//! Models are stack builders: functions from leaf parameters and a wavelength to a
+//! [`Stack`]. The walk never knows which model built the stack it runs.
+
+pub mod abm97;
+
+use crate::error::{Error, Result};
+use crate::stack::Stack;
+use abm97::Abm97;
+use serde::Serialize;
+
+/// The model names phyllo knows.
+pub const MODELS: &[&str] = &["abm97", "abm97-reduced"];
+
+/// A leaf: a model and its parameters.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "model")]
+pub enum Leaf {
+    /// Baranoski & Rokne 1997, four interfaces (spec 2.1).
+    #[serde(rename = "abm97")]
+    Abm97(Abm97),
+    /// The same reduced to interfaces 1 and 2 (spec 2.1, paper section 5).
+    #[serde(rename = "abm97-reduced")]
+    Abm97Reduced(Abm97),
+}
+
+/// The first line of a TOML parse error, with its line number.
+fn toml_error(source: &str, text: &str, e: &toml::de::Error) -> Error {
+    let msg = e.message().trim().replace('\n', " ");
+    match e.span() {
+        Some(span) => {
+            let line = text[..span.start.min(text.len())].matches('\n').count() + 1;
+            Error::Parse(format!("{source}: line {line}: {msg}"))
+        }
+        None => Error::Parse(format!("{source}: {msg}")),
+    }
+}
+
+impl Leaf {
+    /// The model's name as written in leaf files.
+    pub fn model(&self) -> &'static str {
+        match self {
+            Leaf::Abm97(_) => "abm97",
+            Leaf::Abm97Reduced(_) => "abm97-reduced",
+        }
+    }
+
+    /// Parse a TOML leaf description; `source` names it in error messages.
+    /// The `model` key selects the model; unknown keys are an error.
+    pub fn from_toml(text: &str, source: &str) -> Result<Leaf> {
+        let mut table: toml::Table =
+            toml::from_str(text).map_err(|e| toml_error(source, text, &e))?;
+        let model = match table.remove("model") {
+            Some(toml::Value::String(s)) => s,
+            Some(v) => {
+                return Err(Error::invalid(
+                    "model",
+                    v,
+                    &format!("a string, one of {}", MODELS.join(", ")),
+                ))
+            }
+            None => {
+                return Err(Error::Parse(format!(
+                    "{source}: missing key `model` (one of {})",
+                    MODELS.join(", ")
+                )))
+            }
+        };
+        Leaf::from_table(&model, toml::Value::Table(table), source)
+    }
+
+    /// Build a leaf of model `model` from the remaining keys of a table.
+    pub fn from_table(model: &str, value: toml::Value, source: &str) -> Result<Leaf> {
+        let parse = |v: toml::Value| -> Result<Abm97> {
+            v.try_into::<Abm97>()
+                .map_err(|e| Error::Parse(format!("{source}: {}", e.message().trim())))
+        };
+        let leaf = match model {
+            "abm97" => Leaf::Abm97(parse(value)?),
+            "abm97-reduced" => Leaf::Abm97Reduced(parse(value)?),
+            other => {
+                return Err(Error::UnknownModel {
+                    name: other.to_string(),
+                    allowed: MODELS.join(", "),
+                })
+            }
+        };
+        leaf.validate()?;
+        Ok(leaf)
+    }
+
+    /// Check every parameter.
+    pub fn validate(&self) -> Result<()> {
+        match self {
+            Leaf::Abm97(p) => p.validate(false),
+            Leaf::Abm97Reduced(p) => p.validate(true),
+        }
+    }
+
+    /// The stack at one wavelength.
+    pub fn stack(&self, wavelength_nm: f64) -> Result<Stack> {
+        match self {
+            Leaf::Abm97(p) => p.stack(wavelength_nm, false),
+            Leaf::Abm97Reduced(p) => p.stack(wavelength_nm, true),
+        }
+    }
+
+    /// The range of wavelengths the model's data covers, nm.
+    pub fn wavelength_range_nm(&self) -> (f64, f64) {
+        match self {
+            Leaf::Abm97(p) | Leaf::Abm97Reduced(p) => p.wavelength_range_nm(),
+        }
+    }
+
+    /// The default wavelength grid: 400-700 nm every 5 nm for `abm97` (the paper's
+    /// range).
+    pub fn default_wavelengths_nm(&self) -> Vec<f64> {
+        match self {
+            Leaf::Abm97(_) | Leaf::Abm97Reduced(_) => {
+                (0..=60).map(|i| 400.0 + 5.0 * i as f64).collect()
+            }
+        }
+    }
+
+    /// True when the refractive indices do not depend on wavelength.
+    pub fn indices_constant(&self) -> bool {
+        matches!(self, Leaf::Abm97(_) | Leaf::Abm97Reduced(_))
+    }
+
+    /// The parameters as a JSON value (with the `model` key).
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::to_value(self).expect("leaf serialises")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SOY: &str = r#"
+model = "abm97"
+eta_c = 1.6
+ob = 5.0
+eta_m = 1.41
+chlorophyll_ug_cm2 = 43.62
+mesophyll_thickness_cm = 0.0072
+eta_a = 1.42
+"#;
+
+    #[test]
+    fn table_1_file_parses_to_the_preset() {
+        let leaf = Leaf::from_toml(SOY, "soy.toml").unwrap();
+        assert_eq!(leaf, Leaf::Abm97(Abm97::soybean_1997()));
+    }
+
+    #[test]
+    fn unknown_key_is_an_error() {
+        let e = Leaf::from_toml(&format!("{SOY}\ncolour = 3\n"), "x.toml").unwrap_err();
+        assert!(e.to_string().contains("colour"), "{e}");
+    }
+
+    #[test]
+    fn malformed_toml_is_one_line_with_its_line_number() {
+        let e = Leaf::from_toml("model = \"abm97\"\neta_c = = 1\n", "x.toml").unwrap_err();
+        let s = e.to_string();
+        assert!(!s.contains('\n') && s.contains("line 2"), "{s}");
+    }
+
+    #[test]
+    fn unknown_model_and_nan_are_errors() {
+        let e = Leaf::from_toml("model = \"prospect\"\n", "x.toml").unwrap_err();
+        assert!(matches!(e, Error::UnknownModel { .. }));
+        let e = Leaf::from_toml(&SOY.replace("ob = 5.0", "ob = nan"), "x.toml").unwrap_err();
+        assert!(e.to_string().contains("invalid ob: NaN"), "{e}");
+        let e = Leaf::from_toml(&SOY.replace("eta_m = 1.41", "eta_m = 0.9"), "x").unwrap_err();
+        assert!(e.to_string().contains("eta_m"), "{e}");
+    }
+
+    #[test]
+    fn missing_eta_a_is_fine_only_for_the_reduced_model() {
+        let txt = SOY.replace("eta_a = 1.42\n", "");
+        assert!(Leaf::from_toml(&txt, "x").is_err());
+        let txt = txt.replace("\"abm97\"", "\"abm97-reduced\"");
+        assert!(Leaf::from_toml(&txt, "x").is_ok());
+    }
+}

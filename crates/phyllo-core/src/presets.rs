@@ -1,0 +1,70 @@
+//! Named leaves, each with its source.
+
+use crate::error::{Error, Result};
+use crate::models::abm97::Abm97;
+use crate::models::Leaf;
+
+/// One preset: its name, model and where its numbers come from.
+#[derive(Debug, Clone)]
+pub struct Preset {
+    /// Name used by `--preset`.
+    pub name: &'static str,
+    /// Model name.
+    pub model: &'static str,
+    /// Where the parameters come from.
+    pub source: &'static str,
+}
+
+/// Every preset phyllo ships.
+pub const PRESETS: &[Preset] = &[
+    Preset {
+        name: "soybean-1997",
+        model: "abm97",
+        source: "Baranoski & Rokne 1997, Table 1 (soybean)",
+    },
+    Preset {
+        name: "soybean-1997-reduced",
+        model: "abm97-reduced",
+        source: "Baranoski & Rokne 1997, Table 1 (soybean), reduced to states 1 and 2 (section 5)",
+    },
+];
+
+/// The names of every preset, comma-separated (for messages).
+pub fn names() -> String {
+    PRESETS
+        .iter()
+        .map(|p| p.name)
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The leaf of a preset.
+pub fn preset(name: &str) -> Result<Leaf> {
+    match name {
+        "soybean-1997" => Ok(Leaf::Abm97(Abm97::soybean_1997())),
+        "soybean-1997-reduced" => {
+            let mut p = Abm97::soybean_1997();
+            p.eta_a = None;
+            Ok(Leaf::Abm97Reduced(p))
+        }
+        _ => Err(Error::UnknownPreset {
+            name: name.to_string(),
+            allowed: names(),
+        }),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_listed_preset_builds() {
+        for p in PRESETS {
+            let leaf = preset(p.name).unwrap();
+            assert_eq!(leaf.model(), p.model);
+            leaf.stack(550.0).unwrap();
+        }
+        assert!(matches!(preset("oak"), Err(Error::UnknownPreset { .. })));
+    }
+}

@@ -1,0 +1,378 @@
+//! The virtual spectrophotometer with an integrating sphere (spec 3.1, paper section 4).
+//!
+//! Emitter: a disk of radius 8 mm, its centre 30 mm from the specimen centre in the
+//! direction of incidence, facing the specimen; origins uniform on it (eq. 14).
+//! Specimen: a square of 40 mm^2 split into two triangles, targets uniform on it
+//! (eqs. 15-16). A ray's direction is `normalize(target - origin)`. Reflectance and
+//! transmittance are the fractions of rays leaving on each side (eqs. 10-11).
+//! `Source::Collimated` sends every ray along the nominal direction instead.
+
+use crate::control::Control;
+use crate::error::{check_range, Error, Result};
+use crate::estimator::{analog_block, Estimate, Tally};
+use crate::models::Leaf;
+use crate::rng::{stream, uniform, WalkRng};
+use crate::stack::Stack;
+use crate::vec3::Vec3;
+use crate::walk::Side;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::f64::consts::PI;
+
+/// Emitter disk radius, mm (spec 3.1).
+pub const DISK_RADIUS_MM: f64 = 8.0;
+/// Distance from the specimen centre to the emitter centre, mm.
+pub const DISK_DISTANCE_MM: f64 = 30.0;
+/// Specimen area, mm^2.
+pub const SPECIMEN_AREA_MM2: f64 = 40.0;
+/// Rays per block: the unit of parallel work and of random streams.
+pub const BLOCK_RAYS: u64 = 16_384;
+
+/// Where the rays come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Source {
+    /// The paper's disk emitter and two-triangle specimen.
+    Disk,
+    /// A collimated beam along the nominal direction.
+    Collimated,
+}
+
+impl Source {
+    /// `"disk"` or `"collimated"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Source::Disk => "disk",
+            Source::Collimated => "collimated",
+        }
+    }
+}
+
+/// The number of rays that bounds the 95% half-width of any fraction by `tolerance`
+/// (spec 3.1): `N = ceil(1.96^2 / (4 tolerance^2))`; 960,400 for 0.001.
+pub fn rays_for_tolerance(tolerance: f64) -> Result<u64> {
+    check_range("tolerance", tolerance, 0.0, false, 0.5, true)?;
+    Ok((1.96f64 * 1.96 / (4.0 * tolerance * tolerance)).ceil() as u64)
+}
+
+/// The instrument: its source and the nominal angle of incidence.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Spectrophotometer {
+    /// Disk emitter or collimated beam.
+    pub source: Source,
+    /// Nominal angle of incidence from the normal, degrees, in `[0, 90)`.
+    pub incidence_deg: f64,
+    #[serde(skip)]
+    frame: Frame,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Frame {
+    centre: Vec3,
+    u1: Vec3,
+    u2: Vec3,
+    nominal: Vec3,
+}
+
+impl Spectrophotometer {
+    /// An instrument; the incidence must lie in `[0, 90)` degrees.
+    pub fn new(source: Source, incidence_deg: f64) -> Result<Self> {
+        check_range("incidence_deg", incidence_deg, 0.0, true, 90.0, false)?;
+        let th = incidence_deg.to_radians();
+        let (s, c) = th.sin_cos();
+        // The emitter sits above the specimen in the x-z plane, at +x; light travels
+        // toward -x and down.
+        let centre = Vec3::new(s, 0.0, c) * DISK_DISTANCE_MM;
+        Ok(Spectrophotometer {
+            source,
+            incidence_deg,
+            frame: Frame {
+                centre,
+                u1: Vec3::new(c, 0.0, -s),
+                u2: Vec3::new(0.0, 1.0, 0.0),
+                nominal: Vec3::new(-s, 0.0, -c),
+            },
+        })
+    }
+
+    /// The nominal direction of the light (going down onto the adaxial side).
+    pub fn nominal_direction(&self) -> Vec3 {
+        self.frame.nominal
+    }
+
+    /// One incident direction onto the adaxial side from five uniforms, or `None` when
+    /// the drawn ray would not arrive from above (only possible for the disk beyond
+    /// about 75 degrees, where part of the disk lies below the specimen plane; the
+    /// caller draws again).
+    #[inline]
+    pub fn direction(&self, u: [f64; 5]) -> Option<Vec3> {
+        match self.source {
+            Source::Collimated => Some(self.frame.nominal),
+            Source::Disk => {
+                // eq. 14: origin uniform on the disk.
+                let r = DISK_RADIUS_MM * u[1].sqrt();
+                let (sp, cp) = crate::lobe::sincos_2pi(u[0]);
+                let origin =
+                    self.frame.centre + self.frame.u1 * (r * cp) + self.frame.u2 * (r * sp);
+                // eqs. 15-16: target uniform on one of two equal triangles.
+                let h = 0.5 * SPECIMEN_AREA_MM2.sqrt();
+                let (q0, q1, q2) = if u[2] < 0.5 {
+                    ((-h, -h), (h, -h), (h, h))
+                } else {
+                    ((-h, -h), (h, h), (-h, h))
+                };
+                let s = 1.0 - (1.0 - u[3]).sqrt();
+                let t = (1.0 - s) * u[4];
+                let target = Vec3::new(
+                    q0.0 + s * (q1.0 - q0.0) + t * (q2.0 - q0.0),
+                    q0.1 + s * (q1.1 - q0.1) + t * (q2.1 - q0.1),
+                    0.0,
+                );
+                let d = (target - origin).normalized();
+                if d.z < 0.0 {
+                    Some(d)
+                } else {
+                    None
+                }
+            }
+        }
+    }
+
+    /// Draw an incident direction into the leaf on `side` (z mirrored for the abaxial
+    /// side).
+    #[inline]
+    pub fn sample(&self, side: Side, rng: &mut WalkRng) -> Vec3 {
+        loop {
+            let u = [
+                uniform(rng),
+                uniform(rng),
+                uniform(rng),
+                uniform(rng),
+                uniform(rng),
+            ];
+            if let Some(d) = self.direction(u) {
+                return match side {
+                    Side::Adaxial => d,
+                    Side::Abaxial => Vec3::new(d.x, d.y, -d.z),
+                };
+            }
+        }
+    }
+
+    /// Measure reflectance and transmittance of `leaf` at every wavelength and side of
+    /// `request`, with the analog estimator, in parallel over blocks of rays.
+    pub fn measure(&self, leaf: &Leaf, request: &Request, control: &Control) -> Result<Spectrum> {
+        request.validate()?;
+        // Build every stack first, so that a bad wavelength fails before any work.
+        let stacks: Vec<Stack> = request
+            .wavelengths_nm
+            .iter()
+            .map(|&w| leaf.stack(w))
+            .collect::<Result<_>>()?;
+        let nblocks = request.rays.div_ceil(BLOCK_RAYS);
+        let mut items = Vec::new();
+        for (si, &side) in request.sides.iter().enumerate() {
+            for wi in 0..stacks.len() {
+                for b in 0..nblocks {
+                    items.push((si, side, wi, b));
+                }
+            }
+        }
+        let tallies: Vec<Tally> = control.install(|| {
+            items
+                .par_iter()
+                .map(|&(_, side, wi, b)| {
+                    control.check_cancel()?;
+                    let n = BLOCK_RAYS.min(request.rays - b * BLOCK_RAYS);
+                    let keys = [side as u64, request.wavelengths_nm[wi].to_bits(), b];
+                    let mut rng = stream(request.seed, &keys);
+                    let t = analog_block(&stacks[wi], side, n, &mut rng, |r| self.sample(side, r));
+                    control.report(n);
+                    Ok(t)
+                })
+                .collect::<Result<Vec<Tally>>>()
+        })?;
+        let nw = stacks.len();
+        let per = nblocks as usize;
+        let mut sides = Vec::new();
+        for (si, &side) in request.sides.iter().enumerate() {
+            let mut s = SideSpectrum::new(side, request.wavelengths_nm.clone());
+            for wi in 0..nw {
+                let start = (si * nw + wi) * per;
+                let t = tallies[start..start + per]
+                    .iter()
+                    .fold(Tally::default(), |a, b| a.merge(*b));
+                s.push(&t);
+            }
+            sides.push(s);
+        }
+        Ok(Spectrum { sides })
+    }
+}
+
+/// What to measure.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Request {
+    /// Sides facing the light, each measured separately.
+    pub sides: Vec<Side>,
+    /// Wavelengths, nm.
+    pub wavelengths_nm: Vec<f64>,
+    /// Rays per side and wavelength.
+    pub rays: u64,
+    /// Seed of every random stream.
+    pub seed: u64,
+}
+
+impl Request {
+    /// Check the request (the wavelengths are checked against the model's data by the
+    /// model).
+    pub fn validate(&self) -> Result<()> {
+        if self.rays == 0 {
+            return Err(Error::invalid("rays", 0, "an integer >= 1"));
+        }
+        if self.sides.is_empty() {
+            return Err(Error::invalid("side", "(none)", "adaxial, abaxial or both"));
+        }
+        if self.wavelengths_nm.is_empty() {
+            return Err(Error::invalid(
+                "wavelengths",
+                "(none)",
+                "at least one wavelength",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Reflectance and transmittance for one side over wavelengths.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SideSpectrum {
+    /// The side facing the light.
+    pub side: Side,
+    /// Wavelengths, nm.
+    pub wavelength_nm: Vec<f64>,
+    /// Directional-hemispherical reflectance.
+    pub reflectance: Vec<f64>,
+    /// Its standard error.
+    pub reflectance_se: Vec<f64>,
+    /// Directional-hemispherical transmittance.
+    pub transmittance: Vec<f64>,
+    /// Its standard error.
+    pub transmittance_se: Vec<f64>,
+    /// `1 - reflectance - transmittance`.
+    pub absorptance: Vec<f64>,
+    /// Its standard error.
+    #[serde(skip)]
+    pub absorptance_se: Vec<f64>,
+    /// Rays per wavelength.
+    #[serde(skip)]
+    pub rays: Vec<u64>,
+    /// Interface visits per wavelength, all rays together.
+    #[serde(skip)]
+    pub events: Vec<u64>,
+}
+
+impl SideSpectrum {
+    fn new(side: Side, wavelength_nm: Vec<f64>) -> Self {
+        SideSpectrum {
+            side,
+            wavelength_nm,
+            reflectance: vec![],
+            reflectance_se: vec![],
+            transmittance: vec![],
+            transmittance_se: vec![],
+            absorptance: vec![],
+            absorptance_se: vec![],
+            rays: vec![],
+            events: vec![],
+        }
+    }
+
+    fn push(&mut self, t: &Tally) {
+        let r = Estimate::fraction(t.reflected(self.side), t.rays);
+        let tr = Estimate::fraction(t.transmitted(self.side), t.rays);
+        let a = Estimate::fraction(t.absorbed, t.rays);
+        self.reflectance.push(r.value);
+        self.reflectance_se.push(r.se);
+        self.transmittance.push(tr.value);
+        self.transmittance_se.push(tr.se);
+        self.absorptance.push(a.value);
+        self.absorptance_se.push(a.se);
+        self.rays.push(t.rays);
+        self.events.push(t.events);
+    }
+}
+
+/// A measured spectrum: one entry per requested side.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Spectrum {
+    /// In the order requested.
+    pub sides: Vec<SideSpectrum>,
+}
+
+impl Spectrum {
+    /// Total interface visits (for benchmarks).
+    pub fn total_events(&self) -> u64 {
+        self.sides.iter().flat_map(|s| s.events.iter()).sum()
+    }
+    /// Total rays (for benchmarks).
+    pub fn total_rays(&self) -> u64 {
+        self.sides.iter().flat_map(|s| s.rays.iter()).sum()
+    }
+}
+
+/// The solid angle (sr) of the emitter disk seen from the specimen centre, for
+/// documentation: `2 pi (1 - cos(atan(R/D)))`.
+pub fn disk_solid_angle_sr() -> f64 {
+    2.0 * PI * (1.0 - (DISK_RADIUS_MM / DISK_DISTANCE_MM).atan().cos())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tolerance_one_thousandth_gives_the_papers_million() {
+        assert_eq!(rays_for_tolerance(0.001).unwrap(), 960_400);
+        assert!(rays_for_tolerance(0.0).is_err());
+        assert!(rays_for_tolerance(-1.0).is_err());
+        assert!(rays_for_tolerance(f64::NAN).is_err());
+    }
+
+    #[test]
+    fn incidence_outside_zero_to_ninety_is_an_error() {
+        assert!(Spectrophotometer::new(Source::Disk, 90.0).is_err());
+        assert!(Spectrophotometer::new(Source::Disk, -1.0).is_err());
+        assert!(Spectrophotometer::new(Source::Disk, 89.0).is_ok());
+    }
+
+    #[test]
+    fn disk_directions_spread_about_fifteen_degrees_around_the_nominal() {
+        let sp = Spectrophotometer::new(Source::Disk, 8.0).unwrap();
+        let mut rng = stream(3, &[]);
+        let nominal = sp.nominal_direction();
+        let mut max_angle: f64 = 0.0;
+        let mut mean = Vec3::default();
+        let n = 100_000;
+        for _ in 0..n {
+            let d = sp.sample(Side::Adaxial, &mut rng);
+            assert!(d.z < 0.0);
+            max_angle = max_angle.max(d.dot(nominal).min(1.0).acos().to_degrees());
+            mean = mean + d;
+        }
+        // atan(8/30) = 14.9 degrees, plus up to atan(4.47/30) from the specimen.
+        assert!(max_angle > 12.0 && max_angle < 25.0, "{max_angle}");
+        let m = (mean * (1.0 / n as f64)).normalized();
+        assert!(m.dot(nominal).acos().to_degrees() < 0.5);
+    }
+
+    #[test]
+    fn grazing_disk_only_sends_rays_from_above() {
+        let sp = Spectrophotometer::new(Source::Disk, 89.0).unwrap();
+        let mut rng = stream(4, &[]);
+        for _ in 0..10_000 {
+            assert!(sp.sample(Side::Adaxial, &mut rng).z < 0.0);
+            assert!(sp.sample(Side::Abaxial, &mut rng).z > 0.0);
+        }
+    }
+}

@@ -1,0 +1,190 @@
+//! The random walk of one ray through a stack (spec 1.1), the only walk in phyllo.
+//!
+//! The walk owns the generator; absorption is delegated to an [`Absorption`] policy so
+//! that estimators (analog, path reuse) share the same walk without it knowing which
+//! one runs, nor which model built the stack.
+
+use crate::fresnel::fresnel;
+use crate::rng::{uniform, WalkRng};
+use crate::stack::{Face, Layer, Split, Stack};
+use crate::vec3::Vec3;
+use serde::{Deserialize, Serialize};
+
+/// The side of the leaf that faces the light.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Side {
+    /// The face (upper side, interface 1 first).
+    Adaxial,
+    /// The back (lower side, interface K first).
+    Abaxial,
+}
+
+impl Side {
+    /// `"adaxial"` or `"abaxial"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Side::Adaxial => "adaxial",
+            Side::Abaxial => "abaxial",
+        }
+    }
+}
+
+/// Where a walk ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Exit {
+    /// Left going up out of interface 1.
+    Top,
+    /// Left going down out of interface K.
+    Bottom,
+    /// Absorbed inside the leaf.
+    Absorbed,
+}
+
+/// The result of one walk.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Outcome {
+    /// Where the ray ended.
+    pub exit: Exit,
+    /// The last direction of the ray (the exit direction when it left the leaf).
+    pub direction: Vec3,
+    /// Interface visits (state transitions, paper Fig. 8).
+    pub events: u32,
+}
+
+/// How a walk treats absorbing layers (spec 1.1 step 1); implemented by estimators.
+pub trait Absorption {
+    /// The ray crossed absorbing layer `layer` (an index into [`Stack::layers`]) with
+    /// coefficient `a_per_cm` along a slant path of `path_cm` (`t / mu`, or
+    /// `t / cos(mu)` with the sieve effect). Return `false` if the ray is absorbed.
+    fn cross(&mut self, rng: &mut WalkRng, layer: usize, a_per_cm: f64, path_cm: f64) -> bool;
+}
+
+/// The analog decision of the paper (eqs. 7-8): the ray survives with probability
+/// `exp(-a * path)`.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct AnalogAbsorption;
+
+impl Absorption for AnalogAbsorption {
+    #[inline(always)]
+    fn cross(&mut self, rng: &mut WalkRng, _layer: usize, a_per_cm: f64, path_cm: f64) -> bool {
+        // P(survive) = exp(-a t / mu); a draw xi < exp(-a t/mu) is the paper's free
+        // path -(1/a) ln(xi) mu > t.
+        a_per_cm == 0.0 || uniform(rng) < (-a_per_cm * path_cm).exp()
+    }
+}
+
+/// No absorption at all (every ray exits).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoAbsorption;
+
+impl Absorption for NoAbsorption {
+    #[inline(always)]
+    fn cross(&mut self, _: &mut WalkRng, _: usize, _: f64, _: f64) -> bool {
+        true
+    }
+}
+
+/// A walk that has not ended after this many interface visits is counted as absorbed.
+/// With any real leaf the chance of reaching it is far below 1e-12 per ray; it only
+/// guards pathological hand-built stacks that trap light forever.
+pub const MAX_EVENTS: u32 = 10_000_000;
+
+/// Perturb the ideal direction `w` with `lobe` (spec 1.1 step 3), redrawing until the
+/// result travels in the required z-direction (`down`).
+#[inline(always)]
+fn perturb(w: Vec3, lobe: &crate::lobe::Lobe, down: bool, rng: &mut WalkRng) -> Vec3 {
+    loop {
+        let d = lobe.sample(w, uniform(rng), uniform(rng));
+        if (down && d.z < 0.0) || (!down && d.z > 0.0) {
+            return d;
+        }
+    }
+}
+
+/// Walk one ray entering the leaf on `side` with unit direction `d0` (going down,
+/// `d0.z < 0`, for the adaxial side; going up for the abaxial side).
+#[inline]
+pub fn walk<A: Absorption>(
+    stack: &Stack,
+    side: Side,
+    d0: Vec3,
+    rng: &mut WalkRng,
+    absorption: &mut A,
+) -> Outcome {
+    let last = stack.len() - 1;
+    let (mut k, mut down) = match side {
+        Side::Adaxial => (0usize, true),
+        Side::Abaxial => (last, false),
+    };
+    // ABM-U: the mesophyll split depth, drawn once per ray (spec 2.2).
+    let p = if stack.has_split { uniform(rng) } else { 0.0 };
+    let mut d = d0;
+    let mut events = 0u32;
+    loop {
+        events += 1;
+        if events > MAX_EVENTS {
+            return Outcome {
+                exit: Exit::Absorbed,
+                direction: d,
+                events,
+            };
+        }
+        let face: &Face = if down { &stack.down[k] } else { &stack.up[k] };
+        let mu = d.z.abs();
+        let f = fresnel(mu, face.n1, face.n2);
+        let lobe;
+        if uniform(rng) <= f.reflectance {
+            // eq. 3: mirror about the interface.
+            d.z = -d.z;
+            down = !down;
+            lobe = &face.lobe_r;
+        } else {
+            // eq. 4: refraction through a plane.
+            let eta = face.n1 / face.n2;
+            d = Vec3::new(d.x * eta, d.y * eta, f.cos_t.copysign(d.z));
+            lobe = &face.lobe_t;
+        }
+        if let Some(lobe) = lobe {
+            d = perturb(d, lobe, down, rng);
+        }
+        // Move to the next interface, crossing the layer in between.
+        let layer = if down {
+            if k == last {
+                return Outcome {
+                    exit: Exit::Bottom,
+                    direction: d,
+                    events,
+                };
+            }
+            k += 1;
+            k - 1
+        } else {
+            if k == 0 {
+                return Outcome {
+                    exit: Exit::Top,
+                    direction: d,
+                    events,
+                };
+            }
+            k -= 1;
+            k
+        };
+        if let Layer::Absorbing(a) = &stack.layers()[layer] {
+            let t = match a.split {
+                Split::None => a.thickness_cm,
+                Split::Upper => a.thickness_cm * p,
+                Split::Lower => a.thickness_cm * (1.0 - p),
+            };
+            let mu = d.z.abs();
+            let m = if a.sieve { mu.cos() } else { mu };
+            if !absorption.cross(rng, layer, a.absorption_per_cm, t / m) {
+                return Outcome {
+                    exit: Exit::Absorbed,
+                    direction: d,
+                    events,
+                };
+            }
+        }
+    }
+}
