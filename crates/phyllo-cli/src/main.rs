@@ -1,1 +1,372 @@
-fn main() {}
+//! `phyllo`: the command-line front end of phyllo-core. Thin: it parses arguments,
+//! calls the same core functions the Python package calls, and writes CSV, JSON and
+//! (through the Python package) PNG files.
+
+mod bench;
+mod output;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use phyllo_core::spectrophotometer::rays_for_tolerance;
+use phyllo_core::{presets, Control, Error, Leaf, Request, Side, Source, Spectrophotometer};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+/// Spectral reflectance and transmittance of plant leaves from the algorithmic BDF
+/// model (Baranoski & Rokne 1997), measured by virtual instruments.
+#[derive(Parser, Debug)]
+#[command(name = "phyllo", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Spectral reflectance and transmittance with a virtual spectrophotometer and
+    /// integrating sphere (spec 3.1).
+    Spectrum(SpectrumArgs),
+    /// List every preset leaf with its source.
+    Presets,
+    /// Run the engine's benchmarks and print (or write) a Markdown report.
+    Bench(bench::BenchArgs),
+}
+
+#[derive(Args, Debug, Clone)]
+#[group(id = "leafsrc", required = true, multiple = false)]
+pub struct LeafArgs {
+    /// A preset leaf (see `phyllo presets`), e.g. soybean-1997.
+    #[arg(long, value_name = "NAME", group = "leafsrc")]
+    preset: Option<String>,
+    /// A leaf file (TOML) with a `model` key and the model's parameters.
+    #[arg(long, value_name = "FILE", group = "leafsrc")]
+    leaf: Option<PathBuf>,
+}
+
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+enum SideArg {
+    Adaxial,
+    Abaxial,
+    Both,
+}
+
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+enum SourceArg {
+    /// The paper's 8-mm disk emitter at 30 mm and 40-mm^2 specimen (rays spread ~15 deg).
+    Disk,
+    /// A collimated beam along the nominal direction.
+    Collimated,
+}
+
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Format {
+    Csv,
+    Json,
+}
+
+#[derive(Args, Debug)]
+struct SpectrumArgs {
+    #[command(flatten)]
+    leaf: LeafArgs,
+    /// Side facing the light: adaxial (face), abaxial (back) or both.
+    #[arg(long, value_enum, default_value = "adaxial")]
+    side: SideArg,
+    /// Wavelengths in nm: START:END:STEP (END included) or a list 450,550,680.
+    /// Default: the model's grid (400:700:5 for abm97).
+    #[arg(long, value_name = "NM", value_parser = parse_wavelengths, allow_hyphen_values = true)]
+    wavelengths: Option<Wavelengths>,
+    /// Nominal angle of incidence from the normal, degrees, in [0, 90).
+    #[arg(long, value_name = "DEG", default_value = "8", value_parser = parse_incidence, allow_hyphen_values = true)]
+    incidence: f64,
+    /// Light source.
+    #[arg(long, value_enum, default_value = "disk")]
+    source: SourceArg,
+    /// Rays per side and wavelength (integer >= 1). Overrides --tolerance.
+    #[arg(long, value_name = "N", value_parser = parse_rays, allow_hyphen_values = true, conflicts_with = "tolerance")]
+    rays: Option<u64>,
+    /// Wanted 95% half-width of every value: rays = ceil(1.96^2 / (4 T^2)) (spec 3.1);
+    /// 0.001 gives the paper's 960,400 rays.
+    #[arg(long, value_name = "T", default_value = "0.001", value_parser = parse_tolerance, allow_hyphen_values = true)]
+    tolerance: f64,
+    /// Seed of the random streams: the same seed gives the same numbers on any number
+    /// of threads.
+    #[arg(long, value_name = "S", default_value = "0")]
+    seed: u64,
+    /// Worker threads (integer >= 1); default all cores.
+    #[arg(long, value_name = "N", value_parser = parse_threads, allow_hyphen_values = true)]
+    threads: Option<usize>,
+    /// Output format.
+    #[arg(long, value_enum, default_value = "csv")]
+    format: Format,
+    /// Write the output to FILE instead of standard output.
+    #[arg(long, value_name = "FILE")]
+    out: Option<PathBuf>,
+    /// Also draw the spectrum (reflectance and transmittance panels) to FILE.png;
+    /// needs the phyllo Python package with matplotlib.
+    #[arg(long, value_name = "FILE.png")]
+    plot: Option<PathBuf>,
+}
+
+/// A parsed wavelength list.
+#[derive(Debug, Clone)]
+pub struct Wavelengths(pub Vec<f64>);
+
+fn parse_f64(field: &str, s: &str) -> Result<f64, String> {
+    s.trim()
+        .parse::<f64>()
+        .map_err(|_| format!("invalid {field}: {s:?} (allowed: a number)"))
+}
+
+/// Parse `START:END:STEP` (inclusive) or a comma-separated list.
+pub fn parse_wavelengths(s: &str) -> Result<Wavelengths, String> {
+    let bad = |why: &str| format!("invalid wavelengths: {s:?} ({why})");
+    if s.contains(':') {
+        let parts: Vec<&str> = s.split(':').collect();
+        if parts.len() != 3 {
+            return Err(bad("allowed: START:END:STEP in nm, END included"));
+        }
+        let start = parse_f64("wavelengths START", parts[0])?;
+        let end = parse_f64("wavelengths END", parts[1])?;
+        let step = parse_f64("wavelengths STEP", parts[2])?;
+        if !(start.is_finite() && end.is_finite() && step.is_finite()) {
+            return Err(bad("allowed: finite numbers"));
+        }
+        if step <= 0.0 {
+            return Err(bad("allowed: STEP > 0"));
+        }
+        if end < start {
+            return Err(bad("allowed: END >= START"));
+        }
+        let n = ((end - start) / step + 1e-9).floor() as usize + 1;
+        if n > 1_000_000 {
+            return Err(bad("allowed: at most 1,000,000 wavelengths"));
+        }
+        Ok(Wavelengths(
+            (0..n).map(|i| start + step * i as f64).collect(),
+        ))
+    } else {
+        let v = s
+            .split(',')
+            .map(|p| parse_f64("wavelengths", p))
+            .collect::<Result<Vec<f64>, String>>()?;
+        if v.is_empty() {
+            return Err(bad("allowed: at least one wavelength"));
+        }
+        Ok(Wavelengths(v))
+    }
+}
+
+fn parse_incidence(s: &str) -> Result<f64, String> {
+    let v = parse_f64("incidence", s)?;
+    phyllo_core::error::check_range("incidence_deg", v, 0.0, true, 90.0, false)
+        .map_err(|e| e.to_string())
+}
+
+fn parse_tolerance(s: &str) -> Result<f64, String> {
+    let v = parse_f64("tolerance", s)?;
+    rays_for_tolerance(v).map(|_| v).map_err(|e| e.to_string())
+}
+
+fn parse_count(field: &str, s: &str) -> Result<u64, String> {
+    match s.trim().parse::<u64>() {
+        Ok(n) if n >= 1 => Ok(n),
+        _ => Err(format!("invalid {field}: {s} (allowed: an integer >= 1)")),
+    }
+}
+
+fn parse_rays(s: &str) -> Result<u64, String> {
+    parse_count("rays", s)
+}
+
+fn parse_threads(s: &str) -> Result<usize, String> {
+    parse_count("threads", s).map(|n| n as usize)
+}
+
+/// A failure the CLI reports: bad input (exit 2) or a failure at run time (exit 1).
+#[derive(Debug)]
+pub enum Failure {
+    /// Bad input: one line, exit code 2.
+    Input(String),
+    /// Something else went wrong: exit code 1.
+    Runtime(String),
+}
+
+impl From<Error> for Failure {
+    fn from(e: Error) -> Self {
+        match e {
+            Error::Cancelled => Failure::Runtime("cancelled".into()),
+            e => Failure::Input(e.to_string()),
+        }
+    }
+}
+
+/// Load the leaf named by `--preset` or `--leaf`.
+pub fn load_leaf(args: &LeafArgs) -> Result<Leaf, Failure> {
+    if let Some(name) = &args.preset {
+        return Ok(presets::preset(name)?);
+    }
+    let path = args.leaf.as_ref().expect("clap requires one of the two");
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| Failure::Input(format!("cannot read leaf file {}: {e}", path.display())))?;
+    Ok(Leaf::from_toml(&text, &path.display().to_string())?)
+}
+
+/// A progress bar on stderr that appears once a run has lasted a second, and only
+/// when stderr is a terminal.
+pub struct Progress {
+    bar: ProgressBar,
+    start: Instant,
+    shown: AtomicBool,
+}
+
+impl Progress {
+    /// A bar for `total` rays.
+    pub fn new(total: u64) -> Self {
+        let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::hidden());
+        bar.set_style(
+            ProgressStyle::with_template(
+                "{bar:40} {percent:>3}% {human_pos}/{human_len} rays, eta {eta}",
+            )
+            .expect("valid template"),
+        );
+        Progress {
+            bar,
+            start: Instant::now(),
+            shown: AtomicBool::new(false),
+        }
+    }
+
+    /// Count finished rays.
+    pub fn inc(&self, n: u64) {
+        if !self.shown.load(Ordering::Relaxed)
+            && self.start.elapsed().as_secs_f64() > 1.0
+            && !self.shown.swap(true, Ordering::Relaxed)
+        {
+            self.bar.set_draw_target(ProgressDrawTarget::stderr());
+        }
+        self.bar.inc(n);
+    }
+
+    /// Remove the bar.
+    pub fn finish(&self) {
+        self.bar.finish_and_clear();
+    }
+}
+
+fn spectrum(a: SpectrumArgs) -> Result<(), Failure> {
+    let leaf = load_leaf(&a.leaf)?;
+    let wavelengths = match a.wavelengths {
+        Some(w) => w.0,
+        None => leaf.default_wavelengths_nm(),
+    };
+    for &w in &wavelengths {
+        leaf.stack(w)?; // every wavelength checked before any work
+    }
+    let sides = match a.side {
+        SideArg::Adaxial => vec![Side::Adaxial],
+        SideArg::Abaxial => vec![Side::Abaxial],
+        SideArg::Both => vec![Side::Adaxial, Side::Abaxial],
+    };
+    let source = match a.source {
+        SourceArg::Disk => Source::Disk,
+        SourceArg::Collimated => Source::Collimated,
+    };
+    let (rays, tolerance) = match a.rays {
+        Some(n) => (n, None),
+        None => (rays_for_tolerance(a.tolerance)?, Some(a.tolerance)),
+    };
+    let instrument = Spectrophotometer::new(source, a.incidence)?;
+    let request = Request {
+        sides,
+        wavelengths_nm: wavelengths,
+        rays,
+        seed: a.seed,
+    };
+    output::check_writable(a.out.as_deref())?;
+    output::check_writable(a.plot.as_deref())?;
+    let total = rays * (request.sides.len() * request.wavelengths_nm.len()) as u64;
+    let progress = Progress::new(total);
+    let report = |n: u64| progress.inc(n);
+    let control = Control {
+        threads: a.threads,
+        progress: Some(&report),
+        cancel: None,
+    };
+    let spectrum = instrument.measure(&leaf, &request, &control)?;
+    progress.finish();
+    let meta = output::Meta {
+        leaf: leaf.to_json(),
+        instrument: serde_json::json!({
+            "name": "spectrophotometer",
+            "source": source.name(),
+            "incidence_deg": a.incidence,
+            "rays": rays,
+            "tolerance": tolerance,
+            "seed": a.seed,
+            "estimator": "analog",
+        }),
+    };
+    let json = output::spectrum_json(&meta, &spectrum);
+    if let Some(png) = &a.plot {
+        output::plot("spectrum", &json, png)?;
+        eprintln!("wrote {}", png.display());
+    }
+    let text = match a.format {
+        Format::Csv => output::spectrum_csv(&spectrum),
+        Format::Json => serde_json::to_string_pretty(&json).expect("json") + "\n",
+    };
+    output::emit(&text, a.out.as_deref())
+}
+
+fn list_presets() -> Result<(), Failure> {
+    println!("name,model,source");
+    for p in presets::PRESETS {
+        println!("{},{},\"{}\"", p.name, p.model, p.source);
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            use clap::error::ErrorKind;
+            if matches!(
+                e.kind(),
+                ErrorKind::DisplayHelp
+                    | ErrorKind::DisplayVersion
+                    | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
+            ) {
+                let _ = e.print();
+                return if e.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand {
+                    ExitCode::from(2)
+                } else {
+                    ExitCode::SUCCESS
+                };
+            }
+            // One line: clap's first line, without its usage block.
+            let rendered = e.render().to_string();
+            let line = rendered.lines().next().unwrap_or("invalid arguments");
+            eprintln!("phyllo: {}", line.trim_start_matches("error: "));
+            return ExitCode::from(2);
+        }
+    };
+    let result = match cli.command {
+        Command::Spectrum(a) => spectrum(a),
+        Command::Presets => list_presets(),
+        Command::Bench(a) => bench::run(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure::Input(m)) => {
+            eprintln!("phyllo: {m}");
+            ExitCode::from(2)
+        }
+        Err(Failure::Runtime(m)) => {
+            eprintln!("phyllo: {m}");
+            ExitCode::from(1)
+        }
+    }
+}

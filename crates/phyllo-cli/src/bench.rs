@@ -1,0 +1,154 @@
+//! `phyllo bench`: the benchmarks, written as Markdown (BENCHMARKS.md) with the machine
+//! and the date, so that a regression shows in a diff. Timings on shared machines are
+//! noisy: compare variants only as ratios measured in the same run.
+
+use crate::{output, Failure};
+use clap::Args;
+use phyllo_core::spectrophotometer::rays_for_tolerance;
+use phyllo_core::{presets, Control, Request, Side, Source, Spectrophotometer, Spectrum};
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// Write the report to FILE (e.g. BENCHMARKS.md) instead of standard output.
+    #[arg(long, value_name = "FILE")]
+    out: Option<PathBuf>,
+    /// Fewer rays (a smoke test of the benchmark itself, not a measurement).
+    #[arg(long)]
+    quick: bool,
+}
+
+/// Days since 1970-01-01 to a civil date (H. Hinnant's algorithm).
+fn civil_date(days: i64) -> (i64, u32, u32) {
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = (doy - (153 * mp + 2) / 5 + 1) as u32;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 } as u32;
+    (yoe + era * 400 + i64::from(m <= 2), m, d)
+}
+
+fn today() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs() as i64)
+        .unwrap_or(0);
+    let (y, m, d) = civil_date(secs.div_euclid(86_400));
+    format!("{y:04}-{m:02}-{d:02}")
+}
+
+fn cpu_model() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|m| m.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into())
+}
+
+fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+fn timed(
+    wavelengths: Vec<f64>,
+    sides: Vec<Side>,
+    rays: u64,
+    threads: Option<usize>,
+) -> Result<(Spectrum, f64), Failure> {
+    let leaf = presets::preset("soybean-1997")?;
+    let sp = Spectrophotometer::new(Source::Disk, 8.0)?;
+    let req = Request {
+        sides,
+        wavelengths_nm: wavelengths,
+        rays,
+        seed: 1,
+    };
+    let control = Control {
+        threads,
+        ..Default::default()
+    };
+    let t0 = Instant::now();
+    let s = sp.measure(&leaf, &req, &control)?;
+    Ok((s, t0.elapsed().as_secs_f64()))
+}
+
+/// Run every benchmark and return the Markdown report.
+pub fn report(quick: bool) -> Result<String, Failure> {
+    let scale = if quick { 0.02 } else { 1.0 };
+    let mut md = String::new();
+    md.push_str("# Benchmarks\n\n");
+    md.push_str(&format!(
+        "Written by `phyllo bench --out BENCHMARKS.md`{} on {}, {} cores, {}.\n\
+         Shared, noisy machines: compare variants as ratios within one run.\n\n",
+        if quick {
+            " --quick (not a measurement)"
+        } else {
+            ""
+        },
+        today(),
+        cores(),
+        cpu_model()
+    ));
+
+    // 1. The analog engine: rays/s and interface events/s, one thread and all cores.
+    md.push_str("## Analog engine (issue 2)\n\n");
+    md.push_str("soybean-1997, adaxial, disk emitter at 8 degrees, 550 nm, analog estimator.\n\n");
+    md.push_str("| threads | rays | seconds | rays/s | interface events/s | events/s per core | events per ray |\n|---|---|---|---|---|---|---|\n");
+    let rays = (4_000_000.0 * scale) as u64;
+    for threads in [1, cores()] {
+        let (s, dt) = timed(vec![550.0], vec![Side::Adaxial], rays, Some(threads))?;
+        let ev = s.total_events() as f64;
+        md.push_str(&format!(
+            "| {threads} | {} | {dt:.3} | {:.3e} | {:.3e} | {:.3e} | {:.3} |\n",
+            s.total_rays(),
+            s.total_rays() as f64 / dt,
+            ev / dt,
+            ev / dt / threads as f64,
+            ev / s.total_rays() as f64
+        ));
+    }
+    md.push_str("\nGoal: at least 1.5e7 interface events per second per core.\n\n");
+
+    // 2. The paper's spectrum at the default tolerance.
+    md.push_str("## Soybean spectrum at the default tolerance (issue 2)\n\n");
+    let n = if quick {
+        20_000
+    } else {
+        rays_for_tolerance(0.001)?
+    };
+    let wl: Vec<f64> = (0..=60).map(|i| 400.0 + 5.0 * i as f64).collect();
+    let (s, dt) = timed(wl, vec![Side::Adaxial, Side::Abaxial], n, None)?;
+    md.push_str(&format!(
+        "`phyllo spectrum --preset soybean-1997 --side both` (400-700 nm every 5 nm, 61 \
+         wavelengths x 2 sides x {n} rays, analog): **{dt:.2} s** on {} threads \
+         ({:.3e} rays/s, {:.3e} events/s). Goal: under 15 s on 2 cores.\n",
+        cores(),
+        s.total_rays() as f64 / dt,
+        s.total_events() as f64 / dt
+    ));
+    Ok(md)
+}
+
+/// `phyllo bench`.
+pub fn run(a: BenchArgs) -> Result<(), Failure> {
+    output::check_writable(a.out.as_deref())?;
+    let md = report(a.quick)?;
+    output::emit(&md, a.out.as_deref())
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn civil_date_of_known_days() {
+        assert_eq!(super::civil_date(0), (1970, 1, 1));
+        assert_eq!(super::civil_date(20_801), (2026, 12, 14));
+    }
+}

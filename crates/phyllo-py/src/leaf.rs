@@ -1,0 +1,141 @@
+//! `phyllo.Leaf`: a model and its parameters, built only through the core's parsers
+//! and validators, so a keyword argument, a TOML key and a preset behave alike.
+
+use crate::convert::{kwargs_to_table, to_python};
+use crate::error::PyPhylloError;
+use numpy::PyArray1;
+use phyllo_core::{presets, Error, Leaf};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+use std::path::PathBuf;
+
+/// A leaf: a model (`"abm97"`, `"abm97-reduced"`) and its parameters.
+///
+/// Build it from a preset (`Leaf.preset("soybean-1997")`), a TOML leaf file
+/// (`Leaf.from_file("leaf.toml")`, `Leaf.from_toml(text)`) or keyword arguments named
+/// as in a leaf file: `Leaf(model="abm97", eta_c=1.6, ob=5.0, eta_m=1.41,
+/// chlorophyll_ug_cm2=43.62, mesophyll_thickness_cm=0.0072, eta_a=1.42)`.
+///
+/// `abm97` parameters: `eta_c` (epidermis wall refractive index, >= 1), `ob`
+/// (epidermal cell oblateness, a lobe exponent, >= 0), `eta_m` (mesophyll wall
+/// refractive index, >= 1), `chlorophyll_ug_cm2` (chlorophyll a+b, ug/cm^2, >= 0),
+/// `mesophyll_thickness_cm` (cm, > 0), `eta_a` (antidermal wall refractive index,
+/// >= 1; optional for `abm97-reduced`), `carotenoids_ug_cm2` (ug/cm^2, >= 0,
+/// default 0), `chlorophyll_sac` (`"npsg"`, default, or `"prospect"`).
+/// A bad or unknown parameter raises `ValueError`.
+#[pyclass(name = "Leaf", module = "phyllo", frozen, eq)]
+#[derive(Clone, PartialEq)]
+pub struct PyLeaf {
+    pub inner: Leaf,
+}
+
+/// Build a leaf of `model` from keyword arguments (through the core's table parser).
+fn from_kwargs(model: &str, params: Option<&Bound<'_, PyDict>>) -> PyResult<PyLeaf> {
+    let table = kwargs_to_table(params)?;
+    let inner = Leaf::from_table(model, toml::Value::Table(table), "Leaf()")
+        .map_err(PyPhylloError::from)?;
+    Ok(PyLeaf { inner })
+}
+
+#[pymethods]
+impl PyLeaf {
+    #[new]
+    #[pyo3(signature = (model = "abm97", **params))]
+    fn new(model: &str, params: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        from_kwargs(model, params)
+    }
+
+    /// The leaf of a named preset (see `phyllo.presets()`).
+    #[staticmethod]
+    fn preset(name: &str) -> PyResult<Self> {
+        let inner = presets::preset(name).map_err(PyPhylloError::from)?;
+        Ok(PyLeaf { inner })
+    }
+
+    /// Parse a TOML leaf description (a `model` key and the model's parameters);
+    /// `source` names the text in error messages.
+    #[staticmethod]
+    #[pyo3(signature = (text, source = "<string>"))]
+    fn from_toml(text: &str, source: &str) -> PyResult<Self> {
+        let inner = Leaf::from_toml(text, source).map_err(PyPhylloError::from)?;
+        Ok(PyLeaf { inner })
+    }
+
+    /// Read a TOML leaf file (`OSError` if it cannot be read).
+    #[staticmethod]
+    fn from_file(path: PathBuf) -> PyResult<Self> {
+        let text = std::fs::read_to_string(&path)?;
+        let inner =
+            Leaf::from_toml(&text, &path.display().to_string()).map_err(PyPhylloError::from)?;
+        Ok(PyLeaf { inner })
+    }
+
+    /// The same leaf with some parameters changed, e.g.
+    /// `leaf.replace(chlorophyll_ug_cm2=20.0)`; `None` removes a parameter.
+    #[pyo3(signature = (**changes))]
+    fn replace(&self, py: Python<'_>, changes: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        let params = self.to_dict(py)?;
+        if let Some(c) = changes {
+            params.update(c.as_mapping())?;
+        }
+        let model = match params.get_item("model")? {
+            Some(m) => {
+                params.del_item("model")?;
+                m.extract::<String>().map_err(|_| {
+                    PyPhylloError(Error::invalid(
+                        "model",
+                        m.repr().map(|r| r.to_string()).unwrap_or_default(),
+                        &format!("a string, one of {}", phyllo_core::models::MODELS.join(", ")),
+                    ))
+                })?
+            }
+            None => self.inner.model().to_string(),
+        };
+        from_kwargs(&model, Some(&params))
+    }
+
+    /// The model's name: `"abm97"` or `"abm97-reduced"`.
+    #[getter]
+    fn model(&self) -> &'static str {
+        self.inner.model()
+    }
+
+    /// The range of wavelengths the model's data covers, nm: `(first, last)`.
+    #[getter]
+    fn wavelength_range_nm(&self) -> (f64, f64) {
+        self.inner.wavelength_range_nm()
+    }
+
+    /// The model's default wavelength grid, nm (400-700 nm every 5 nm for `abm97`).
+    fn default_wavelengths_nm<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_vec(py, self.inner.default_wavelengths_nm())
+    }
+
+    /// The parameters as a dict with the `model` key, as in a leaf file.
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        Ok(to_python(py, &self.inner)?.cast_into::<PyDict>()?)
+    }
+
+    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
+        let d = self.to_dict(py)?;
+        let args = d
+            .iter()
+            .map(|(k, v)| Ok(format!("{}={}", k.extract::<String>()?, v.repr()?)))
+            .collect::<PyResult<Vec<_>>>()?;
+        Ok(format!("Leaf({})", args.join(", ")))
+    }
+}
+
+/// Every preset phyllo ships, as dicts `{"name", "model", "source"}`.
+#[pyfunction]
+pub fn presets(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
+    let list = PyList::empty(py);
+    for p in presets::PRESETS {
+        let d = PyDict::new(py);
+        d.set_item("name", p.name)?;
+        d.set_item("model", p.model)?;
+        d.set_item("source", p.source)?;
+        list.append(d)?;
+    }
+    Ok(list)
+}
