@@ -71,8 +71,15 @@ impl Leaf {
     /// Build a leaf of model `model` from the remaining keys of a table.
     pub fn from_table(model: &str, value: toml::Value, source: &str) -> Result<Leaf> {
         let parse = |v: toml::Value| -> Result<Abm97> {
-            v.try_into::<Abm97>()
-                .map_err(|e| Error::Parse(format!("{source}: {}", e.message().trim())))
+            serde_path_to_error::deserialize::<_, Abm97>(v).map_err(|e| {
+                let path = e.path().to_string();
+                let msg = e.inner().message().trim().replace('\n', " ");
+                if path == "." || path.is_empty() {
+                    Error::Parse(format!("{source}: {msg}"))
+                } else {
+                    Error::Parse(format!("{source}: {path}: {msg}"))
+                }
+            })
         };
         let leaf = match model {
             "abm97" => Leaf::Abm97(parse(value)?),
