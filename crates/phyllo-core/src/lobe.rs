@@ -97,7 +97,7 @@ impl Lobe {
             Root::One => u,
             Root::Sqrt => u.sqrt(),
             Root::Sqrt2 => u.sqrt().sqrt(),
-            Root::Pow(k) => u.powf(k),
+            Root::Pow(k) => (u.ln() * k).exp(),
         }
     }
 
