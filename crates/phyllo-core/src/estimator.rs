@@ -6,10 +6,11 @@
 //! absorption decided by a draw at each absorbing crossing, and the ray counted in
 //! exactly one of top / bottom / absorbed.
 
-use crate::rng::WalkRng;
+use crate::fastmath::exp_neg;
+use crate::rng::{uniform, WalkRng};
 use crate::stack::Stack;
 use crate::vec3::Vec3;
-use crate::walk::{walk, AnalogAbsorption, Exit, Side};
+use crate::walk::{walk, Absorption, AnalogAbsorption, Exit, Side};
 
 /// Counts of an analog run.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -121,4 +122,231 @@ mod tests {
         assert_eq!(e.value, 0.25);
         assert!((e.se - (0.25f64 * 0.75 / 999.0).sqrt()).abs() < 1e-15);
     }
+}
+
+/// The roulette threshold of the path-reuse estimator: when the largest weight a walk
+/// could still carry over the requested wavelengths, `f exp(-a_min L)`, falls below
+/// it, the walk survives with probability `w_max / threshold` and its weights are
+/// divided by that probability (unbiased Russian roulette, spec 4.2).
+pub const ROULETTE_THRESHOLD: f64 = 0.01;
+
+/// The absorption policy of the path-reuse ("white") estimator, spec 4.2: no
+/// absorption in the walk; the slant path through absorbing layers is accumulated,
+/// `L = sum t / mu` (or `t / cos(mu)` with the sieve effect), for weighting afterwards.
+#[derive(Debug, Clone, Copy)]
+pub struct PathRecorder {
+    /// Accumulated slant path `L`, cm.
+    pub path_cm: f64,
+    /// The roulette factor (1 until roulette is survived).
+    pub factor: f64,
+    /// Smallest absorption coefficient over the wavelengths, 1/cm; roulette is off
+    /// when it is 0 (or when built with `roulette = false`).
+    a_min: f64,
+}
+
+impl PathRecorder {
+    /// A recorder for one walk; `a_min` is the smallest coefficient over the
+    /// requested wavelengths (roulette off when `roulette` is false).
+    pub fn new(a_min: f64, roulette: bool) -> Self {
+        PathRecorder {
+            path_cm: 0.0,
+            factor: 1.0,
+            a_min: if roulette { a_min } else { 0.0 },
+        }
+    }
+}
+
+impl Absorption for PathRecorder {
+    #[inline(always)]
+    fn cross(&mut self, rng: &mut WalkRng, _layer: usize, _a: f64, path_cm: f64) -> bool {
+        self.path_cm += path_cm;
+        if self.a_min > 0.0 {
+            let w_max = self.factor * (-self.a_min * self.path_cm).exp();
+            if w_max < ROULETTE_THRESHOLD {
+                let p = w_max / ROULETTE_THRESHOLD;
+                if uniform(rng) < p {
+                    self.factor /= p;
+                } else {
+                    return false;
+                }
+            }
+        }
+        true
+    }
+}
+
+/// Running sums of per-ray weights for every wavelength (padded to a multiple of 4).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Moments {
+    /// `sum w` per wavelength.
+    pub sum: Vec<f64>,
+    /// `sum w^2` per wavelength.
+    pub sum2: Vec<f64>,
+}
+
+impl Moments {
+    fn new(n: usize) -> Self {
+        Moments {
+            sum: vec![0.0; n],
+            sum2: vec![0.0; n],
+        }
+    }
+
+    fn merge(&mut self, o: &Moments) {
+        for (a, b) in self.sum.iter_mut().zip(&o.sum) {
+            *a += b;
+        }
+        for (a, b) in self.sum2.iter_mut().zip(&o.sum2) {
+            *a += b;
+        }
+    }
+
+    /// Add one ray of path `l_cm` and roulette factor `f`: `w = f exp(-a l)` for
+    /// every coefficient in `a` (same padded length).
+    #[inline]
+    fn add(&mut self, a: &[f64], l_cm: f64, f: f64) {
+        if l_cm == 0.0 {
+            for (s, s2) in self.sum.iter_mut().zip(self.sum2.iter_mut()) {
+                *s += f;
+                *s2 += f * f;
+            }
+            return;
+        }
+        accumulate(a, l_cm, f, &mut self.sum, &mut self.sum2);
+    }
+
+    /// The estimate for wavelength `j` from `n` rays: mean weight and the standard
+    /// error from the per-ray contributions (spec 4.3).
+    pub fn estimate(&self, j: usize, n: u64) -> Estimate {
+        let nf = n as f64;
+        let mean = self.sum[j] / nf;
+        let var = ((self.sum2[j] - self.sum[j] * mean) / ((n.max(2) - 1) as f64)).max(0.0);
+        Estimate {
+            value: mean,
+            se: (var / nf).sqrt(),
+        }
+    }
+}
+
+/// `s_j += w_j`, `s2_j += w_j^2` with `w_j = f exp(-a_j l)`: the loop over
+/// wavelengths that dominates the path-reuse estimator. It vectorises; on x86-64 CPUs
+/// with AVX2 and FMA (detected at run time) a 4-lane build of it is used.
+#[inline]
+fn accumulate(a: &[f64], l: f64, f: f64, s: &mut [f64], s2: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU supports the features the function is compiled for.
+            unsafe { accumulate_avx2(a, l, f, s, s2) };
+            return;
+        }
+    }
+    accumulate_portable(a, l, f, s, s2)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn accumulate_avx2(a: &[f64], l: f64, f: f64, s: &mut [f64], s2: &mut [f64]) {
+    accumulate_portable(a, l, f, s, s2)
+}
+
+#[inline(always)]
+fn accumulate_portable(a: &[f64], l: f64, f: f64, s: &mut [f64], s2: &mut [f64]) {
+    for ((&aj, s), s2) in a.iter().zip(s.iter_mut()).zip(s2.iter_mut()) {
+        // a = 0 must give w = f even for an infinite path (a grazing crossing).
+        let x = if aj == 0.0 { 0.0 } else { -aj * l };
+        let w = exp_neg(x) * f;
+        *s += w;
+        *s2 += w * w;
+    }
+}
+
+/// Sums of a path-reuse run over every requested wavelength.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WhiteTally {
+    /// Rays shot.
+    pub rays: u64,
+    /// Interface visits.
+    pub events: u64,
+    /// Walks ended by roulette.
+    pub killed: u64,
+    /// Weights of rays leaving going up out of interface 1.
+    pub top: Moments,
+    /// Weights of rays leaving going down out of interface K.
+    pub bottom: Moments,
+}
+
+impl WhiteTally {
+    /// Empty sums for `n` wavelengths (padded).
+    pub fn new(n_padded: usize) -> Self {
+        WhiteTally {
+            rays: 0,
+            events: 0,
+            killed: 0,
+            top: Moments::new(n_padded),
+            bottom: Moments::new(n_padded),
+        }
+    }
+
+    /// Add another tally (blocks are merged in a fixed order, so sums are identical
+    /// for any thread count).
+    pub fn merge(&mut self, o: &WhiteTally) {
+        self.rays += o.rays;
+        self.events += o.events;
+        self.killed += o.killed;
+        self.top.merge(&o.top);
+        self.bottom.merge(&o.bottom);
+    }
+
+    /// Reflected-side moments.
+    pub fn reflected(&self, side: Side) -> &Moments {
+        match side {
+            Side::Adaxial => &self.top,
+            Side::Abaxial => &self.bottom,
+        }
+    }
+
+    /// Transmitted-side moments.
+    pub fn transmitted(&self, side: Side) -> &Moments {
+        match side {
+            Side::Adaxial => &self.bottom,
+            Side::Abaxial => &self.top,
+        }
+    }
+}
+
+/// `a` padded with zeros to a multiple of 4 (the SIMD width of [`Moments::add`]).
+pub fn pad4(a: &[f64]) -> Vec<f64> {
+    let mut v = a.to_vec();
+    v.resize(a.len().div_ceil(4) * 4, 0.0);
+    v
+}
+
+/// Shoot `rays` path-reuse rays into the absorption-free geometry `stack`, crediting
+/// each exiting ray with `exp(-a_j L)` for every coefficient `a_j` (1/cm, padded with
+/// [`pad4`]) of the one absorbing medium (spec 4.2).
+pub fn white_block(
+    stack: &Stack,
+    side: Side,
+    rays: u64,
+    rng: &mut WalkRng,
+    a_padded: &[f64],
+    roulette: bool,
+    mut source: impl FnMut(&mut WalkRng) -> Vec3,
+) -> WhiteTally {
+    let a_min = a_padded.iter().copied().fold(f64::INFINITY, f64::min);
+    let mut t = WhiteTally::new(a_padded.len());
+    t.rays = rays;
+    for _ in 0..rays {
+        let d = source(rng);
+        let mut rec = PathRecorder::new(a_min, roulette);
+        let o = walk(stack, side, d, rng, &mut rec);
+        t.events += o.events as u64;
+        match o.exit {
+            Exit::Top => t.top.add(a_padded, rec.path_cm, rec.factor),
+            Exit::Bottom => t.bottom.add(a_padded, rec.path_cm, rec.factor),
+            Exit::Absorbed => t.killed += 1,
+        }
+    }
+    t
 }

@@ -12,48 +12,8 @@
 //! lies in the other z-hemisphere from the one the ray must travel in is discarded and
 //! drawn again by the walk (rejection); the sampler itself is one draw from uniforms.
 
+use crate::fastmath::sincos_2pi;
 use crate::vec3::Vec3;
-use std::f64::consts::{FRAC_1_SQRT_2, FRAC_PI_2};
-
-/// `(sin, cos)` of `2 pi u` for `u` in `[0, 1)`, to about 1e-14.
-///
-/// The walk draws an azimuth at almost every event; libm's general `sin_cos` (with its
-/// argument reduction for any real) was a fifth of the run time. Here the quadrant is
-/// exact (`4u` split into integer and fraction), the remainder lies in
-/// `[-pi/4, pi/4]`, where Taylor series to degree 14/15 are accurate to 2e-14, and the
-/// result is rotated by `pi/4` and the quadrant.
-#[inline(always)]
-pub fn sincos_2pi(u: f64) -> (f64, f64) {
-    let x = 4.0 * u;
-    let q = x as i64; // u >= 0: truncation is floor
-    let t = (x - q as f64 - 0.5) * FRAC_PI_2; // in [-pi/4, pi/4)
-    let t2 = t * t;
-    let s = t
-        * (1.0
-            + t2 * (-1.0 / 6.0
-                + t2 * (1.0 / 120.0
-                    + t2 * (-1.0 / 5040.0
-                        + t2 * (1.0 / 362_880.0
-                            + t2 * (-1.0 / 39_916_800.0
-                                + t2 * (1.0 / 6_227_020_800.0
-                                    + t2 * (-1.0 / 1_307_674_368_000.0))))))));
-    let c = 1.0
-        + t2 * (-0.5
-            + t2 * (1.0 / 24.0
-                + t2 * (-1.0 / 720.0
-                    + t2 * (1.0 / 40_320.0
-                        + t2 * (-1.0 / 3_628_800.0
-                            + t2 * (1.0 / 479_001_600.0 + t2 * (-1.0 / 87_178_291_200.0)))))));
-    // angle = q pi/2 + pi/4 + t
-    let s1 = (s + c) * FRAC_1_SQRT_2;
-    let c1 = (c - s) * FRAC_1_SQRT_2;
-    match q & 3 {
-        0 => (s1, c1),
-        1 => (c1, -s1),
-        2 => (-s1, -c1),
-        _ => (-c1, s1),
-    }
-}
 
 /// How `u^(1/(e+1))` is computed: exactly, with the cheapest root that does it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -142,18 +102,6 @@ mod tests {
                 "e={e}: mean {mean} expected {expect} se {se}"
             );
         }
-    }
-
-    #[test]
-    fn fast_sincos_matches_libm() {
-        for i in 0..100_000 {
-            let u = i as f64 / 100_000.0;
-            let (s, c) = sincos_2pi(u);
-            let (s0, c0) = (std::f64::consts::TAU * u).sin_cos();
-            assert!((s - s0).abs() < 1e-13 && (c - c0).abs() < 1e-13, "u={u}");
-        }
-        let (s, c) = sincos_2pi(1.0 - f64::EPSILON);
-        assert!((s.abs()) < 1e-13 && (c - 1.0).abs() < 1e-13);
     }
 
     #[test]

@@ -9,7 +9,7 @@
 
 use crate::control::Control;
 use crate::error::{check_range, Error, Result};
-use crate::estimator::{analog_block, Estimate, Tally};
+use crate::estimator::{analog_block, white_block, Estimate, Tally, WhiteTally};
 use crate::models::Leaf;
 use crate::rng::{stream, uniform, WalkRng};
 use crate::stack::Stack;
@@ -111,7 +111,7 @@ impl Spectrophotometer {
             Source::Disk => {
                 // eq. 14: origin uniform on the disk.
                 let r = DISK_RADIUS_MM * u[1].sqrt();
-                let (sp, cp) = crate::lobe::sincos_2pi(u[0]);
+                let (sp, cp) = crate::fastmath::sincos_2pi(u[0]);
                 let origin =
                     self.frame.centre + self.frame.u1 * (r * cp) + self.frame.u2 * (r * sp);
                 // eqs. 15-16: target uniform on one of two equal triangles.
@@ -210,6 +210,97 @@ impl Spectrophotometer {
     }
 }
 
+/// The stacks of `leaf` at every wavelength, their common geometry and the absorption
+/// coefficient of their one absorbing medium per wavelength, or an error naming why the
+/// path-reuse estimator does not apply (spec 4.2).
+pub fn white_geometry(leaf: &Leaf, wavelengths_nm: &[f64]) -> Result<(Stack, Vec<f64>)> {
+    let stacks: Vec<Stack> = wavelengths_nm
+        .iter()
+        .map(|&w| leaf.stack(w))
+        .collect::<Result<_>>()?;
+    let refuse = |why: &str| {
+        Error::invalid(
+            "estimator",
+            "white",
+            &format!("analog for this leaf: {why}"),
+        )
+    };
+    let first = &stacks[0];
+    let mut a = Vec::with_capacity(stacks.len());
+    for s in &stacks {
+        if !first.same_geometry(s) {
+            return Err(refuse(&format!(
+                "the {} model's refractive indices or structure vary over the requested wavelengths",
+                leaf.model()
+            )));
+        }
+        a.push(
+            s.medium_absorption_per_cm()
+                .ok_or_else(|| refuse("its absorbing layers have different coefficients"))?,
+        );
+    }
+    Ok((first.with_absorption(|_, _| 0.0)?, a))
+}
+
+/// Key of the path-reuse streams in place of a wavelength (they serve all of them).
+const WHITE_STREAM: u64 = 0x5748_4954_45; // "WHITE"
+
+impl Spectrophotometer {
+    /// Measure with the path-reuse ("white") estimator of spec 4.2: one set of walks
+    /// per side, without absorption, each exiting ray weighted by `exp(-a(lambda) L)`
+    /// at every wavelength; `roulette` enables Russian roulette on the largest weight.
+    pub fn measure_white(
+        &self,
+        leaf: &Leaf,
+        request: &Request,
+        roulette: bool,
+        control: &Control,
+    ) -> Result<Spectrum> {
+        request.validate()?;
+        let (geometry, a) = white_geometry(leaf, &request.wavelengths_nm)?;
+        let a_padded = crate::estimator::pad4(&a);
+        let nblocks = request.rays.div_ceil(BLOCK_RAYS);
+        let items: Vec<(Side, u64)> = request
+            .sides
+            .iter()
+            .flat_map(|&s| (0..nblocks).map(move |b| (s, b)))
+            .collect();
+        let tallies: Vec<WhiteTally> = control.install(|| {
+            items
+                .par_iter()
+                .map(|&(side, b)| {
+                    control.check_cancel()?;
+                    let n = BLOCK_RAYS.min(request.rays - b * BLOCK_RAYS);
+                    let mut rng = stream(request.seed, &[side as u64, WHITE_STREAM, b]);
+                    let t = white_block(&geometry, side, n, &mut rng, &a_padded, roulette, |r| {
+                        self.sample(side, r)
+                    });
+                    control.report(n * request.wavelengths_nm.len() as u64);
+                    Ok(t)
+                })
+                .collect::<Result<Vec<_>>>()
+        })?;
+        let per = nblocks as usize;
+        let mut sides = Vec::new();
+        for (si, &side) in request.sides.iter().enumerate() {
+            let mut t = WhiteTally::new(a_padded.len());
+            for b in &tallies[si * per..(si + 1) * per] {
+                t.merge(b);
+            }
+            let mut s = SideSpectrum::new(side, request.wavelengths_nm.clone());
+            for j in 0..a.len() {
+                let r = t.reflected(side).estimate(j, t.rays);
+                let tr = t.transmitted(side).estimate(j, t.rays);
+                s.push_estimates(r, tr, t.rays);
+            }
+            s.walks = t.rays;
+            s.events = t.events;
+            sides.push(s);
+        }
+        Ok(Spectrum { sides })
+    }
+}
+
 /// What to measure.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Request {
@@ -264,12 +355,16 @@ pub struct SideSpectrum {
     /// Its standard error.
     #[serde(skip)]
     pub absorptance_se: Vec<f64>,
-    /// Rays per wavelength.
+    /// Rays behind each value.
     #[serde(skip)]
     pub rays: Vec<u64>,
-    /// Interface visits per wavelength, all rays together.
+    /// Walks actually run for this side (the analog estimator walks once per ray and
+    /// wavelength; path reuse once per ray for all wavelengths).
     #[serde(skip)]
-    pub events: Vec<u64>,
+    pub walks: u64,
+    /// Interface visits of those walks.
+    #[serde(skip)]
+    pub events: u64,
 }
 
 impl SideSpectrum {
@@ -284,7 +379,8 @@ impl SideSpectrum {
             absorptance: vec![],
             absorptance_se: vec![],
             rays: vec![],
-            events: vec![],
+            walks: 0,
+            events: 0,
         }
     }
 
@@ -292,14 +388,31 @@ impl SideSpectrum {
         let r = Estimate::fraction(t.reflected(self.side), t.rays);
         let tr = Estimate::fraction(t.transmitted(self.side), t.rays);
         let a = Estimate::fraction(t.absorbed, t.rays);
+        self.push_values(r, tr, a, t.rays);
+        self.walks += t.rays;
+        self.events += t.events;
+    }
+
+    /// Push weighted estimates from `n` rays. The absorptance is `1 - R - T`; a ray
+    /// credits either R or T, never both, so the per-ray covariance is `-R T` and
+    /// `se_A^2 = se_R^2 + se_T^2 - 2 R T / (n - 1)`.
+    fn push_estimates(&mut self, r: Estimate, tr: Estimate, n: u64) {
+        let var = r.se * r.se + tr.se * tr.se - 2.0 * r.value * tr.value / ((n.max(2) - 1) as f64);
+        let a = Estimate {
+            value: 1.0 - r.value - tr.value,
+            se: var.max(0.0).sqrt(),
+        };
+        self.push_values(r, tr, a, n);
+    }
+
+    fn push_values(&mut self, r: Estimate, tr: Estimate, a: Estimate, rays: u64) {
         self.reflectance.push(r.value);
         self.reflectance_se.push(r.se);
         self.transmittance.push(tr.value);
         self.transmittance_se.push(tr.se);
         self.absorptance.push(a.value);
         self.absorptance_se.push(a.se);
-        self.rays.push(t.rays);
-        self.events.push(t.events);
+        self.rays.push(rays);
     }
 }
 
@@ -313,11 +426,11 @@ pub struct Spectrum {
 impl Spectrum {
     /// Total interface visits (for benchmarks).
     pub fn total_events(&self) -> u64 {
-        self.sides.iter().flat_map(|s| s.events.iter()).sum()
+        self.sides.iter().map(|s| s.events).sum()
     }
-    /// Total rays (for benchmarks).
+    /// Total walks run (for benchmarks).
     pub fn total_rays(&self) -> u64 {
-        self.sides.iter().flat_map(|s| s.rays.iter()).sum()
+        self.sides.iter().map(|s| s.walks).sum()
     }
 }
 

@@ -188,6 +188,40 @@ impl Stack {
         self.interfaces.is_empty()
     }
 
+    /// True when `other` has the same interfaces and layers as `self` apart from the
+    /// absorption coefficients: the walk's geometry is then the same (spec 4.2).
+    pub fn same_geometry(&self, other: &Stack) -> bool {
+        self.interfaces == other.interfaces
+            && self.layers.len() == other.layers.len()
+            && self
+                .layers
+                .iter()
+                .zip(&other.layers)
+                .all(|(a, b)| match (a, b) {
+                    (Layer::Clear, Layer::Clear) => true,
+                    (Layer::Absorbing(x), Layer::Absorbing(y)) => {
+                        x.thickness_cm == y.thickness_cm && x.split == y.split && x.sieve == y.sieve
+                    }
+                    _ => false,
+                })
+    }
+
+    /// The absorption coefficient shared by every absorbing layer (1/cm), `Some(0)` if
+    /// there is none, `None` if the layers differ (more than one absorbing medium).
+    pub fn medium_absorption_per_cm(&self) -> Option<f64> {
+        let mut a = None;
+        for l in &self.layers {
+            if let Layer::Absorbing(x) = l {
+                match a {
+                    None => a = Some(x.absorption_per_cm),
+                    Some(v) if v == x.absorption_per_cm => {}
+                    Some(_) => return None,
+                }
+            }
+        }
+        Some(a.unwrap_or(0.0))
+    }
+
     /// The same stack with every absorbing layer's coefficient replaced by `a(layer)`.
     pub fn with_absorption(&self, a: impl Fn(usize, &Absorbing) -> f64) -> Result<Stack> {
         let layers = self

@@ -28,7 +28,7 @@ pub fn py_to_toml(field: &str, v: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
         };
     }
     if let Ok(s) = v.cast::<PyString>() {
-        return Ok(toml::Value::String(s.to_str()?.to_string()));
+        return Ok(toml::Value::String(s.extract::<String>()?));
     }
     if v.is_instance_of::<PyList>() || v.is_instance_of::<PyTuple>() {
         let items = v

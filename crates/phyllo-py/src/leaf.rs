@@ -4,7 +4,8 @@
 use crate::convert::{kwargs_to_table, to_python};
 use crate::error::PyPhylloError;
 use numpy::PyArray1;
-use phyllo_core::{presets, Error, Leaf};
+use phyllo_core::presets as core_presets;
+use phyllo_core::{Error, Leaf};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use std::path::PathBuf;
@@ -48,7 +49,7 @@ impl PyLeaf {
     /// The leaf of a named preset (see `phyllo.presets()`).
     #[staticmethod]
     fn preset(name: &str) -> PyResult<Self> {
-        let inner = presets::preset(name).map_err(PyPhylloError::from)?;
+        let inner = core_presets::preset(name).map_err(PyPhylloError::from)?;
         Ok(PyLeaf { inner })
     }
 
@@ -85,7 +86,10 @@ impl PyLeaf {
                     PyPhylloError(Error::invalid(
                         "model",
                         m.repr().map(|r| r.to_string()).unwrap_or_default(),
-                        &format!("a string, one of {}", phyllo_core::models::MODELS.join(", ")),
+                        &format!(
+                            "a string, one of {}",
+                            phyllo_core::models::MODELS.join(", ")
+                        ),
                     ))
                 })?
             }
@@ -116,6 +120,16 @@ impl PyLeaf {
         Ok(to_python(py, &self.inner)?.cast_into::<PyDict>()?)
     }
 
+    /// For pickle and `copy`: `Leaf(model, **params)` rebuilds it.
+    fn __getnewargs_ex__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<((&'static str,), Bound<'py, PyDict>)> {
+        let params = self.to_dict(py)?;
+        params.del_item("model")?;
+        Ok(((self.inner.model(),), params))
+    }
+
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
         let d = self.to_dict(py)?;
         let args = d
@@ -130,7 +144,7 @@ impl PyLeaf {
 #[pyfunction]
 pub fn presets(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
     let list = PyList::empty(py);
-    for p in presets::PRESETS {
+    for p in core_presets::PRESETS {
         let d = PyDict::new(py);
         d.set_item("name", p.name)?;
         d.set_item("model", p.model)?;

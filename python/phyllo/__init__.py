@@ -1,0 +1,31 @@
+"""phyllo: a Monte Carlo model of light in plant leaves (Baranoski & Rokne 1997).
+
+A leaf is a model and its parameters (:class:`Leaf`); an instrument measures it:
+:func:`spectrum` is the virtual spectrophotometer with an integrating sphere, which
+returns a :class:`Spectrum` of reflectance, transmittance and absorptance with
+their standard errors, per side of the leaf facing the light.
+
+>>> import phyllo
+>>> leaf = phyllo.Leaf.preset("soybean-1997")
+>>> spec = phyllo.spectrum(leaf, side="both", wavelengths_nm=[550.0], rays=10_000)
+>>> spec["adaxial"].reflectance.shape
+(1,)
+
+Every bad value raises :class:`ValueError` with one line naming the field, the value
+and what is allowed; Ctrl-C stops a run with :class:`KeyboardInterrupt`.
+"""
+
+from phyllo._phyllo import MODELS, Leaf, __version__, presets, rays_for_tolerance
+from phyllo.spectrophotometer import SIDES, SideSpectrum, Spectrum, spectrum
+
+__all__ = [
+    "MODELS",
+    "SIDES",
+    "Leaf",
+    "SideSpectrum",
+    "Spectrum",
+    "__version__",
+    "presets",
+    "rays_for_tolerance",
+    "spectrum",
+]

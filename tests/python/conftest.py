@@ -1,0 +1,43 @@
+"""Shared fixtures: the paper's soybean leaf and one small measurement of it."""
+
+import pytest
+
+import phyllo
+
+#: Table 1 of Baranoski & Rokne (1997), as a leaf file.
+SOYBEAN_TOML = """\
+model = "abm97"
+eta_c = 1.6
+ob = 5.0
+eta_m = 1.41
+chlorophyll_ug_cm2 = 43.62
+mesophyll_thickness_cm = 0.0072
+eta_a = 1.42
+"""
+
+SOYBEAN_KWARGS = {
+    "model": "abm97",
+    "eta_c": 1.6,
+    "ob": 5.0,
+    "eta_m": 1.41,
+    "chlorophyll_ug_cm2": 43.62,
+    "mesophyll_thickness_cm": 0.0072,
+    "eta_a": 1.42,
+}
+
+
+@pytest.fixture(scope="session")
+def soybean():
+    return phyllo.Leaf.preset("soybean-1997")
+
+
+@pytest.fixture(scope="session")
+def small_spectrum(soybean):
+    """Both sides, five wavelengths, 20,000 rays each."""
+    return phyllo.spectrum(
+        soybean,
+        side="both",
+        wavelengths_nm=[450, 500, 550, 600, 650],
+        rays=20_000,
+        seed=7,
+    )
