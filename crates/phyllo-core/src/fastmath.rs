@@ -88,7 +88,7 @@ pub fn sincos_2pi(u: f64) -> (f64, f64) {
 #[inline(always)]
 pub fn exp_neg(x: f64) -> f64 {
     const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52
-    const LN2_HI: f64 = 0.693_147_180_369_123_816_49;
+    const LN2_HI: f64 = 0.693_147_180_369_123_8; // fdlibm's ln2_hi (0x3fe62e42fee00000)
     const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
     let xc = x.max(-708.0);
     let t = xc * std::f64::consts::LOG2_E + MAGIC;

@@ -65,8 +65,8 @@ mod tests {
     fn normal_incidence_reflects_four_percent() {
         let f = fresnel(1.0, 1.0, 1.5);
         assert!((f.reflectance - 0.04).abs() < 1e-15);
-        for (n1, n2) in [(1.0, 1.6), (1.41, 1.0), (1.0, 1.42), (1.6, 1.0)] {
-            let expect = ((n1 - n2) / (n1 + n2) as f64).powi(2);
+        for (n1, n2) in [(1.0f64, 1.6f64), (1.41, 1.0), (1.0, 1.42), (1.6, 1.0)] {
+            let expect: f64 = ((n1 - n2) / (n1 + n2)).powi(2);
             assert!((fresnel(1.0, n1, n2).reflectance - expect).abs() < 1e-15);
         }
     }

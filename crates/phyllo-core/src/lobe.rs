@@ -39,11 +39,14 @@ pub struct Lobe {
 impl Lobe {
     /// A lobe of exponent `e`; `e` must be finite and `>= 0` (checked by the stack).
     pub fn new(exponent: f64) -> Self {
-        let root = match exponent {
-            e if e == 0.0 => Root::One,
-            e if e == 1.0 => Root::Sqrt,
-            e if e == 3.0 => Root::Sqrt2,
-            e => Root::Pow(1.0 / (e + 1.0)),
+        let root = if exponent == 0.0 {
+            Root::One
+        } else if exponent == 1.0 {
+            Root::Sqrt
+        } else if exponent == 3.0 {
+            Root::Sqrt2
+        } else {
+            Root::Pow(1.0 / (exponent + 1.0))
         };
         Lobe { exponent, root }
     }

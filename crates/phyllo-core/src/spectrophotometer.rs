@@ -243,7 +243,7 @@ pub fn white_geometry(leaf: &Leaf, wavelengths_nm: &[f64]) -> Result<(Stack, Vec
 }
 
 /// Key of the path-reuse streams in place of a wavelength (they serve all of them).
-const WHITE_STREAM: u64 = 0x5748_4954_45; // "WHITE"
+const WHITE_STREAM: u64 = 0x57_4849_5445; // "WHITE"
 
 impl Spectrophotometer {
     /// Measure with the path-reuse ("white") estimator of spec 4.2: one set of walks

@@ -163,18 +163,14 @@ fn back_reflects_more_than_face_and_transmits_more_by_less() {
     let rays = 300_000;
     let face = &soybean(Side::Adaxial, wl.clone(), rays, 2).sides[0];
     let back = &soybean(Side::Abaxial, wl.clone(), rays, 2).sides[0];
-    for i in 0..wl.len() {
+    for (i, &w) in wl.iter().enumerate() {
         let dr = back.reflectance[i] - face.reflectance[i];
         let se_r = face.reflectance_se[i].hypot(back.reflectance_se[i]);
         let dt = back.transmittance[i] - face.transmittance[i];
         let se_t = face.transmittance_se[i].hypot(back.transmittance_se[i]);
-        assert!(dr > 4.0 * se_r, "{} nm: dR {dr} se {se_r}", wl[i]);
-        assert!(dt > 4.0 * se_t, "{} nm: dT {dt} se {se_t}", wl[i]);
-        assert!(
-            dr - dt > 4.0 * se_r.hypot(se_t),
-            "{} nm: dR {dr} dT {dt}",
-            wl[i]
-        );
+        assert!(dr > 4.0 * se_r, "{w} nm: dR {dr} se {se_r}");
+        assert!(dt > 4.0 * se_t, "{w} nm: dT {dt} se {se_t}");
+        assert!(dr - dt > 4.0 * se_r.hypot(se_t), "{w} nm: dR {dr} dT {dt}");
     }
 }
 
