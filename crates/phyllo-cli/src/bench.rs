@@ -65,12 +65,7 @@ fn timed(
 ) -> Result<(Spectrum, f64), Failure> {
     let leaf = presets::preset("soybean-1997")?;
     let sp = Spectrophotometer::new(Source::Disk, 8.0)?;
-    let req = Request {
-        sides,
-        wavelengths_nm: wavelengths,
-        rays,
-        seed: 1,
-    };
+    let req = Request::new(sides, wavelengths, rays, 1);
     let control = Control {
         threads,
         ..Default::default()

@@ -278,12 +278,7 @@ fn spectrum(a: SpectrumArgs) -> Result<(), Failure> {
         None => (rays_for_tolerance(a.tolerance)?, Some(a.tolerance)),
     };
     let instrument = Spectrophotometer::new(source, a.incidence)?;
-    let request = Request {
-        sides,
-        wavelengths_nm: wavelengths,
-        rays,
-        seed: a.seed,
-    };
+    let request = Request::new(sides, wavelengths, rays, a.seed);
     output::check_writable(a.out.as_deref())?;
     output::check_writable(a.plot.as_deref())?;
     let total = rays * (request.sides.len() * request.wavelengths_nm.len()) as u64;

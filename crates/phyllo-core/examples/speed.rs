@@ -10,12 +10,12 @@ fn main() {
     let sp = Spectrophotometer::new(Source::Disk, 8.0).unwrap();
     let step = if mode == "analog" { 5.0 } else { 1.0 };
     let n = (300.0 / step) as usize;
-    let req = Request {
-        sides: vec![Side::Adaxial, Side::Abaxial],
-        wavelengths_nm: (0..=n).map(|i| 400.0 + step * i as f64).collect(),
+    let req = Request::new(
+        vec![Side::Adaxial, Side::Abaxial],
+        (0..=n).map(|i| 400.0 + step * i as f64).collect(),
         rays,
-        seed: 1,
-    };
+        1,
+    );
     let c = Control {
         threads: Some(threads),
         ..Default::default()

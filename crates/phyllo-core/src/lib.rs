@@ -25,5 +25,5 @@ pub mod walk;
 pub use control::Control;
 pub use error::{Error, Result};
 pub use models::Leaf;
-pub use spectrophotometer::{Request, Source, Spectrophotometer, Spectrum};
+pub use spectrophotometer::{Estimator, Request, Source, Spectrophotometer, Spectrum};
 pub use walk::Side;

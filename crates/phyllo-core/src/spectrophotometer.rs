@@ -160,8 +160,21 @@ impl Spectrophotometer {
     }
 
     /// Measure reflectance and transmittance of `leaf` at every wavelength and side of
-    /// `request`, with the analog estimator, in parallel over blocks of rays.
+    /// `request` with the requested estimator, in parallel over blocks of rays.
     pub fn measure(&self, leaf: &Leaf, request: &Request, control: &Control) -> Result<Spectrum> {
+        match request.estimator {
+            Estimator::Analog => self.measure_analog(leaf, request, control),
+            Estimator::White => self.measure_white(leaf, request, request.roulette, control),
+        }
+    }
+
+    /// Measure with the analog estimator (spec 4.1).
+    pub fn measure_analog(
+        &self,
+        leaf: &Leaf,
+        request: &Request,
+        control: &Control,
+    ) -> Result<Spectrum> {
         request.validate()?;
         // Build every stack first, so that a bad wavelength fails before any work.
         let stacks: Vec<Stack> = request
@@ -301,6 +314,28 @@ impl Spectrophotometer {
     }
 }
 
+/// Which estimator turns walks into numbers (spec 4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Estimator {
+    /// One walk per ray and wavelength, absorption by a draw (spec 4.1): the definition.
+    #[default]
+    Analog,
+    /// Spectral path reuse (spec 4.2): one walk per ray for every wavelength; needs
+    /// refractive indices constant over the requested wavelengths.
+    White,
+}
+
+impl Estimator {
+    /// `"analog"` or `"white"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Estimator::Analog => "analog",
+            Estimator::White => "white",
+        }
+    }
+}
+
 /// What to measure.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Request {
@@ -312,9 +347,31 @@ pub struct Request {
     pub rays: u64,
     /// Seed of every random stream.
     pub seed: u64,
+    /// The estimator.
+    pub estimator: Estimator,
+    /// Russian roulette in the path-reuse estimator (ignored by the analog one).
+    pub roulette: bool,
 }
 
 impl Request {
+    /// A request with the analog estimator.
+    pub fn new(sides: Vec<Side>, wavelengths_nm: Vec<f64>, rays: u64, seed: u64) -> Self {
+        Request {
+            sides,
+            wavelengths_nm,
+            rays,
+            seed,
+            estimator: Estimator::Analog,
+            roulette: true,
+        }
+    }
+
+    /// The same request with another estimator.
+    pub fn with_estimator(mut self, estimator: Estimator) -> Self {
+        self.estimator = estimator;
+        self
+    }
+
     /// Check the request (the wavelengths are checked against the model's data by the
     /// model).
     pub fn validate(&self) -> Result<()> {

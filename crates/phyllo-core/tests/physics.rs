@@ -141,12 +141,7 @@ fn soybean(side: Side, wl: Vec<f64>, rays: u64, threads: usize) -> phyllo_core::
     let sp = Spectrophotometer::new(Source::Disk, 8.0).unwrap();
     sp.measure(
         &leaf,
-        &Request {
-            sides: vec![side],
-            wavelengths_nm: wl,
-            rays,
-            seed: 42,
-        },
+        &Request::new(vec![side], wl, rays, 42),
         &Control {
             threads: Some(threads),
             ..Default::default()

@@ -134,12 +134,7 @@ pub fn measure_spectrum<'py>(
         Some(v) if v.is_none() => leaf.inner.default_wavelengths_nm(),
         Some(v) => parse_wavelengths(v)?,
     };
-    let request = Request {
-        sides,
-        wavelengths_nm,
-        rays,
-        seed,
-    };
+    let request = Request::new(sides, wavelengths_nm, rays, seed);
     let core_leaf = &leaf.inner;
     let spectrum = run_detached(py, threads, |control| {
         instrument.measure(core_leaf, &request, control)
