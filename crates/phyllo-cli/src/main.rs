@@ -8,7 +8,10 @@ mod output;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use phyllo_core::spectrophotometer::rays_for_tolerance;
-use phyllo_core::{presets, Control, Error, Leaf, Request, Side, Source, Spectrophotometer};
+use phyllo_core::{
+    presets, Control, Error, Estimator, Leaf, Request, Side, Source, Spectrophotometer,
+};
+use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -61,6 +64,14 @@ enum SourceArg {
 }
 
 #[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+enum EstimatorArg {
+    /// One walk per ray and wavelength (spec 4.1).
+    Analog,
+    /// Spectral path reuse (spec 4.2).
+    White,
+}
+
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
 pub enum Format {
     Csv,
     Json,
@@ -86,10 +97,22 @@ struct SpectrumArgs {
     /// Rays per side and wavelength (integer >= 1). Overrides --tolerance.
     #[arg(long, value_name = "N", value_parser = parse_rays, allow_hyphen_values = true, conflicts_with = "tolerance")]
     rays: Option<u64>,
-    /// Wanted 95% half-width of every value: rays = ceil(1.96^2 / (4 T^2)) (spec 3.1);
-    /// 0.001 gives the paper's 960,400 rays.
+    /// Wanted 95% half-width of every value (adaptive precision): rays are shot in
+    /// batches until 1.96 standard errors of every reflectance, transmittance and
+    /// absorptance are below T, at most ceil(1.96^2 / (4 T^2)) rays per value (spec
+    /// 3.1; 960,400 for the default 0.001, the paper's 10^6).
     #[arg(long, value_name = "T", default_value = "0.001", value_parser = parse_tolerance, allow_hyphen_values = true)]
     tolerance: f64,
+    /// Estimator: analog (one walk per ray and wavelength, the paper's; the definition)
+    /// or white (spectral path reuse: one walk per ray for every wavelength; only for
+    /// models whose refractive indices do not vary with wavelength). Default: white
+    /// where it applies (abm97), else analog.
+    #[arg(long, value_enum)]
+    estimator: Option<EstimatorArg>,
+    /// Turn off Russian roulette in the white estimator (it changes no result beyond
+    /// noise; off, walks run until they leave the leaf).
+    #[arg(long)]
+    no_roulette: bool,
     /// Seed of the random streams: the same seed gives the same numbers on any number
     /// of threads.
     #[arg(long, value_name = "S", default_value = "0")]
@@ -273,15 +296,28 @@ fn spectrum(a: SpectrumArgs) -> Result<(), Failure> {
         SourceArg::Disk => Source::Disk,
         SourceArg::Collimated => Source::Collimated,
     };
-    let (rays, tolerance) = match a.rays {
-        Some(n) => (n, None),
-        None => (rays_for_tolerance(a.tolerance)?, Some(a.tolerance)),
+    let estimator = match a.estimator {
+        Some(EstimatorArg::Analog) => Estimator::Analog,
+        Some(EstimatorArg::White) => Estimator::White,
+        None if leaf.indices_constant() => Estimator::White,
+        None => Estimator::Analog,
     };
     let instrument = Spectrophotometer::new(source, a.incidence)?;
-    let request = Request::new(sides, wavelengths, rays, a.seed);
+    let mut request = Request::new(sides, wavelengths, 1, a.seed).with_estimator(estimator);
+    request.roulette = !a.no_roulette;
+    let request = match a.rays {
+        Some(n) => Request { rays: n, ..request },
+        None => request.with_tolerance(a.tolerance)?,
+    };
+    if estimator == Estimator::White {
+        // Refuse early (exit 2) where path reuse does not apply.
+        phyllo_core::spectrophotometer::white_geometry(&leaf, &request.wavelengths_nm)?;
+    }
+    let (rays, tolerance) = (request.rays, request.tolerance);
     output::check_writable(a.out.as_deref())?;
     output::check_writable(a.plot.as_deref())?;
     let total = rays * (request.sides.len() * request.wavelengths_nm.len()) as u64;
+    let started = Instant::now();
     let progress = Progress::new(total);
     let report = |n: u64| progress.inc(n);
     let control = Control {
@@ -291,6 +327,16 @@ fn spectrum(a: SpectrumArgs) -> Result<(), Failure> {
     };
     let spectrum = instrument.measure(&leaf, &request, &control)?;
     progress.finish();
+    if tolerance.is_some() && std::io::stderr().is_terminal() {
+        let used = spectrum.sides.iter().flat_map(|s| s.rays.iter().copied());
+        let (lo, hi) = used.fold((u64::MAX, 0), |(lo, hi), n| (lo.min(n), hi.max(n)));
+        eprintln!(
+            "phyllo: {lo} to {hi} rays per value ({} walks, {:.2} s, estimator {})",
+            spectrum.total_rays(),
+            started.elapsed().as_secs_f64(),
+            estimator.name()
+        );
+    }
     let meta = output::Meta {
         leaf: leaf.to_json(),
         instrument: serde_json::json!({
@@ -300,7 +346,8 @@ fn spectrum(a: SpectrumArgs) -> Result<(), Failure> {
             "rays": rays,
             "tolerance": tolerance,
             "seed": a.seed,
-            "estimator": "analog",
+            "estimator": estimator.name(),
+            "roulette": estimator == Estimator::White && request.roulette,
         }),
     };
     let json = output::spectrum_json(&meta, &spectrum);

@@ -29,6 +29,7 @@ pub fn spectrum_json(meta: &Meta, s: &Spectrum) -> Value {
                 "transmittance": r.transmittance,
                 "transmittance_se": r.transmittance_se,
                 "absorptance": r.absorptance,
+                "rays": r.rays,
             })
         })
         .collect();

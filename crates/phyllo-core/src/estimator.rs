@@ -332,21 +332,50 @@ pub fn white_block(
     rng: &mut WalkRng,
     a_padded: &[f64],
     roulette: bool,
-    mut source: impl FnMut(&mut WalkRng) -> Vec3,
+    source: impl FnMut(&mut WalkRng) -> Vec3,
 ) -> WhiteTally {
-    let a_min = a_padded.iter().copied().fold(f64::INFINITY, f64::min);
+    let a_min = if roulette {
+        a_padded.iter().copied().fold(f64::INFINITY, f64::min)
+    } else {
+        0.0
+    };
     let mut t = WhiteTally::new(a_padded.len());
     t.rays = rays;
+    t.events = white_walks(
+        stack,
+        side,
+        rays,
+        rng,
+        a_min,
+        source,
+        |exit, l, f| match exit {
+            Exit::Top => t.top.add(a_padded, l, f),
+            Exit::Bottom => t.bottom.add(a_padded, l, f),
+            Exit::Absorbed => t.killed += 1,
+        },
+    );
+    t
+}
+
+/// Walk `rays` path-reuse rays through the absorption-free `stack` and hand each
+/// ray's end, slant path `L` (cm) and roulette factor to `sink`; roulette uses the
+/// smallest coefficient `a_min` (1/cm; 0 turns it off). Returns the interface visits.
+pub fn white_walks(
+    stack: &Stack,
+    side: Side,
+    rays: u64,
+    rng: &mut WalkRng,
+    a_min: f64,
+    mut source: impl FnMut(&mut WalkRng) -> Vec3,
+    mut sink: impl FnMut(Exit, f64, f64),
+) -> u64 {
+    let mut events = 0u64;
     for _ in 0..rays {
         let d = source(rng);
-        let mut rec = PathRecorder::new(a_min, roulette);
+        let mut rec = PathRecorder::new(a_min, a_min > 0.0);
         let o = walk(stack, side, d, rng, &mut rec);
-        t.events += o.events as u64;
-        match o.exit {
-            Exit::Top => t.top.add(a_padded, rec.path_cm, rec.factor),
-            Exit::Bottom => t.bottom.add(a_padded, rec.path_cm, rec.factor),
-            Exit::Absorbed => t.killed += 1,
-        }
+        events += o.events as u64;
+        sink(o.exit, rec.path_cm, rec.factor);
     }
-    t
+    events
 }

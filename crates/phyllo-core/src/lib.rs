@@ -15,6 +15,7 @@ pub mod fastmath;
 pub mod fresnel;
 pub mod lobe;
 pub mod models;
+pub mod pathset;
 pub mod presets;
 pub mod rng;
 pub mod spectrophotometer;

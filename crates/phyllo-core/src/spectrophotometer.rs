@@ -168,7 +168,8 @@ impl Spectrophotometer {
         }
     }
 
-    /// Measure with the analog estimator (spec 4.1).
+    /// Measure with the analog estimator (spec 4.1): every (side, wavelength) is an
+    /// independent task of blocks of rays.
     pub fn measure_analog(
         &self,
         leaf: &Leaf,
@@ -182,45 +183,97 @@ impl Spectrophotometer {
             .iter()
             .map(|&w| leaf.stack(w))
             .collect::<Result<_>>()?;
-        let nblocks = request.rays.div_ceil(BLOCK_RAYS);
-        let mut items = Vec::new();
-        for (si, &side) in request.sides.iter().enumerate() {
-            for wi in 0..stacks.len() {
-                for b in 0..nblocks {
-                    items.push((si, side, wi, b));
-                }
-            }
-        }
-        let tallies: Vec<Tally> = control.install(|| {
-            items
-                .par_iter()
-                .map(|&(_, side, wi, b)| {
-                    control.check_cancel()?;
-                    let n = BLOCK_RAYS.min(request.rays - b * BLOCK_RAYS);
-                    let keys = [side as u64, request.wavelengths_nm[wi].to_bits(), b];
-                    let mut rng = stream(request.seed, &keys);
-                    let t = analog_block(&stacks[wi], side, n, &mut rng, |r| self.sample(side, r));
-                    control.report(n);
-                    Ok(t)
-                })
-                .collect::<Result<Vec<Tally>>>()
-        })?;
         let nw = stacks.len();
-        let per = nblocks as usize;
+        let tallies = run_tasks(
+            control,
+            request,
+            request.sides.len() * nw,
+            |_| Tally::default(),
+            |task, b, n| {
+                let side = request.sides[task / nw];
+                let wi = task % nw;
+                let keys = [side as u64, request.wavelengths_nm[wi].to_bits(), b];
+                let mut rng = stream(request.seed, &keys);
+                control.report(n);
+                analog_block(&stacks[wi], side, n, &mut rng, |r| self.sample(side, r))
+            },
+            |acc, t| *acc = acc.merge(*t),
+            |task, t, tol| {
+                let side = request.sides[task / nw];
+                [t.reflected(side), t.transmitted(side), t.absorbed]
+                    .iter()
+                    .all(|&m| Estimate::fraction(m, t.rays).se * Z95 < tol)
+            },
+        )?;
         let mut sides = Vec::new();
         for (si, &side) in request.sides.iter().enumerate() {
             let mut s = SideSpectrum::new(side, request.wavelengths_nm.clone());
-            for wi in 0..nw {
-                let start = (si * nw + wi) * per;
-                let t = tallies[start..start + per]
-                    .iter()
-                    .fold(Tally::default(), |a, b| a.merge(*b));
-                s.push(&t);
+            for t in &tallies[si * nw..(si + 1) * nw] {
+                s.push(t);
             }
             sides.push(s);
         }
         Ok(Spectrum { sides })
     }
+}
+
+/// The normal quantile of a two-sided 95% interval.
+pub const Z95: f64 = 1.96;
+
+/// Blocks in the first batch of an adaptive run (65,536 rays); later batches double
+/// the rays done so far, up to the cap.
+pub const FIRST_BATCH_BLOCKS: u64 = 4;
+
+/// Run `ntasks` independent tasks, each a sequence of blocks of rays, in parallel.
+///
+/// With a fixed ray count every task runs `request.rays` rays. With a tolerance
+/// (adaptive precision), the tasks run in batches of blocks (4 blocks, then doubling
+/// the blocks done so far, up to the cap `request.rays`); after each batch a task whose
+/// `done(task, sums, tolerance)` holds stops. The schedule depends only on the results
+/// of whole batches, merged in block order, so results are the same for any thread
+/// count.
+#[allow(clippy::too_many_arguments)]
+fn run_tasks<T: Send + Sync>(
+    control: &Control,
+    request: &Request,
+    ntasks: usize,
+    empty: impl Fn(usize) -> T + Sync,
+    block: impl Fn(usize, u64, u64) -> T + Sync,
+    merge: impl Fn(&mut T, &T),
+    done: impl Fn(usize, &T, f64) -> bool,
+) -> Result<Vec<T>> {
+    let cap_blocks = request.rays.div_ceil(BLOCK_RAYS);
+    let mut acc: Vec<T> = (0..ntasks).map(&empty).collect();
+    let mut active: Vec<usize> = (0..ntasks).collect();
+    let mut b0 = 0u64;
+    while b0 < cap_blocks && !active.is_empty() {
+        let b1 = match request.tolerance {
+            None => cap_blocks,
+            Some(_) => cap_blocks.min(FIRST_BATCH_BLOCKS.max(2 * b0)),
+        };
+        let items: Vec<(usize, u64)> = active
+            .iter()
+            .flat_map(|&t| (b0..b1).map(move |b| (t, b)))
+            .collect();
+        let results: Vec<T> = control.install(|| {
+            items
+                .par_iter()
+                .map(|&(t, b)| {
+                    control.check_cancel()?;
+                    let n = BLOCK_RAYS.min(request.rays - b * BLOCK_RAYS);
+                    Ok(block(t, b, n))
+                })
+                .collect::<Result<Vec<T>>>()
+        })?;
+        for (&(t, _), r) in items.iter().zip(&results) {
+            merge(&mut acc[t], r);
+        }
+        b0 = b1;
+        if let Some(tol) = request.tolerance {
+            active.retain(|&t| !done(t, &acc[t], tol));
+        }
+    }
+    Ok(acc)
 }
 
 /// The stacks of `leaf` at every wavelength, their common geometry and the absorption
@@ -255,6 +308,25 @@ pub fn white_geometry(leaf: &Leaf, wavelengths_nm: &[f64]) -> Result<(Stack, Vec
     Ok((first.with_absorption(|_, _| 0.0)?, a))
 }
 
+/// Reflectance and transmittance at wavelength `j` of a path-reuse tally.
+fn white_estimates(t: &WhiteTally, side: Side, j: usize) -> (Estimate, Estimate) {
+    (
+        t.reflected(side).estimate(j, t.rays),
+        t.transmitted(side).estimate(j, t.rays),
+    )
+}
+
+/// The absorptance `1 - R - T` from weighted estimates over `n` rays. A ray credits
+/// either R or T, never both, so the per-ray covariance is `-R T` and
+/// `se_A^2 = se_R^2 + se_T^2 - 2 R T / (n - 1)`.
+fn absorptance(r: Estimate, tr: Estimate, n: u64) -> Estimate {
+    let var = r.se * r.se + tr.se * tr.se - 2.0 * r.value * tr.value / ((n.max(2) - 1) as f64);
+    Estimate {
+        value: 1.0 - r.value - tr.value,
+        se: var.max(0.0).sqrt(),
+    }
+}
+
 /// Key of the path-reuse streams in place of a wavelength (they serve all of them).
 const WHITE_STREAM: u64 = 0x57_4849_5445; // "WHITE"
 
@@ -272,39 +344,36 @@ impl Spectrophotometer {
         request.validate()?;
         let (geometry, a) = white_geometry(leaf, &request.wavelengths_nm)?;
         let a_padded = crate::estimator::pad4(&a);
-        let nblocks = request.rays.div_ceil(BLOCK_RAYS);
-        let items: Vec<(Side, u64)> = request
-            .sides
-            .iter()
-            .flat_map(|&s| (0..nblocks).map(move |b| (s, b)))
-            .collect();
-        let tallies: Vec<WhiteTally> = control.install(|| {
-            items
-                .par_iter()
-                .map(|&(side, b)| {
-                    control.check_cancel()?;
-                    let n = BLOCK_RAYS.min(request.rays - b * BLOCK_RAYS);
-                    let mut rng = stream(request.seed, &[side as u64, WHITE_STREAM, b]);
-                    let t = white_block(&geometry, side, n, &mut rng, &a_padded, roulette, |r| {
-                        self.sample(side, r)
-                    });
-                    control.report(n * request.wavelengths_nm.len() as u64);
-                    Ok(t)
+        let nw = a.len() as u64;
+        let tallies = run_tasks(
+            control,
+            request,
+            request.sides.len(),
+            |_| WhiteTally::new(a_padded.len()),
+            |task, b, n| {
+                let side = request.sides[task];
+                let mut rng = stream(request.seed, &[side as u64, WHITE_STREAM, b]);
+                control.report(n * nw);
+                white_block(&geometry, side, n, &mut rng, &a_padded, roulette, |r| {
+                    self.sample(side, r)
                 })
-                .collect::<Result<Vec<_>>>()
-        })?;
-        let per = nblocks as usize;
+            },
+            |acc, t| acc.merge(t),
+            |task, t, tol| {
+                let side = request.sides[task];
+                (0..a.len()).all(|j| {
+                    let (r, tr) = white_estimates(t, side, j);
+                    let ab = absorptance(r, tr, t.rays);
+                    [r, tr, ab].iter().all(|e| e.se * Z95 < tol)
+                })
+            },
+        )?;
         let mut sides = Vec::new();
-        for (si, &side) in request.sides.iter().enumerate() {
-            let mut t = WhiteTally::new(a_padded.len());
-            for b in &tallies[si * per..(si + 1) * per] {
-                t.merge(b);
-            }
+        for (&side, t) in request.sides.iter().zip(&tallies) {
             let mut s = SideSpectrum::new(side, request.wavelengths_nm.clone());
             for j in 0..a.len() {
-                let r = t.reflected(side).estimate(j, t.rays);
-                let tr = t.transmitted(side).estimate(j, t.rays);
-                s.push_estimates(r, tr, t.rays);
+                let (r, tr) = white_estimates(t, side, j);
+                s.push_weighted(r, tr, t.rays);
             }
             s.walks = t.rays;
             s.events = t.events;
@@ -351,6 +420,10 @@ pub struct Request {
     pub estimator: Estimator,
     /// Russian roulette in the path-reuse estimator (ignored by the analog one).
     pub roulette: bool,
+    /// Adaptive precision: stop a value's rays once its 95% half-width `1.96 se` is
+    /// below this (for R, T and A alike); `rays` is then the cap. `None`: exactly
+    /// `rays` rays.
+    pub tolerance: Option<f64>,
 }
 
 impl Request {
@@ -363,7 +436,16 @@ impl Request {
             seed,
             estimator: Estimator::Analog,
             roulette: true,
+            tolerance: None,
         }
+    }
+
+    /// Adaptive precision to the 95% half-width `tolerance`, capped by the worst-case
+    /// bound of spec 3.1 (`rays_for_tolerance`).
+    pub fn with_tolerance(mut self, tolerance: f64) -> Result<Self> {
+        self.rays = rays_for_tolerance(tolerance)?;
+        self.tolerance = Some(tolerance);
+        Ok(self)
     }
 
     /// The same request with another estimator.
@@ -425,7 +507,7 @@ pub struct SideSpectrum {
 }
 
 impl SideSpectrum {
-    fn new(side: Side, wavelength_nm: Vec<f64>) -> Self {
+    pub(crate) fn new(side: Side, wavelength_nm: Vec<f64>) -> Self {
         SideSpectrum {
             side,
             wavelength_nm,
@@ -450,16 +532,9 @@ impl SideSpectrum {
         self.events += t.events;
     }
 
-    /// Push weighted estimates from `n` rays. The absorptance is `1 - R - T`; a ray
-    /// credits either R or T, never both, so the per-ray covariance is `-R T` and
-    /// `se_A^2 = se_R^2 + se_T^2 - 2 R T / (n - 1)`.
-    fn push_estimates(&mut self, r: Estimate, tr: Estimate, n: u64) {
-        let var = r.se * r.se + tr.se * tr.se - 2.0 * r.value * tr.value / ((n.max(2) - 1) as f64);
-        let a = Estimate {
-            value: 1.0 - r.value - tr.value,
-            se: var.max(0.0).sqrt(),
-        };
-        self.push_values(r, tr, a, n);
+    /// Push weighted estimates of R and T from `n` rays (the absorptance follows).
+    pub(crate) fn push_weighted(&mut self, r: Estimate, tr: Estimate, n: u64) {
+        self.push_values(r, tr, absorptance(r, tr, n), n);
     }
 
     fn push_values(&mut self, r: Estimate, tr: Estimate, a: Estimate, rays: u64) {

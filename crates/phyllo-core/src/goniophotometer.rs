@@ -1,0 +1,589 @@
+//! The virtual goniophotometer (spec 3.2, paper section 4.1, eqs. 12-13).
+//!
+//! A collector sphere around the specimen is divided into `theta x phi` patches: the
+//! polar angle in equal bands (half of them per hemisphere) and the azimuth in equal
+//! bins. Every ray that leaves the leaf lands in exactly one patch; a patch's BDF is
+//!
+//! ```text
+//! f = m / (N * Omega_p),   Omega_p = (sin^2 theta_2 - sin^2 theta_1) / 2 * delta_phi
+//! ```
+//!
+//! (eq. 12 with the exact projected solid angle of which eq. 13 is the small-patch
+//! form), `m` the rays in the patch and `N` the rays shot. Upper-hemisphere patches
+//! give the BRDF `f_r`, lower ones the BTDF `f_t`; the sum of `f * Omega_p` over a
+//! hemisphere is the directional-hemispherical reflectance (transmittance) of the
+//! spectrophotometer with the same source.
+//!
+//! # Collector frame
+//!
+//! The collector frame has the illuminated side up: it is the leaf's frame for the
+//! adaxial side, and the leaf's frame turned over about its x axis,
+//! `(x, y, z) -> (x, -y, -z)`, for the abaxial side. In it:
+//!
+//! - the polar angle `theta` of a reflected ray is measured from the normal on the
+//!   illuminated side, that of a transmitted ray from the normal on the other side;
+//! - the azimuth `phi = atan2(y, x)` increases counter-clockwise seen from above the
+//!   illuminated side, the same for both hemispheres (a transmission patch is the
+//!   mirror image through the leaf plane of the reflection patch with the same index);
+//! - the source sits at azimuth `azimuth_deg` (default 0): the light travels toward
+//!   `-x` for azimuth 0, so with the default the patches at `phi = 0` look back at
+//!   the source and those at `phi = 180` hold the specular direction (and the
+//!   straight-through direction of the BTDF): both lie in the plane of incidence.
+//!
+//! Azimuth bins are centred on multiples of `360 / phi` degrees (edges at
+//! `-delta_phi / 2, delta_phi / 2, ...`), so that the plane of incidence runs through
+//! the middle of the patches at azimuth 0 and 180 rather than along their edges.
+//!
+//! # Estimator and randomness
+//!
+//! Analog (spec 4.1): one walk per ray per wavelength with [`AnalogAbsorption`]. Rays
+//! run in blocks of [`BLOCK_RAYS`], each on its own stream keyed by (seed, side,
+//! wavelength bits, incidence bits, block index); patch counts are integers summed
+//! over blocks, so the result is bit-identical for any thread count, and memory is the
+//! patch arrays (per worker), independent of the ray count.
+
+use crate::control::Control;
+use crate::error::{check_range, Error, Result};
+use crate::estimator::Estimate;
+use crate::models::Leaf;
+use crate::rng::{stream, uniform, WalkRng};
+use crate::spectrophotometer::{Estimator, Request, Source, Spectrophotometer, BLOCK_RAYS};
+use crate::stack::Stack;
+use crate::vec3::Vec3;
+use crate::walk::{walk, AnalogAbsorption, Exit, Side};
+use rayon::prelude::*;
+use serde::Serialize;
+use std::f64::consts::{FRAC_PI_2, PI, TAU};
+
+/// Largest number of polar bands over the whole sphere.
+pub const MAX_THETA_PATCHES: usize = 1800;
+/// Largest number of azimuth bins.
+pub const MAX_PHI_PATCHES: usize = 3600;
+
+/// The division of the collector sphere into patches (spec 3.2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct Patches {
+    /// Polar bands over the whole sphere (even: half per hemisphere); 20 in the paper.
+    pub theta: usize,
+    /// Azimuth bins; 40 in the paper.
+    pub phi: usize,
+}
+
+impl Default for Patches {
+    /// The paper's 20 x 40 (9-degree bands and bins).
+    fn default() -> Self {
+        Patches { theta: 20, phi: 40 }
+    }
+}
+
+impl Patches {
+    /// What a valid division is, for messages.
+    pub const ALLOWED: &'static str =
+        "THETAxPHI, THETA an even integer from 2 to 1800 (polar bands over the whole sphere, half per hemisphere), PHI an integer from 1 to 3600 (azimuth bins)";
+
+    /// A division into `theta` polar bands over the whole sphere and `phi` azimuth
+    /// bins; `theta` must be even and at least 2, `phi` at least 1.
+    pub fn new(theta: usize, phi: usize) -> Result<Patches> {
+        if theta < 2 || theta % 2 != 0 || theta > MAX_THETA_PATCHES || phi < 1 || phi > MAX_PHI_PATCHES
+        {
+            return Err(Error::invalid(
+                "patches",
+                format!("{theta}x{phi}"),
+                Self::ALLOWED,
+            ));
+        }
+        Ok(Patches { theta, phi })
+    }
+
+    /// Parse `"20x40"` (THETAxPHI).
+    pub fn parse(text: &str) -> Result<Patches> {
+        let bad = || Error::invalid("patches", format!("{text:?}"), Self::ALLOWED);
+        let (a, b) = text.trim().split_once(['x', 'X']).ok_or_else(bad)?;
+        let a: usize = a.trim().parse().map_err(|_| bad())?;
+        let b: usize = b.trim().parse().map_err(|_| bad())?;
+        Patches::new(a, b)
+    }
+
+    /// Polar bands per hemisphere (`theta / 2`).
+    pub fn per_hemisphere(&self) -> usize {
+        self.theta / 2
+    }
+
+    /// Patches per hemisphere.
+    pub fn len(&self) -> usize {
+        self.per_hemisphere() * self.phi
+    }
+
+    /// Never true (validated on construction).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Polar band width, degrees (9 for the paper's 20 bands).
+    pub fn dtheta_deg(&self) -> f64 {
+        180.0 / self.theta as f64
+    }
+
+    /// Azimuth bin width, degrees (9 for the paper's 40 bins).
+    pub fn dphi_deg(&self) -> f64 {
+        360.0 / self.phi as f64
+    }
+
+    /// Polar edges of a hemisphere's bands, degrees from its normal: `0, 9, ..., 90`.
+    pub fn theta_edges_deg(&self) -> Vec<f64> {
+        let n = self.per_hemisphere();
+        (0..=n).map(|i| 90.0 * i as f64 / n as f64).collect()
+    }
+
+    /// Azimuth edges, degrees: `-dphi/2, dphi/2, ..., 360 - dphi/2` (bins centred on
+    /// multiples of `dphi`).
+    pub fn phi_edges_deg(&self) -> Vec<f64> {
+        let d = self.dphi_deg();
+        (0..=self.phi).map(|j| (j as f64 - 0.5) * d).collect()
+    }
+
+    /// Projected solid angle of any patch in polar band `i`, sr (eq. 13 integrated):
+    /// `(sin^2 theta_2 - sin^2 theta_1) / 2 * delta_phi`. The bands of a hemisphere
+    /// sum to `pi`.
+    pub fn projected_solid_angle_sr(&self, i: usize) -> f64 {
+        let n = self.per_hemisphere() as f64;
+        let t1 = FRAC_PI_2 * i as f64 / n;
+        let t2 = FRAC_PI_2 * (i + 1) as f64 / n;
+        // sin^2 t2 - sin^2 t1 = sin(t2 - t1) sin(t2 + t1): no cancellation near 0.
+        0.5 * (t2 - t1).sin() * (t2 + t1).sin() * (TAU / self.phi as f64)
+    }
+
+    /// The patch (row-major index `i * phi + j` within its hemisphere) of a direction
+    /// with cosine `mu` to the hemisphere's normal and collector-frame components
+    /// `(x, y)` in the leaf plane.
+    #[inline]
+    pub fn index(&self, mu: f64, x: f64, y: f64) -> usize {
+        let n = self.per_hemisphere();
+        let theta = mu.clamp(0.0, 1.0).acos();
+        let i = ((theta * (n as f64 / FRAC_PI_2)) as usize).min(n - 1);
+        // Azimuth bins are centred on multiples of dphi: shift by half a bin.
+        let bins = self.phi as f64;
+        let u = y.atan2(x) * (bins / TAU) + 0.5; // in (-bins/2 + 0.5, bins/2 + 0.5]
+        let j = (u.floor() as i64).rem_euclid(self.phi as i64) as usize;
+        i * self.phi + j
+    }
+
+    /// The azimuth bin that contains `phi_deg`.
+    pub fn phi_bin(&self, phi_deg: f64) -> usize {
+        let u = phi_deg / self.dphi_deg() + 0.5;
+        (u.floor() as i64).rem_euclid(self.phi as i64) as usize
+    }
+}
+
+/// The goniophotometer: a source (collimated beam or the paper's disk emitter), the
+/// angles of incidence it is set to, its azimuth, and the collector's patches.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Goniophotometer {
+    /// Collimated beam (default) or disk emitter (spec 3.1 geometry).
+    pub source: Source,
+    /// Nominal angles of incidence from the normal, degrees, each in `[0, 90)`; each
+    /// is measured separately.
+    pub incidence_deg: Vec<f64>,
+    /// Azimuth of the source in the collector frame, degrees (0 = at `+x`).
+    pub azimuth_deg: f64,
+    /// The collector's division.
+    pub patches: Patches,
+    #[serde(skip)]
+    emitters: Vec<Spectrophotometer>,
+    #[serde(skip)]
+    rotation: (f64, f64),
+}
+
+/// One measurement: BRDF and BTDF per patch for one side, wavelength and incidence.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Bdf {
+    /// The side facing the light.
+    pub side: Side,
+    /// Wavelength, nm.
+    pub wavelength_nm: f64,
+    /// Nominal angle of incidence, degrees.
+    pub incidence_deg: f64,
+    /// The collector's division.
+    pub patches: Patches,
+    /// BRDF, 1/sr, row-major `[i * phi + j]`: polar band `i` of the upper (reflection)
+    /// hemisphere, azimuth bin `j`.
+    pub brdf: Vec<f64>,
+    /// Standard errors of `brdf`.
+    pub brdf_se: Vec<f64>,
+    /// BTDF, 1/sr, same layout for the lower (transmission) hemisphere.
+    pub btdf: Vec<f64>,
+    /// Standard errors of `btdf`.
+    pub btdf_se: Vec<f64>,
+    /// Directional-hemispherical reflectance (all reflected rays over `rays`).
+    pub reflectance: Estimate,
+    /// Directional-hemispherical transmittance.
+    pub transmittance: Estimate,
+    /// Absorptance.
+    pub absorptance: Estimate,
+    /// Rays shot.
+    pub rays: u64,
+    /// Interface visits of those rays.
+    pub events: u64,
+}
+
+impl Bdf {
+    /// BRDF of patch `(i, j)`, 1/sr.
+    pub fn brdf_at(&self, i: usize, j: usize) -> f64 {
+        self.brdf[i * self.patches.phi + j]
+    }
+
+    /// BTDF of patch `(i, j)`, 1/sr.
+    pub fn btdf_at(&self, i: usize, j: usize) -> f64 {
+        self.btdf[i * self.patches.phi + j]
+    }
+
+    /// `sum f * Omega_p` over a hemisphere's patches: the reflectance (`brdf`) or
+    /// transmittance (`btdf`) the patches add up to.
+    pub fn integrate(&self, f: &[f64]) -> f64 {
+        let phi = self.patches.phi;
+        f.chunks(phi)
+            .enumerate()
+            .map(|(i, row)| row.iter().sum::<f64>() * self.patches.projected_solid_angle_sr(i))
+            .sum()
+    }
+}
+
+/// Integer counts of one (side, wavelength, incidence) over some blocks.
+#[derive(Debug, Clone, PartialEq)]
+struct Counts {
+    rays: u64,
+    events: u64,
+    absorbed: u64,
+    reflected: Vec<u64>,
+    transmitted: Vec<u64>,
+}
+
+impl Counts {
+    fn new(n: usize) -> Self {
+        Counts {
+            rays: 0,
+            events: 0,
+            absorbed: 0,
+            reflected: vec![0; n],
+            transmitted: vec![0; n],
+        }
+    }
+
+    fn merge(&mut self, o: &Counts) {
+        self.rays += o.rays;
+        self.events += o.events;
+        self.absorbed += o.absorbed;
+        for (a, b) in self.reflected.iter_mut().zip(&o.reflected) {
+            *a += b;
+        }
+        for (a, b) in self.transmitted.iter_mut().zip(&o.transmitted) {
+            *a += b;
+        }
+    }
+}
+
+/// Partial sums of a worker: one optional [`Counts`] per (side, wavelength, incidence).
+type Partial = Vec<Option<Counts>>;
+
+fn merge_partials(mut a: Partial, b: Partial) -> Partial {
+    for (x, y) in a.iter_mut().zip(b) {
+        match (x.as_mut(), y) {
+            (Some(x), Some(y)) => x.merge(&y),
+            (None, Some(y)) => *x = Some(y),
+            _ => {}
+        }
+    }
+    a
+}
+
+/// Turn the leaf over about its x axis (an involution): the abaxial side's collector
+/// frame from the leaf frame and back.
+#[inline(always)]
+fn turn_over(d: Vec3) -> Vec3 {
+    Vec3::new(d.x, -d.y, -d.z)
+}
+
+impl Goniophotometer {
+    /// An instrument with `source` at each of `incidence_deg` (each in `[0, 90)`) and
+    /// azimuth `azimuth_deg` (any finite number), collecting into `patches`.
+    pub fn new(
+        source: Source,
+        incidence_deg: Vec<f64>,
+        azimuth_deg: f64,
+        patches: Patches,
+    ) -> Result<Self> {
+        if incidence_deg.is_empty() {
+            return Err(Error::invalid(
+                "incidence_deg",
+                "(none)",
+                "at least one angle in [0, 90) degrees",
+            ));
+        }
+        let emitters = incidence_deg
+            .iter()
+            .map(|&a| Spectrophotometer::new(source, a))
+            .collect::<Result<Vec<_>>>()?;
+        check_range(
+            "azimuth_deg",
+            azimuth_deg,
+            f64::NEG_INFINITY,
+            false,
+            f64::INFINITY,
+            false,
+        )?;
+        Patches::new(patches.theta, patches.phi)?;
+        let a = azimuth_deg.to_radians();
+        Ok(Goniophotometer {
+            source,
+            incidence_deg,
+            azimuth_deg,
+            patches,
+            emitters,
+            rotation: a.sin_cos(),
+        })
+    }
+
+    /// The paper's Figure 7 instrument: collimated, 15, 30 and 45 degrees, 20 x 40.
+    pub fn figure_7() -> Self {
+        Goniophotometer::new(
+            Source::Collimated,
+            vec![15.0, 30.0, 45.0],
+            0.0,
+            Patches::default(),
+        )
+        .expect("valid settings")
+    }
+
+    /// One incident direction in the collector frame for incidence number `k`: the
+    /// emitter's direction (at azimuth 0) rotated by the source's azimuth.
+    #[inline]
+    fn incident(&self, k: usize, rng: &mut WalkRng) -> Vec3 {
+        let d = match self.source {
+            Source::Collimated => self.emitters[k].nominal_direction(),
+            Source::Disk => self.emitters[k].sample(Side::Adaxial, rng),
+        };
+        let (s, c) = self.rotation;
+        Vec3::new(c * d.x - s * d.y, s * d.x + c * d.y, d.z)
+    }
+
+    /// One incident direction into the leaf (leaf frame) on `side`, incidence `k`.
+    #[inline]
+    pub fn sample(&self, side: Side, k: usize, rng: &mut WalkRng) -> Vec3 {
+        let d = self.incident(k, rng);
+        match side {
+            Side::Adaxial => d,
+            Side::Abaxial => turn_over(d),
+        }
+    }
+
+    /// Shoot one block of `rays` rays and count them into `c`.
+    fn block(&self, stack: &Stack, side: Side, k: usize, rays: u64, rng: &mut WalkRng, c: &mut Counts) {
+        let mut absorption = AnalogAbsorption;
+        let p = &self.patches;
+        c.rays += rays;
+        for _ in 0..rays {
+            let d0 = self.sample(side, k, rng);
+            let o = walk(stack, side, d0, rng, &mut absorption);
+            c.events += o.events as u64;
+            if o.exit == Exit::Absorbed {
+                c.absorbed += 1;
+                continue;
+            }
+            let d = match side {
+                Side::Adaxial => o.direction,
+                Side::Abaxial => turn_over(o.direction),
+            };
+            // Collector frame: reflected rays go up (+z), transmitted ones down.
+            let idx = p.index(d.z.abs(), d.x, d.y);
+            if d.z > 0.0 {
+                c.reflected[idx] += 1;
+            } else {
+                c.transmitted[idx] += 1;
+            }
+        }
+    }
+
+    /// Measure BRDF and BTDF of `leaf` for every side and wavelength of `request` (its
+    /// rays and seed; the estimator must be analog) and every incidence of the
+    /// instrument, in parallel over blocks of rays. The results come side by side,
+    /// then wavelength by wavelength, then incidence by incidence.
+    pub fn measure(&self, leaf: &Leaf, request: &Request, control: &Control) -> Result<Vec<Bdf>> {
+        request.validate()?;
+        if request.estimator != Estimator::Analog {
+            return Err(Error::invalid(
+                "estimator",
+                request.estimator.name(),
+                "analog (the goniophotometer counts analog rays into patches)",
+            ));
+        }
+        let stacks: Vec<Stack> = request
+            .wavelengths_nm
+            .iter()
+            .map(|&w| leaf.stack(w))
+            .collect::<Result<_>>()?;
+        let (ns, nw, ni) = (
+            request.sides.len(),
+            stacks.len(),
+            self.incidence_deg.len(),
+        );
+        let combos = ns * nw * ni;
+        let nblocks = request.rays.div_ceil(BLOCK_RAYS);
+        let npatch = self.patches.len();
+        let items: Vec<(usize, u64)> = (0..combos)
+            .flat_map(|c| (0..nblocks).map(move |b| (c, b)))
+            .collect();
+        let partial: Partial = control.install(|| {
+            items
+                .par_iter()
+                .try_fold(
+                    || vec![None; combos],
+                    |mut acc: Partial, &(combo, b)| {
+                        control.check_cancel()?;
+                        let (si, rest) = (combo / (nw * ni), combo % (nw * ni));
+                        let (wi, k) = (rest / ni, rest % ni);
+                        let side = request.sides[si];
+                        let n = BLOCK_RAYS.min(request.rays - b * BLOCK_RAYS);
+                        let keys = [
+                            side as u64,
+                            request.wavelengths_nm[wi].to_bits(),
+                            self.incidence_deg[k].to_bits(),
+                            b,
+                        ];
+                        let mut rng = stream(request.seed, &keys);
+                        let c = acc[combo].get_or_insert_with(|| Counts::new(npatch));
+                        self.block(&stacks[wi], side, k, n, &mut rng, c);
+                        control.report(n);
+                        Ok(acc)
+                    },
+                )
+                .try_reduce(|| vec![None; combos], |a, b| Ok(merge_partials(a, b)))
+        })?;
+        let mut out = Vec::with_capacity(combos);
+        for (combo, counts) in partial.into_iter().enumerate() {
+            let counts = counts.expect("every combination has at least one block");
+            let (si, rest) = (combo / (nw * ni), combo % (nw * ni));
+            let (wi, k) = (rest / ni, rest % ni);
+            out.push(self.finish(
+                request.sides[si],
+                request.wavelengths_nm[wi],
+                self.incidence_deg[k],
+                &counts,
+            ));
+        }
+        Ok(out)
+    }
+
+    fn finish(&self, side: Side, wavelength_nm: f64, incidence_deg: f64, c: &Counts) -> Bdf {
+        let p = &self.patches;
+        let bdf = |m: &[u64]| -> (Vec<f64>, Vec<f64>) {
+            let mut f = Vec::with_capacity(m.len());
+            let mut se = Vec::with_capacity(m.len());
+            for (idx, &count) in m.iter().enumerate() {
+                let omega = p.projected_solid_angle_sr(idx / p.phi);
+                let e = Estimate::fraction(count, c.rays);
+                f.push(e.value / omega);
+                se.push(e.se / omega);
+            }
+            (f, se)
+        };
+        let (brdf, brdf_se) = bdf(&c.reflected);
+        let (btdf, btdf_se) = bdf(&c.transmitted);
+        let r: u64 = c.reflected.iter().sum();
+        let t: u64 = c.transmitted.iter().sum();
+        Bdf {
+            side,
+            wavelength_nm,
+            incidence_deg,
+            patches: *p,
+            brdf,
+            brdf_se,
+            btdf,
+            btdf_se,
+            reflectance: Estimate::fraction(r, c.rays),
+            transmittance: Estimate::fraction(t, c.rays),
+            absorptance: Estimate::fraction(c.absorbed, c.rays),
+            rays: c.rays,
+            events: c.events,
+        }
+    }
+}
+
+/// The Lambertian BDF of a hemisphere that carries the fraction `total`: `total / pi`.
+pub fn lambertian(total: f64) -> f64 {
+    total / PI
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn projected_solid_angles_of_a_hemisphere_sum_to_pi() {
+        for (t, f) in [(20, 40), (2, 1), (180, 7)] {
+            let p = Patches::new(t, f).unwrap();
+            let s: f64 = (0..p.per_hemisphere())
+                .map(|i| p.projected_solid_angle_sr(i) * p.phi as f64)
+                .sum();
+            assert!((s - PI).abs() < 1e-12, "{t}x{f}: {s}");
+        }
+        // The first band of the paper's division: sin^2(9 deg) / 2 * 9 deg.
+        let p = Patches::default();
+        let expect = 9f64.to_radians().sin().powi(2) / 2.0 * 9f64.to_radians();
+        assert!((p.projected_solid_angle_sr(0) - expect).abs() < 1e-15);
+    }
+
+    #[test]
+    fn patches_parse_and_refuse_bad_divisions() {
+        assert_eq!(Patches::parse("20x40").unwrap(), Patches::default());
+        assert_eq!(Patches::parse(" 4X8 ").unwrap(), Patches { theta: 4, phi: 8 });
+        for bad in ["0x40", "21x40", "20x0", "20x", "x40", "20", "20x40x2", "-2x4", "1802x4"] {
+            let e = Patches::parse(bad).unwrap_err().to_string();
+            assert!(e.contains("patches") && e.contains("THETAxPHI"), "{bad}: {e}");
+        }
+    }
+
+    #[test]
+    fn directions_fall_in_the_patch_whose_edges_contain_them() {
+        let p = Patches::default();
+        let th = p.theta_edges_deg();
+        let ph = p.phi_edges_deg();
+        assert_eq!(th.len(), 11);
+        assert_eq!((th[0], th[10]), (0.0, 90.0));
+        assert_eq!((ph[0], ph[40]), (-4.5, 355.5));
+        for (theta, phi) in [(0.5, 0.0), (30.0, 180.0), (89.9, 359.0), (44.0, -3.0), (10.0, 4.0)] {
+            let (t, f) = (f64::to_radians(theta), f64::to_radians(phi));
+            let idx = p.index(t.cos(), t.sin() * f.cos(), t.sin() * f.sin());
+            let (i, j) = (idx / p.phi, idx % p.phi);
+            assert!(th[i] <= theta && theta < th[i + 1], "{theta}: band {i}");
+            let phi_in = (phi - ph[j]).rem_euclid(360.0);
+            assert!(phi_in < p.dphi_deg(), "{phi}: bin {j}");
+            assert_eq!(j, p.phi_bin(phi));
+        }
+        assert_eq!(p.phi_bin(180.0), 20);
+        assert_eq!(p.phi_bin(0.0), 0);
+    }
+
+    #[test]
+    fn incidence_and_azimuth_are_checked() {
+        let p = Patches::default();
+        assert!(Goniophotometer::new(Source::Collimated, vec![90.0], 0.0, p).is_err());
+        assert!(Goniophotometer::new(Source::Collimated, vec![], 0.0, p).is_err());
+        assert!(Goniophotometer::new(Source::Collimated, vec![10.0], f64::NAN, p).is_err());
+        let e = Goniophotometer::new(Source::Collimated, vec![15.0, 95.0], 0.0, p)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("incidence_deg") && e.contains("95"), "{e}");
+    }
+
+    #[test]
+    fn the_source_comes_from_its_azimuth_and_the_abaxial_side_is_turned_over() {
+        let g = Goniophotometer::new(Source::Collimated, vec![30.0], 90.0, Patches::default())
+            .unwrap();
+        let mut rng = stream(1, &[]);
+        let d = g.sample(Side::Adaxial, 0, &mut rng);
+        // Light from +y travels toward -y and down.
+        assert!(d.x.abs() < 1e-12 && (d.y + 0.5).abs() < 1e-12 && d.z < 0.0, "{d:?}");
+        let d = g.sample(Side::Abaxial, 0, &mut rng);
+        assert!((d.y - 0.5).abs() < 1e-12 && d.z > 0.0, "{d:?}");
+    }
+}

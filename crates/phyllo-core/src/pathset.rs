@@ -1,0 +1,345 @@
+//! A reusable set of walks: shoot once, then evaluate reflectance and transmittance for
+//! any wavelengths and any pigment contents without new walks (spec 4.2).
+//!
+//! With refractive indices constant over wavelength, a walk's geometry does not depend
+//! on the wavelength nor on the pigments, and a ray that leaves the leaf after a slant
+//! path `L` through the absorbing medium contributes `exp(-a(lambda) L)`. The path set
+//! keeps, for each exit (top, bottom), a histogram of `L` (no per-ray storage): per bin
+//! the count and the first two moments of `L`, and evaluates each bin with its cumulant
+//! expansion `sum_bin exp(-a L) ~ n exp(-a m + a^2 v / 2)` (mean `m`, variance `v`).
+//!
+//! Bins are in units of the medium's thickness `t` (`u = L / t`, `u >= 1` per
+//! crossing): 1,000 linear bins of width 0.02 for `u < 20`, then logarithmic bins of
+//! ratio 1.02 up to `u = 10^4` and one overflow bin. Memory: 2 exits x 1,316 bins x 3
+//! numbers = 63 KB per side whatever the number of rays. The binning error of a bin is
+//! small where the weights matter: below 2e-5 of the value (and 2e-4 of its
+//! second moment) for optical depths `a t <= 10` (chlorophyll up to about 130 ug/cm^2 in `abm97`), far below the
+//! Monte Carlo error; walks are run without roulette so that any content can be
+//! evaluated.
+
+use crate::control::Control;
+use crate::error::{Error, Result};
+use crate::estimator::{white_walks, Estimate};
+use crate::models::Leaf;
+use crate::rng::stream;
+use crate::spectrophotometer::{
+    white_geometry, Request, SideSpectrum, Spectrophotometer, Spectrum, BLOCK_RAYS,
+};
+use crate::stack::{Layer, Stack};
+use crate::walk::{Exit, Side};
+use rayon::prelude::*;
+
+const LINEAR_BINS: usize = 1000;
+const LINEAR_WIDTH: f64 = 0.02;
+const LOG_RATIO: f64 = 1.02;
+const U_MAX: f64 = 1e4;
+
+fn log_bins() -> usize {
+    ((U_MAX / (LINEAR_BINS as f64 * LINEAR_WIDTH)).ln() / LOG_RATIO.ln()).ceil() as usize
+}
+
+/// Number of bins of each histogram (the last is the overflow bin).
+pub fn bins() -> usize {
+    LINEAR_BINS + log_bins() + 1
+}
+
+#[inline]
+fn bin_of(u: f64) -> usize {
+    if u < LINEAR_BINS as f64 * LINEAR_WIDTH {
+        (u / LINEAR_WIDTH) as usize
+    } else {
+        let k = ((u / (LINEAR_BINS as f64 * LINEAR_WIDTH)).ln() / LOG_RATIO.ln()) as usize;
+        LINEAR_BINS + k.min(log_bins())
+    }
+}
+
+/// A histogram of slant paths `u = L / t` of rays that left through one face.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PathHistogram {
+    /// Rays that never crossed the absorbing medium (`L = 0`): weight 1 always.
+    pub clear: u64,
+    /// Rays per bin.
+    pub count: Vec<u64>,
+    /// `sum u` per bin.
+    pub sum_u: Vec<f64>,
+    /// `sum u^2` per bin.
+    pub sum_u2: Vec<f64>,
+}
+
+impl PathHistogram {
+    fn new() -> Self {
+        let n = bins();
+        PathHistogram {
+            clear: 0,
+            count: vec![0; n],
+            sum_u: vec![0.0; n],
+            sum_u2: vec![0.0; n],
+        }
+    }
+
+    fn add(&mut self, u: f64) {
+        if u == 0.0 {
+            self.clear += 1;
+            return;
+        }
+        let b = bin_of(u);
+        self.count[b] += 1;
+        self.sum_u[b] += u;
+        self.sum_u2[b] += u * u;
+    }
+
+    fn merge(&mut self, o: &PathHistogram) {
+        self.clear += o.clear;
+        for b in 0..self.count.len() {
+            self.count[b] += o.count[b];
+            self.sum_u[b] += o.sum_u[b];
+            self.sum_u2[b] += o.sum_u2[b];
+        }
+    }
+
+    /// `(sum w, sum w^2)` over the rays for an optical depth per unit `u` of `tau`
+    /// (`tau = a t`), by the cumulant expansion of each bin.
+    pub fn moments(&self, tau: f64) -> (f64, f64) {
+        let (mut s, mut s2) = (self.clear as f64, self.clear as f64);
+        if tau == 0.0 {
+            let n: u64 = self.count.iter().sum();
+            return (s + n as f64, s2 + n as f64);
+        }
+        for b in 0..self.count.len() {
+            let n = self.count[b];
+            if n == 0 {
+                continue;
+            }
+            let nf = n as f64;
+            let m = self.sum_u[b] / nf;
+            let v = (self.sum_u2[b] / nf - m * m).max(0.0);
+            s += nf * (-tau * m + 0.5 * tau * tau * v).exp();
+            s2 += nf * (-2.0 * tau * m + 2.0 * tau * tau * v).exp();
+        }
+        (s, s2)
+    }
+}
+
+/// The walks of one side.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SidePaths {
+    /// The side facing the light.
+    pub side: Side,
+    /// Rays walked.
+    pub rays: u64,
+    /// Interface visits.
+    pub events: u64,
+    /// Rays that left going up out of interface 1.
+    pub top: PathHistogram,
+    /// Rays that left going down out of interface K.
+    pub bottom: PathHistogram,
+}
+
+/// A reusable path set (see the module documentation).
+#[derive(Debug, Clone)]
+pub struct PathSet {
+    /// The leaf that was walked.
+    pub leaf: Leaf,
+    /// The instrument.
+    pub instrument: Spectrophotometer,
+    /// Seed of the walks.
+    pub seed: u64,
+    geometry: Stack,
+    thickness_cm: f64,
+    /// One entry per side walked.
+    pub sides: Vec<SidePaths>,
+}
+
+fn medium_thickness_cm(stack: &Stack) -> f64 {
+    stack
+        .layers()
+        .iter()
+        .find_map(|l| match l {
+            Layer::Absorbing(a) => Some(a.thickness_cm),
+            Layer::Clear => None,
+        })
+        .unwrap_or(1.0)
+}
+
+/// Key of the path-set streams.
+const PATHS_STREAM: u64 = 0x50_4154_4853; // "PATHS"
+
+impl PathSet {
+    /// Walk `request.rays` rays per side of `request.sides` into `leaf` (its model's
+    /// indices must be constant over wavelength; `request.wavelengths_nm` only has to
+    /// be valid for the model).
+    pub fn walk(
+        leaf: &Leaf,
+        instrument: &Spectrophotometer,
+        request: &Request,
+        control: &Control,
+    ) -> Result<PathSet> {
+        request.validate()?;
+        let (geometry, _) = white_geometry(leaf, &request.wavelengths_nm)?;
+        let t = medium_thickness_cm(&geometry);
+        let nblocks = request.rays.div_ceil(BLOCK_RAYS);
+        let items: Vec<(Side, u64)> = request
+            .sides
+            .iter()
+            .flat_map(|&s| (0..nblocks).map(move |b| (s, b)))
+            .collect();
+        let blocks: Vec<SidePaths> = control.install(|| {
+            items
+                .par_iter()
+                .map(|&(side, b)| {
+                    control.check_cancel()?;
+                    let n = BLOCK_RAYS.min(request.rays - b * BLOCK_RAYS);
+                    let mut rng = stream(request.seed, &[side as u64, PATHS_STREAM, b]);
+                    let mut sp = SidePaths {
+                        side,
+                        rays: n,
+                        events: 0,
+                        top: PathHistogram::new(),
+                        bottom: PathHistogram::new(),
+                    };
+                    sp.events = white_walks(
+                        &geometry,
+                        side,
+                        n,
+                        &mut rng,
+                        0.0,
+                        |r| instrument.sample(side, r),
+                        |exit, l, _| match exit {
+                            Exit::Top => sp.top.add(l / t),
+                            Exit::Bottom => sp.bottom.add(l / t),
+                            Exit::Absorbed => unreachable!("no absorption without roulette"),
+                        },
+                    );
+                    control.report(n);
+                    Ok(sp)
+                })
+                .collect::<Result<Vec<_>>>()
+        })?;
+        let per = nblocks as usize;
+        let sides = request
+            .sides
+            .iter()
+            .enumerate()
+            .map(|(si, &side)| {
+                let mut acc = SidePaths {
+                    side,
+                    rays: 0,
+                    events: 0,
+                    top: PathHistogram::new(),
+                    bottom: PathHistogram::new(),
+                };
+                for b in &blocks[si * per..(si + 1) * per] {
+                    acc.rays += b.rays;
+                    acc.events += b.events;
+                    acc.top.merge(&b.top);
+                    acc.bottom.merge(&b.bottom);
+                }
+                acc
+            })
+            .collect();
+        Ok(PathSet {
+            leaf: leaf.clone(),
+            instrument: *instrument,
+            seed: request.seed,
+            geometry,
+            thickness_cm: t,
+            sides,
+        })
+    }
+
+    /// Reflectance and transmittance of `leaf` (the walked leaf, or one that differs
+    /// from it only in its absorption, e.g. its pigment contents) at `wavelengths_nm`,
+    /// from the stored walks.
+    pub fn spectrum(&self, leaf: &Leaf, wavelengths_nm: &[f64]) -> Result<Spectrum> {
+        if wavelengths_nm.is_empty() {
+            return Err(Error::invalid(
+                "wavelengths",
+                "(none)",
+                "at least one wavelength",
+            ));
+        }
+        let (geometry, a) = white_geometry(leaf, wavelengths_nm)?;
+        if !geometry.same_geometry(&self.geometry) {
+            return Err(Error::invalid(
+                "leaf",
+                leaf.model(),
+                "a leaf that differs from the walked one only in its absorption \
+                 (pigment contents); walk again for other parameters",
+            ));
+        }
+        let sides = self
+            .sides
+            .iter()
+            .map(|sp| {
+                let mut s = SideSpectrum::new(sp.side, wavelengths_nm.to_vec());
+                let (refl, trans) = match sp.side {
+                    Side::Adaxial => (&sp.top, &sp.bottom),
+                    Side::Abaxial => (&sp.bottom, &sp.top),
+                };
+                for &aj in &a {
+                    let tau = aj * self.thickness_cm;
+                    let r = estimate(refl.moments(tau), sp.rays);
+                    let tr = estimate(trans.moments(tau), sp.rays);
+                    s.push_weighted(r, tr, sp.rays);
+                }
+                s.walks = sp.rays;
+                s.events = sp.events;
+                s
+            })
+            .collect();
+        Ok(Spectrum { sides })
+    }
+}
+
+fn estimate((s, s2): (f64, f64), n: u64) -> Estimate {
+    let nf = n as f64;
+    let mean = s / nf;
+    let var = ((s2 - s * mean) / ((n.max(2) - 1) as f64)).max(0.0);
+    Estimate {
+        value: mean,
+        se: (var / nf).sqrt(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bins_cover_the_range_in_order() {
+        assert_eq!(bin_of(0.001), 0);
+        assert_eq!(bin_of(19.999), LINEAR_BINS - 1);
+        assert_eq!(bin_of(20.0), LINEAR_BINS);
+        assert_eq!(bin_of(1e9), bins() - 1);
+        let mut last = 0;
+        for i in 1..100_000 {
+            let b = bin_of(i as f64 * 0.1);
+            assert!(b >= last);
+            last = b;
+        }
+    }
+
+    #[test]
+    fn cumulant_evaluation_matches_direct_sums() {
+        // Random-ish paths: the histogram's weights equal the direct sum of exp(-tau u).
+        let mut h = PathHistogram::new();
+        let mut us = vec![];
+        let mut x = 0.123f64;
+        for _ in 0..100_000 {
+            x = (x * 997.0 + 0.31).fract();
+            let u = 1.0 + 30.0 * x * x;
+            h.add(u);
+            us.push(u);
+        }
+        for tau in [0.0, 0.01, 0.5, 3.2, 10.0] {
+            let direct: f64 = us.iter().map(|u| (-tau * u).exp()).sum();
+            let direct2: f64 = us.iter().map(|u| (-2.0 * tau * u).exp()).sum();
+            let (s, s2) = h.moments(tau);
+            assert!(
+                (s - direct).abs() <= 2e-5 * direct + 1e-12,
+                "tau {tau}: {s} vs {direct}"
+            );
+            assert!((s2 - direct2).abs() <= 2e-4 * direct2 + 1e-12, "tau {tau}");
+        }
+    }
+}
