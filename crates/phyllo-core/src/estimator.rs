@@ -324,21 +324,18 @@ pub fn pad4(a: &[f64]) -> Vec<f64> {
 
 /// Shoot `rays` path-reuse rays into the absorption-free geometry `stack`, crediting
 /// each exiting ray with `exp(-a_j L)` for every coefficient `a_j` (1/cm, padded with
-/// [`pad4`]) of the one absorbing medium (spec 4.2).
+/// [`pad4`]) of the one absorbing medium (spec 4.2). Roulette plays on the largest
+/// weight, that of the smallest coefficient `a_min` (the minimum over the requested
+/// wavelengths, not over the padding); `a_min = 0` turns it off.
 pub fn white_block(
     stack: &Stack,
     side: Side,
     rays: u64,
     rng: &mut WalkRng,
     a_padded: &[f64],
-    roulette: bool,
+    a_min: f64,
     source: impl FnMut(&mut WalkRng) -> Vec3,
 ) -> WhiteTally {
-    let a_min = if roulette {
-        a_padded.iter().copied().fold(f64::INFINITY, f64::min)
-    } else {
-        0.0
-    };
     let mut t = WhiteTally::new(a_padded.len());
     t.rays = rays;
     t.events = white_walks(

@@ -46,7 +46,7 @@ use crate::control::Control;
 use crate::error::{check_range, Error, Result};
 use crate::estimator::Estimate;
 use crate::models::Leaf;
-use crate::rng::{stream, uniform, WalkRng};
+use crate::rng::{stream, WalkRng};
 use crate::spectrophotometer::{Estimator, Request, Source, Spectrophotometer, BLOCK_RAYS};
 use crate::stack::Stack;
 use crate::vec3::Vec3;
@@ -84,7 +84,11 @@ impl Patches {
     /// A division into `theta` polar bands over the whole sphere and `phi` azimuth
     /// bins; `theta` must be even and at least 2, `phi` at least 1.
     pub fn new(theta: usize, phi: usize) -> Result<Patches> {
-        if theta < 2 || theta % 2 != 0 || theta > MAX_THETA_PATCHES || phi < 1 || phi > MAX_PHI_PATCHES
+        if theta < 2
+            || theta % 2 != 0
+            || theta > MAX_THETA_PATCHES
+            || phi < 1
+            || phi > MAX_PHI_PATCHES
         {
             return Err(Error::invalid(
                 "patches",
@@ -377,7 +381,15 @@ impl Goniophotometer {
     }
 
     /// Shoot one block of `rays` rays and count them into `c`.
-    fn block(&self, stack: &Stack, side: Side, k: usize, rays: u64, rng: &mut WalkRng, c: &mut Counts) {
+    fn block(
+        &self,
+        stack: &Stack,
+        side: Side,
+        k: usize,
+        rays: u64,
+        rng: &mut WalkRng,
+        c: &mut Counts,
+    ) {
         let mut absorption = AnalogAbsorption;
         let p = &self.patches;
         c.rays += rays;
@@ -409,6 +421,31 @@ impl Goniophotometer {
     /// then wavelength by wavelength, then incidence by incidence.
     pub fn measure(&self, leaf: &Leaf, request: &Request, control: &Control) -> Result<Vec<Bdf>> {
         request.validate()?;
+        let stacks: Vec<Stack> = request
+            .wavelengths_nm
+            .iter()
+            .map(|&w| leaf.stack(w))
+            .collect::<Result<_>>()?;
+        self.measure_stacks(&stacks, request, control)
+    }
+
+    /// As [`measure`](Self::measure) for stacks built by hand: `stacks[w]` is the
+    /// stack at `request.wavelengths_nm[w]` (which only labels it and keys its
+    /// streams).
+    pub fn measure_stacks(
+        &self,
+        stacks: &[Stack],
+        request: &Request,
+        control: &Control,
+    ) -> Result<Vec<Bdf>> {
+        request.validate()?;
+        if stacks.len() != request.wavelengths_nm.len() {
+            return Err(Error::invalid(
+                "stacks",
+                stacks.len(),
+                "one stack per requested wavelength",
+            ));
+        }
         if request.estimator != Estimator::Analog {
             return Err(Error::invalid(
                 "estimator",
@@ -416,16 +453,7 @@ impl Goniophotometer {
                 "analog (the goniophotometer counts analog rays into patches)",
             ));
         }
-        let stacks: Vec<Stack> = request
-            .wavelengths_nm
-            .iter()
-            .map(|&w| leaf.stack(w))
-            .collect::<Result<_>>()?;
-        let (ns, nw, ni) = (
-            request.sides.len(),
-            stacks.len(),
-            self.incidence_deg.len(),
-        );
+        let (ns, nw, ni) = (request.sides.len(), stacks.len(), self.incidence_deg.len());
         let combos = ns * nw * ni;
         let nblocks = request.rays.div_ceil(BLOCK_RAYS);
         let npatch = self.patches.len();
@@ -535,10 +563,18 @@ mod tests {
     #[test]
     fn patches_parse_and_refuse_bad_divisions() {
         assert_eq!(Patches::parse("20x40").unwrap(), Patches::default());
-        assert_eq!(Patches::parse(" 4X8 ").unwrap(), Patches { theta: 4, phi: 8 });
-        for bad in ["0x40", "21x40", "20x0", "20x", "x40", "20", "20x40x2", "-2x4", "1802x4"] {
+        assert_eq!(
+            Patches::parse(" 4X8 ").unwrap(),
+            Patches { theta: 4, phi: 8 }
+        );
+        for bad in [
+            "0x40", "21x40", "20x0", "20x", "x40", "20", "20x40x2", "-2x4", "1802x4",
+        ] {
             let e = Patches::parse(bad).unwrap_err().to_string();
-            assert!(e.contains("patches") && e.contains("THETAxPHI"), "{bad}: {e}");
+            assert!(
+                e.contains("patches") && e.contains("THETAxPHI"),
+                "{bad}: {e}"
+            );
         }
     }
 
@@ -550,7 +586,13 @@ mod tests {
         assert_eq!(th.len(), 11);
         assert_eq!((th[0], th[10]), (0.0, 90.0));
         assert_eq!((ph[0], ph[40]), (-4.5, 355.5));
-        for (theta, phi) in [(0.5, 0.0), (30.0, 180.0), (89.9, 359.0), (44.0, -3.0), (10.0, 4.0)] {
+        for (theta, phi) in [
+            (0.5, 0.0),
+            (30.0, 180.0),
+            (89.9, 359.0),
+            (44.0, -3.0),
+            (10.0, 4.0),
+        ] {
             let (t, f) = (f64::to_radians(theta), f64::to_radians(phi));
             let idx = p.index(t.cos(), t.sin() * f.cos(), t.sin() * f.sin());
             let (i, j) = (idx / p.phi, idx % p.phi);
@@ -577,12 +619,15 @@ mod tests {
 
     #[test]
     fn the_source_comes_from_its_azimuth_and_the_abaxial_side_is_turned_over() {
-        let g = Goniophotometer::new(Source::Collimated, vec![30.0], 90.0, Patches::default())
-            .unwrap();
+        let g =
+            Goniophotometer::new(Source::Collimated, vec![30.0], 90.0, Patches::default()).unwrap();
         let mut rng = stream(1, &[]);
         let d = g.sample(Side::Adaxial, 0, &mut rng);
         // Light from +y travels toward -y and down.
-        assert!(d.x.abs() < 1e-12 && (d.y + 0.5).abs() < 1e-12 && d.z < 0.0, "{d:?}");
+        assert!(
+            d.x.abs() < 1e-12 && (d.y + 0.5).abs() < 1e-12 && d.z < 0.0,
+            "{d:?}"
+        );
         let d = g.sample(Side::Abaxial, 0, &mut rng);
         assert!((d.y - 0.5).abs() < 1e-12 && d.z > 0.0, "{d:?}");
     }

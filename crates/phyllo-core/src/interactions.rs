@@ -151,9 +151,7 @@ impl Histogram {
             }
             match (o.exit, side) {
                 (Exit::Absorbed, _) => self.absorbed += 1,
-                (Exit::Top, Side::Adaxial) | (Exit::Bottom, Side::Abaxial) => {
-                    self.reflected += 1
-                }
+                (Exit::Top, Side::Adaxial) | (Exit::Bottom, Side::Abaxial) => self.reflected += 1,
                 _ => self.transmitted += 1,
             }
         }

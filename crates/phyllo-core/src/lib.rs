@@ -13,7 +13,10 @@ pub mod error;
 pub mod estimator;
 pub mod fastmath;
 pub mod fresnel;
+pub mod goniophotometer;
+pub mod interactions;
 pub mod lobe;
+pub mod measured;
 pub mod models;
 pub mod pathset;
 pub mod presets;
@@ -25,6 +28,7 @@ pub mod walk;
 
 pub use control::Control;
 pub use error::{Error, Result};
+pub use goniophotometer::{Bdf, Goniophotometer, Patches};
 pub use models::Leaf;
 pub use spectrophotometer::{Estimator, Request, Source, Spectrophotometer, Spectrum};
 pub use walk::Side;

@@ -53,11 +53,23 @@ fn bin_of(u: f64) -> usize {
     }
 }
 
+/// The smallest `u` of bin `b`.
+fn lower_edge(b: usize) -> f64 {
+    if b < LINEAR_BINS {
+        b as f64 * LINEAR_WIDTH
+    } else {
+        LINEAR_BINS as f64 * LINEAR_WIDTH * LOG_RATIO.powi((b - LINEAR_BINS) as i32)
+    }
+}
+
 /// A histogram of slant paths `u = L / t` of rays that left through one face.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PathHistogram {
     /// Rays that never crossed the absorbing medium (`L = 0`): weight 1 always.
     pub clear: u64,
+    /// Rays with an infinite path (a crossing at exactly grazing angle): weight 0
+    /// unless the medium does not absorb.
+    pub infinite: u64,
     /// Rays per bin.
     pub count: Vec<u64>,
     /// `sum u` per bin.
@@ -71,6 +83,7 @@ impl PathHistogram {
         let n = bins();
         PathHistogram {
             clear: 0,
+            infinite: 0,
             count: vec![0; n],
             sum_u: vec![0.0; n],
             sum_u2: vec![0.0; n],
@@ -82,6 +95,10 @@ impl PathHistogram {
             self.clear += 1;
             return;
         }
+        if !u.is_finite() {
+            self.infinite += 1;
+            return;
+        }
         let b = bin_of(u);
         self.count[b] += 1;
         self.sum_u[b] += u;
@@ -90,6 +107,7 @@ impl PathHistogram {
 
     fn merge(&mut self, o: &PathHistogram) {
         self.clear += o.clear;
+        self.infinite += o.infinite;
         for b in 0..self.count.len() {
             self.count[b] += o.count[b];
             self.sum_u[b] += o.sum_u[b];
@@ -98,11 +116,13 @@ impl PathHistogram {
     }
 
     /// `(sum w, sum w^2)` over the rays for an optical depth per unit `u` of `tau`
-    /// (`tau = a t`), by the cumulant expansion of each bin.
+    /// (`tau = a t`), by the cumulant expansion of each bin, kept between the bounds
+    /// every bin obeys: Jensen's `exp(-tau m)` below and `exp(-tau u_lo)` above (its
+    /// lower edge), which matter only for the wide logarithmic and overflow bins.
     pub fn moments(&self, tau: f64) -> (f64, f64) {
         let (mut s, mut s2) = (self.clear as f64, self.clear as f64);
         if tau == 0.0 {
-            let n: u64 = self.count.iter().sum();
+            let n: u64 = self.count.iter().sum::<u64>() + self.infinite;
             return (s + n as f64, s2 + n as f64);
         }
         for b in 0..self.count.len() {
@@ -113,8 +133,11 @@ impl PathHistogram {
             let nf = n as f64;
             let m = self.sum_u[b] / nf;
             let v = (self.sum_u2[b] / nf - m * m).max(0.0);
-            s += nf * (-tau * m + 0.5 * tau * tau * v).exp();
-            s2 += nf * (-2.0 * tau * m + 2.0 * tau * tau * v).exp();
+            let lo = lower_edge(b);
+            let x = (-tau * m + 0.5 * tau * tau * v).clamp(-tau * m, -tau * lo);
+            let x2 = (-2.0 * tau * m + 2.0 * tau * tau * v).clamp(-2.0 * tau * m, -2.0 * tau * lo);
+            s += nf * x.exp();
+            s2 += nf * x2.exp();
         }
         (s, s2)
     }
@@ -317,6 +340,31 @@ mod tests {
             assert!(b >= last);
             last = b;
         }
+    }
+
+    #[test]
+    fn lower_edges_bound_their_bins() {
+        for b in 1..bins() {
+            let lo = lower_edge(b);
+            assert!(bin_of(lo * (1.0 + 1e-9)) == b, "bin {b}");
+            assert!(bin_of(lo * (1.0 - 1e-9)) == b - 1, "bin {b}");
+        }
+    }
+
+    #[test]
+    fn wide_bins_never_overflow() {
+        let mut h = PathHistogram::new();
+        for u in [2e4, 5e5, 1e7, 3e8, f64::INFINITY] {
+            h.add(u);
+        }
+        for tau in [1e-6, 0.01, 3.0] {
+            let (s, s2) = h.moments(tau);
+            assert!(
+                s.is_finite() && s2.is_finite() && s <= 5.0,
+                "tau {tau}: {s}"
+            );
+        }
+        assert_eq!(h.moments(0.0).0, 5.0);
     }
 
     #[test]

@@ -1,6 +1,7 @@
 //! Named leaves, each with its source.
 
 use crate::error::{Error, Result};
+use crate::models::abm2006::Abm2006;
 use crate::models::abm97::Abm97;
 use crate::models::Leaf;
 
@@ -27,6 +28,16 @@ pub const PRESETS: &[Preset] = &[
         model: "abm97-reduced",
         source: "Baranoski & Rokne 1997, Table 1 (soybean), reduced to states 1 and 2 (section 5)",
     },
+    Preset {
+        name: "corn-0141",
+        model: "abmu",
+        source: "ABM-U/ABM-B reference program (NPSG), samples/lopex_0141_0142.json: maize, LOPEX93 0141/0142, run as ABM-U (palisade ratio ignored)",
+    },
+    Preset {
+        name: "soybean-0219",
+        model: "abmb",
+        source: "ABM-U/ABM-B reference program (NPSG), samples/lopex_0219_0220.json: soybean, LOPEX93 0219/0220, run as ABM-B",
+    },
 ];
 
 /// The names of every preset, comma-separated (for messages).
@@ -47,6 +58,8 @@ pub fn preset(name: &str) -> Result<Leaf> {
             p.eta_a = None;
             Ok(Leaf::Abm97Reduced(p))
         }
+        "corn-0141" => Ok(Leaf::Abmu(Abm2006::corn_0141())),
+        "soybean-0219" => Ok(Leaf::Abmb(Abm2006::soybean_0219())),
         _ => Err(Error::UnknownPreset {
             name: name.to_string(),
             allowed: names(),

@@ -345,6 +345,11 @@ impl Spectrophotometer {
         let (geometry, a) = white_geometry(leaf, &request.wavelengths_nm)?;
         let a_padded = crate::estimator::pad4(&a);
         let nw = a.len() as u64;
+        let a_min = if roulette {
+            a.iter().copied().fold(f64::INFINITY, f64::min)
+        } else {
+            0.0
+        };
         let tallies = run_tasks(
             control,
             request,
@@ -354,7 +359,7 @@ impl Spectrophotometer {
                 let side = request.sides[task];
                 let mut rng = stream(request.seed, &[side as u64, WHITE_STREAM, b]);
                 control.report(n * nw);
-                white_block(&geometry, side, n, &mut rng, &a_padded, roulette, |r| {
+                white_block(&geometry, side, n, &mut rng, &a_padded, a_min, |r| {
                     self.sample(side, r)
                 })
             },

@@ -1,15 +1,18 @@
 //! Models are stack builders: functions from leaf parameters and a wavelength to a
 //! [`Stack`]. The walk never knows which model built the stack it runs.
 
+pub mod abm2006;
 pub mod abm97;
 
 use crate::error::{Error, Result};
 use crate::stack::Stack;
+use abm2006::{Abm2006, Kind};
 use abm97::Abm97;
+use serde::de::DeserializeOwned;
 use serde::Serialize;
 
 /// The model names phyllo knows.
-pub const MODELS: &[&str] = &["abm97", "abm97-reduced"];
+pub const MODELS: &[&str] = &["abm97", "abm97-reduced", "abmb", "abmu"];
 
 /// A leaf: a model and its parameters.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -21,6 +24,12 @@ pub enum Leaf {
     /// The same reduced to interfaces 1 and 2 (spec 2.1, paper section 5).
     #[serde(rename = "abm97-reduced")]
     Abm97Reduced(Abm97),
+    /// ABM-B, the bifacial model for 400-2500 nm (spec 2.2).
+    #[serde(rename = "abmb")]
+    Abmb(Abm2006),
+    /// ABM-U, the unifacial model for 400-2500 nm (spec 2.2).
+    #[serde(rename = "abmu")]
+    Abmu(Abm2006),
 }
 
 /// The first line of a TOML parse error, with its line number.
@@ -41,6 +50,8 @@ impl Leaf {
         match self {
             Leaf::Abm97(_) => "abm97",
             Leaf::Abm97Reduced(_) => "abm97-reduced",
+            Leaf::Abmb(_) => "abmb",
+            Leaf::Abmu(_) => "abmu",
         }
     }
 
@@ -70,8 +81,8 @@ impl Leaf {
 
     /// Build a leaf of model `model` from the remaining keys of a table.
     pub fn from_table(model: &str, value: toml::Value, source: &str) -> Result<Leaf> {
-        let parse = |v: toml::Value| -> Result<Abm97> {
-            serde_path_to_error::deserialize::<_, Abm97>(v).map_err(|e| {
+        fn parse<T: DeserializeOwned>(v: toml::Value, source: &str) -> Result<T> {
+            serde_path_to_error::deserialize::<_, T>(v).map_err(|e| {
                 let path = e.path().to_string();
                 let msg = e.inner().message().trim().replace('\n', " ");
                 if path == "." || path.is_empty() {
@@ -80,10 +91,12 @@ impl Leaf {
                     Error::Parse(format!("{source}: {path}: {msg}"))
                 }
             })
-        };
+        }
         let leaf = match model {
-            "abm97" => Leaf::Abm97(parse(value)?),
-            "abm97-reduced" => Leaf::Abm97Reduced(parse(value)?),
+            "abm97" => Leaf::Abm97(parse(value, source)?),
+            "abm97-reduced" => Leaf::Abm97Reduced(parse(value, source)?),
+            "abmb" => Leaf::Abmb(parse(value, source)?),
+            "abmu" => Leaf::Abmu(parse(value, source)?),
             other => {
                 return Err(Error::UnknownModel {
                     name: other.to_string(),
@@ -95,11 +108,37 @@ impl Leaf {
         Ok(leaf)
     }
 
+    /// Read one of the ABM-B/ABM-U reference program's JSON sample files (its own key
+    /// names: `wholeLeafThickness`, `mesophyllFraction`, `linginConcentration`, ...)
+    /// as a leaf of `model` (`"abmb"` or `"abmu"`; the files do not say which). For
+    /// `abmu` the file's palisade aspect ratio is ignored.
+    pub fn from_sample_json(text: &str, model: &str, source: &str) -> Result<Leaf> {
+        match model {
+            "abmb" => Ok(Leaf::Abmb(Abm2006::from_sample_json(
+                text,
+                Kind::Bifacial,
+                source,
+            )?)),
+            "abmu" => Ok(Leaf::Abmu(Abm2006::from_sample_json(
+                text,
+                Kind::Unifacial,
+                source,
+            )?)),
+            other => Err(Error::invalid(
+                "model",
+                other,
+                "abmb or abmu for a reference JSON sample file",
+            )),
+        }
+    }
+
     /// Check every parameter.
     pub fn validate(&self) -> Result<()> {
         match self {
             Leaf::Abm97(p) => p.validate(false),
             Leaf::Abm97Reduced(p) => p.validate(true),
+            Leaf::Abmb(p) => p.validate(Kind::Bifacial),
+            Leaf::Abmu(p) => p.validate(Kind::Unifacial),
         }
     }
 
@@ -108,6 +147,8 @@ impl Leaf {
         match self {
             Leaf::Abm97(p) => p.stack(wavelength_nm, false),
             Leaf::Abm97Reduced(p) => p.stack(wavelength_nm, true),
+            Leaf::Abmb(p) => p.stack(wavelength_nm, Kind::Bifacial),
+            Leaf::Abmu(p) => p.stack(wavelength_nm, Kind::Unifacial),
         }
     }
 
@@ -115,20 +156,23 @@ impl Leaf {
     pub fn wavelength_range_nm(&self) -> (f64, f64) {
         match self {
             Leaf::Abm97(p) | Leaf::Abm97Reduced(p) => p.wavelength_range_nm(),
+            Leaf::Abmb(p) | Leaf::Abmu(p) => p.wavelength_range_nm(),
         }
     }
 
     /// The default wavelength grid: 400-700 nm every 5 nm for `abm97` (the paper's
-    /// range).
+    /// range); the data's range, 400-2500 nm every 5 nm, for `abmb` and `abmu`.
     pub fn default_wavelengths_nm(&self) -> Vec<f64> {
         match self {
             Leaf::Abm97(_) | Leaf::Abm97Reduced(_) => {
                 (0..=60).map(|i| 400.0 + 5.0 * i as f64).collect()
             }
+            Leaf::Abmb(p) | Leaf::Abmu(p) => p.default_wavelengths_nm(),
         }
     }
 
-    /// True when the refractive indices do not depend on wavelength.
+    /// True when the refractive indices do not depend on wavelength (false for `abmb`
+    /// and `abmu`, whose indices are tabulated per 5 nm).
     pub fn indices_constant(&self) -> bool {
         matches!(self, Leaf::Abm97(_) | Leaf::Abm97Reduced(_))
     }
