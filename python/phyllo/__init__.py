@@ -16,16 +16,25 @@ and what is allowed; Ctrl-C stops a run with :class:`KeyboardInterrupt`.
 """
 
 from phyllo._phyllo import MODELS, Leaf, __version__, presets, rays_for_tolerance
-from phyllo.spectrophotometer import SIDES, SideSpectrum, Spectrum, spectrum
+from phyllo.spectrophotometer import (
+    SIDES,
+    PathSet,
+    SideSpectrum,
+    Spectrum,
+    spectrum,
+    walk,
+)
 
 __all__ = [
     "MODELS",
     "SIDES",
     "Leaf",
+    "PathSet",
     "SideSpectrum",
     "Spectrum",
     "__version__",
     "presets",
     "rays_for_tolerance",
     "spectrum",
+    "walk",
 ]

@@ -85,5 +85,38 @@ def measure_spectrum(
     tolerance: float = 0.001,
     seed: int = 0,
     threads: int | None = None,
+    estimator: Literal["analog", "white"] | None = None,
+    roulette: bool = True,
 ) -> _Measurement:
     """The spectrophotometer's raw result; ``phyllo.spectrum`` wraps it."""
+
+class PathSet:
+    """A reusable set of walks (spec 4.2); ``phyllo.walk`` makes it."""
+
+    @property
+    def leaf(self) -> Leaf:
+        """The walked leaf."""
+    @property
+    def rays(self) -> int:
+        """Rays walked per side."""
+    @property
+    def sides(self) -> list[str]:
+        """The sides walked."""
+    def spectrum(
+        self,
+        leaf: Leaf | None = None,
+        wavelengths_nm: float | Sequence[float] | npt.ArrayLike | None = None,
+    ) -> _Measurement:
+        """Reflectance and transmittance of ``leaf`` (default the walked one; it may
+        differ only in its absorption) from the stored walks."""
+
+def walk(
+    leaf: Leaf,
+    side: Literal["adaxial", "abaxial", "both"] = "adaxial",
+    incidence_deg: float = 8.0,
+    source: Literal["disk", "collimated"] = "disk",
+    rays: int = 1_000_000,
+    seed: int = 0,
+    threads: int | None = None,
+) -> PathSet:
+    """Walk once for ``PathSet.spectrum``; ``phyllo.walk`` wraps it."""

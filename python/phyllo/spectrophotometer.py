@@ -83,6 +83,9 @@ class SideSpectrum:
     absorptance: npt.NDArray[np.float64]
     #: Standard error of the absorptance.
     absorptance_se: npt.NDArray[np.float64]
+    #: Rays behind each value (with adaptive precision they differ by wavelength);
+    #: ``None`` when unknown.
+    rays: npt.NDArray[np.int64] | None = None
 
     def __post_init__(self) -> None:
         if self.side not in SIDES:
@@ -99,6 +102,14 @@ class SideSpectrum:
                 raise ValueError(
                     f"invalid {name}: {len(a)} values (allowed: {n}, one per wavelength)"
                 )
+        if self.rays is not None:
+            r = np.array(self.rays, dtype=np.int64)
+            if r.shape != (n,):
+                raise ValueError(
+                    f"invalid rays: shape {r.shape} (allowed: ({n},), one per wavelength)"
+                )
+            r.flags.writeable = False
+            object.__setattr__(self, "rays", r)
 
     def __len__(self) -> int:
         return len(self.wavelength_nm)
@@ -158,6 +169,8 @@ class Spectrum:
             fields: dict[str, Any] = {"side": _key(r, "side", where)}
             for name in _ARRAYS[:-1]:
                 fields[name] = _numbers(_key(r, name, where), f"{where}.{name}")
+            if "rays" in r:
+                fields["rays"] = [int(x) for x in _numbers(r["rays"], f"{where}.rays")]
             if "absorptance_se" in r:
                 fields["absorptance_se"] = _numbers(
                     r["absorptance_se"], f"{where}.absorptance_se"
@@ -227,7 +240,11 @@ class Spectrum:
             "leaf": self.leaf,
             "instrument": self.instrument,
             "results": [
-                {"side": s.side, **{c: getattr(s, c).tolist() for c in CSV_COLUMNS[1:]}}
+                {
+                    "side": s.side,
+                    **{c: getattr(s, c).tolist() for c in CSV_COLUMNS[1:]},
+                    **({} if s.rays is None else {"rays": s.rays.tolist()}),
+                }
                 for s in self
             ],
         }
@@ -345,6 +362,8 @@ def spectrum(
     tolerance: float = 0.001,
     seed: int = 0,
     threads: int | None = None,
+    estimator: str | None = None,
+    roulette: bool = True,
 ) -> Spectrum:
     """Measure a leaf with the virtual spectrophotometer (spec 3.1).
 
@@ -364,15 +383,28 @@ def spectrum(
         ``"disk"`` (the paper's disk emitter and specimen, about +-15 degrees of
         spread) or ``"collimated"`` (every ray along the nominal direction).
     rays
-        Rays per side and wavelength; default from ``tolerance``.
+        Exactly this many rays per side and wavelength; default: adaptive, from
+        ``tolerance``.
     tolerance
-        Wanted 95% half-width of every fraction when ``rays`` is not given:
-        ``rays = ceil(1.96**2 / (4 tolerance**2))``, 960,400 for the paper's 0.001.
+        When ``rays`` is not given, adaptive precision: rays are shot in batches
+        until 1.96 standard errors of every reflectance, transmittance and
+        absorptance are below ``tolerance``, at most
+        ``ceil(1.96**2 / (4 tolerance**2))`` per value (960,400 for the paper's
+        0.001). ``SideSpectrum.rays`` says how many each value used.
     seed
         Seed of every random stream (an integer in [0, 2**64)); the same seed gives
         the same numbers whatever the thread count.
     threads
         Worker threads; default all cores.
+    estimator
+        ``"analog"`` (one walk per ray and wavelength, the paper's; the definition)
+        or ``"white"`` (spectral path reuse, spec 4.2: one walk per ray for every
+        wavelength; only for models whose refractive indices do not vary with
+        wavelength). Default: ``"white"`` where it applies (``abm97``), else
+        ``"analog"``.
+    roulette
+        Russian roulette in the white estimator (unbiased; off, walks run until they
+        leave the leaf).
 
     Returns
     -------
@@ -397,6 +429,96 @@ def spectrum(
         tolerance=tolerance,
         seed=seed,
         threads=threads,
+        estimator=estimator,
+        roulette=roulette,
     )
+    return _from_raw(raw)
+
+
+def _from_raw(raw: Mapping[str, Any]) -> Spectrum:
     sides = [SideSpectrum(**r) for r in raw["results"]]
     return Spectrum(raw["leaf"], raw["instrument"], sides)
+
+
+class PathSet:
+    """A reusable set of walks (spec 4.2): made by :func:`walk`, evaluated by
+    :meth:`spectrum` for any wavelengths and pigment contents without new walks.
+
+    Memory is bounded whatever the rays: a histogram of path lengths through the
+    absorbing mesophyll (63 KB per side), evaluated bin by bin to better than 2e-5 of
+    each value for optical depths up to 10.
+    """
+
+    def __init__(self, raw: _phyllo.PathSet) -> None:
+        self._raw = raw
+
+    @property
+    def leaf(self) -> Leaf:
+        """The walked leaf."""
+        return self._raw.leaf
+
+    @property
+    def rays(self) -> int:
+        """Rays walked per side."""
+        return self._raw.rays
+
+    @property
+    def sides(self) -> tuple[str, ...]:
+        """The sides walked."""
+        return tuple(self._raw.sides)
+
+    def __repr__(self) -> str:
+        return (
+            f"<PathSet of {self.leaf.model} leaf: {', '.join(self.sides)}; "
+            f"{self.rays} rays per side>"
+        )
+
+    def spectrum(
+        self,
+        wavelengths_nm: float | Sequence[float] | npt.ArrayLike | None = None,
+        leaf: Leaf | None = None,
+        **changes: Any,
+    ) -> Spectrum:
+        """Reflectance and transmittance from the stored walks.
+
+        ``changes`` are leaf parameters to change (``chlorophyll_ug_cm2=30``,
+        ``carotenoids_ug_cm2=8``, ...), applied to ``leaf`` (default the walked one).
+        Only changes of absorption are allowed; anything that changes the walk's
+        geometry (an index, ``ob``, the thickness) raises ``ValueError``: walk again.
+        """
+        base = self.leaf if leaf is None else leaf
+        if changes:
+            base = base.replace(**changes)
+        return _from_raw(self._raw.spectrum(base, wavelengths_nm))
+
+
+def walk(
+    leaf: Leaf,
+    side: str = "adaxial",
+    incidence_deg: float = 8.0,
+    source: str = "disk",
+    rays: int = 1_000_000,
+    seed: int = 0,
+    threads: int | None = None,
+) -> PathSet:
+    """Walk ``rays`` rays per side into ``leaf`` once, for :meth:`PathSet.spectrum`.
+
+    The model's refractive indices must not vary with wavelength (``abm97``). The
+    arguments are those of :func:`spectrum`.
+
+    >>> import phyllo
+    >>> paths = phyllo.walk(phyllo.Leaf.preset("soybean-1997"), rays=20_000)
+    >>> paths.spectrum([550.0], chlorophyll_ug_cm2=30.0)["adaxial"].reflectance.shape
+    (1,)
+    """
+    return PathSet(
+        _phyllo.walk(
+            leaf,
+            side=side,
+            incidence_deg=incidence_deg,
+            source=source,
+            rays=rays,
+            seed=seed,
+            threads=threads,
+        )
+    )

@@ -33,11 +33,12 @@ def soybean():
 
 @pytest.fixture(scope="session")
 def small_spectrum(soybean):
-    """Both sides, five wavelengths, 20,000 rays each."""
+    """Both sides, five wavelengths, 20,000 rays each, analog estimator."""
     return phyllo.spectrum(
         soybean,
         side="both",
         wavelengths_nm=[450, 500, 550, 600, 650],
         rays=20_000,
         seed=7,
+        estimator="analog",
     )

@@ -19,6 +19,7 @@ CLI_RESULT_KEYS = [
     "transmittance",
     "transmittance_se",
     "absorptance",
+    "rays",
 ]
 
 

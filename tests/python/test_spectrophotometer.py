@@ -80,6 +80,7 @@ def test_instrument_records_how_it_was_measured(small_spectrum):
         "tolerance": None,
         "seed": 7,
         "estimator": "analog",
+        "roulette": False,
     }
     assert small_spectrum.leaf == phyllo.Leaf.preset("soybean-1997").to_dict()
 

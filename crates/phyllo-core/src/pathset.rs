@@ -13,13 +13,14 @@
 //! ratio 1.02 up to `u = 10^4` and one overflow bin. Memory: 2 exits x 1,316 bins x 3
 //! numbers = 63 KB per side whatever the number of rays. The binning error of a bin is
 //! small where the weights matter: below 2e-5 of the value (and 2e-4 of its
-//! second moment) for optical depths `a t <= 10` (chlorophyll up to about 130 ug/cm^2 in `abm97`), far below the
+//! second moment, which only feeds the standard error) for optical depths `a t <= 10` (chlorophyll up to about 130 ug/cm^2 in `abm97`), far below the
 //! Monte Carlo error; walks are run without roulette so that any content can be
 //! evaluated.
 
 use crate::control::Control;
 use crate::error::{Error, Result};
 use crate::estimator::{white_walks, Estimate};
+use crate::fastmath::exp_neg;
 use crate::models::Leaf;
 use crate::rng::stream;
 use crate::spectrophotometer::{
@@ -116,14 +117,25 @@ impl PathHistogram {
     }
 
     /// `(sum w, sum w^2)` over the rays for an optical depth per unit `u` of `tau`
-    /// (`tau = a t`), by the cumulant expansion of each bin, kept between the bounds
-    /// every bin obeys: Jensen's `exp(-tau m)` below and `exp(-tau u_lo)` above (its
-    /// lower edge), which matter only for the wide logarithmic and overflow bins.
+    /// (`tau = a t`); see [`PathHistogram::moments_all`].
     pub fn moments(&self, tau: f64) -> (f64, f64) {
-        let (mut s, mut s2) = (self.clear as f64, self.clear as f64);
-        if tau == 0.0 {
-            let n: u64 = self.count.iter().sum::<u64>() + self.infinite;
-            return (s + n as f64, s2 + n as f64);
+        let (s, s2) = self.moments_all(&[tau]);
+        (s[0], s2[0])
+    }
+
+    /// `(sum w, sum w^2)` for every optical depth in `taus`, by the cumulant expansion
+    /// of each bin, kept between the bounds every bin obeys: Jensen's `exp(-tau m)`
+    /// below and `exp(-tau u_lo)` above (its lower edge), which matter only for the
+    /// wide logarithmic and overflow bins.
+    pub fn moments_all(&self, taus: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let clear = self.clear as f64;
+        let mut s = vec![clear; taus.len()];
+        let mut s2 = vec![clear; taus.len()];
+        for (j, &tau) in taus.iter().enumerate() {
+            if tau == 0.0 {
+                s[j] += self.infinite as f64;
+                s2[j] += self.infinite as f64;
+            }
         }
         for b in 0..self.count.len() {
             let n = self.count[b];
@@ -133,13 +145,53 @@ impl PathHistogram {
             let nf = n as f64;
             let m = self.sum_u[b] / nf;
             let v = (self.sum_u2[b] / nf - m * m).max(0.0);
-            let lo = lower_edge(b);
-            let x = (-tau * m + 0.5 * tau * tau * v).clamp(-tau * m, -tau * lo);
-            let x2 = (-2.0 * tau * m + 2.0 * tau * tau * v).clamp(-2.0 * tau * m, -2.0 * tau * lo);
-            s += nf * x.exp();
-            s2 += nf * x2.exp();
+            add_bin(taus, nf, m, v, lower_edge(b), &mut s, &mut s2);
         }
         (s, s2)
+    }
+}
+
+/// Add one bin (count `n`, mean `m`, variance `v`, lower edge `lo`) at every `tau`:
+/// the inner loop of a path set's evaluation, vectorised (AVX2 where the CPU has it).
+#[inline]
+fn add_bin(taus: &[f64], n: f64, m: f64, v: f64, lo: f64, s: &mut [f64], s2: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU supports the features the function is compiled for.
+            unsafe { add_bin_avx2(taus, n, m, v, lo, s, s2) };
+            return;
+        }
+    }
+    add_bin_portable(taus, n, m, v, lo, s, s2)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn add_bin_avx2(
+    taus: &[f64],
+    n: f64,
+    m: f64,
+    v: f64,
+    lo: f64,
+    s: &mut [f64],
+    s2: &mut [f64],
+) {
+    add_bin_portable(taus, n, m, v, lo, s, s2)
+}
+
+#[inline(always)]
+fn add_bin_portable(taus: &[f64], n: f64, m: f64, v: f64, lo: f64, s: &mut [f64], s2: &mut [f64]) {
+    for ((&tau, s), s2) in taus.iter().zip(s.iter_mut()).zip(s2.iter_mut()) {
+        // max/min rather than clamp (whose check would stop vectorisation); m >= lo.
+        let x = (-tau * m + 0.5 * tau * tau * v)
+            .max(-tau * m)
+            .min(-tau * lo);
+        let w = exp_neg(x);
+        *s += n * w;
+        // sum w^2 = n exp(-2 tau m + 2 tau^2 v) = n w^2 exp(tau^2 v), to first order in
+        // the (small) bin variance: it only feeds the standard error.
+        *s2 += n * w * w * (1.0 + tau * tau * v);
     }
 }
 
@@ -290,19 +342,21 @@ impl PathSet {
                  (pigment contents); walk again for other parameters",
             ));
         }
+        let taus: Vec<f64> = a.iter().map(|aj| aj * self.thickness_cm).collect();
         let sides = self
             .sides
-            .iter()
+            .par_iter()
             .map(|sp| {
                 let mut s = SideSpectrum::new(sp.side, wavelengths_nm.to_vec());
                 let (refl, trans) = match sp.side {
                     Side::Adaxial => (&sp.top, &sp.bottom),
                     Side::Abaxial => (&sp.bottom, &sp.top),
                 };
-                for &aj in &a {
-                    let tau = aj * self.thickness_cm;
-                    let r = estimate(refl.moments(tau), sp.rays);
-                    let tr = estimate(trans.moments(tau), sp.rays);
+                let ((rs, rs2), (ts, ts2)) =
+                    rayon::join(|| refl.moments_all(&taus), || trans.moments_all(&taus));
+                for j in 0..taus.len() {
+                    let r = estimate((rs[j], rs2[j]), sp.rays);
+                    let tr = estimate((ts[j], ts2[j]), sp.rays);
                     s.push_weighted(r, tr, sp.rays);
                 }
                 s.walks = sp.rays;

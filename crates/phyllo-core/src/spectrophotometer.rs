@@ -280,6 +280,13 @@ fn run_tasks<T: Send + Sync>(
 /// coefficient of their one absorbing medium per wavelength, or an error naming why the
 /// path-reuse estimator does not apply (spec 4.2).
 pub fn white_geometry(leaf: &Leaf, wavelengths_nm: &[f64]) -> Result<(Stack, Vec<f64>)> {
+    if wavelengths_nm.is_empty() {
+        return Err(Error::invalid(
+            "wavelengths",
+            "(none)",
+            "at least one wavelength",
+        ));
+    }
     let stacks: Vec<Stack> = wavelengths_nm
         .iter()
         .map(|&w| leaf.stack(w))

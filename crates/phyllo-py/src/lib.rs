@@ -5,6 +5,7 @@
 mod convert;
 mod detach;
 mod error;
+mod goniophotometer;
 mod leaf;
 mod spectrophotometer;
 
@@ -18,5 +19,9 @@ fn _phyllo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(leaf::presets, m)?)?;
     m.add_function(wrap_pyfunction!(spectrophotometer::rays_for_tolerance, m)?)?;
     m.add_function(wrap_pyfunction!(spectrophotometer::measure_spectrum, m)?)?;
+    m.add_class::<spectrophotometer::PyPathSet>()?;
+    m.add_function(wrap_pyfunction!(spectrophotometer::walk, m)?)?;
+    m.add_function(wrap_pyfunction!(goniophotometer::measure_bdf, m)?)?;
+    m.add_function(wrap_pyfunction!(goniophotometer::measure_interactions, m)?)?;
     Ok(())
 }
