@@ -120,15 +120,40 @@ pub fn report(quick: bool) -> Result<String, Failure> {
         rays_for_tolerance(0.001)?
     };
     let wl: Vec<f64> = (0..=60).map(|i| 400.0 + 5.0 * i as f64).collect();
-    let (s, dt) = timed(wl, vec![Side::Adaxial, Side::Abaxial], n, None)?;
+    let (s, dt) = timed(wl.clone(), vec![Side::Adaxial, Side::Abaxial], n, None)?;
     md.push_str(&format!(
-        "`phyllo spectrum --preset soybean-1997 --side both` (400-700 nm every 5 nm, 61 \
-         wavelengths x 2 sides x {n} rays, analog): **{dt:.2} s** on {} threads \
-         ({:.3e} rays/s, {:.3e} events/s). Goal: under 15 s on 2 cores.\n",
+        "`phyllo spectrum --preset soybean-1997 --side both --estimator analog --rays {n}` \
+         (400-700 nm every 5 nm, 61 wavelengths x 2 sides x {n} rays, the paper's fixed \
+         worst case): **{dt:.2} s** on {} threads ({:.3e} rays/s, {:.3e} events/s). Goal: \
+         under 15 s on 2 cores.\n\n",
         cores(),
         s.total_rays() as f64 / dt,
         s.total_events() as f64 / dt
     ));
+    let leaf = presets::preset("soybean-1997")?;
+    let sp = Spectrophotometer::new(Source::Disk, 8.0)?;
+    let tol = if quick { 0.01 } else { 0.001 };
+    for est in [
+        phyllo_core::Estimator::Analog,
+        phyllo_core::Estimator::White,
+    ] {
+        let req = Request::new(vec![Side::Adaxial, Side::Abaxial], wl.clone(), 1, 1)
+            .with_estimator(est)
+            .with_tolerance(tol)?;
+        let t0 = Instant::now();
+        sp.measure(&leaf, &req, &Control::default())?;
+        md.push_str(&format!(
+            "The same with adaptive precision `--tolerance {tol} --estimator {}`: **{:.2} s**.\n",
+            est.name(),
+            t0.elapsed().as_secs_f64()
+        ));
+    }
+    md.push_str(
+        "\n(`phyllo spectrum`'s default is the white estimator with `--tolerance 0.001`.)\n\n",
+    );
+    md.push_str(&white_section(quick)?);
+    md.push_str(&gonio_section(quick)?);
+    md.push_str(&crate::bench_abm::section(quick)?);
     Ok(md)
 }
 
@@ -139,6 +164,32 @@ pub fn run(a: BenchArgs) -> Result<(), Failure> {
     output::emit(&md, a.out.as_deref())
 }
 
+/// The goniophotometer section (issue 3): the paper's Figure 7 workload, 3 incidence
+/// angles x 10^7 rays at 550 nm on a 20 x 40 collector, analog, on all cores.
+pub fn gonio_section(quick: bool) -> Result<String, Failure> {
+    use phyllo_core::Goniophotometer;
+    let rays: u64 = if quick { 200_000 } else { 10_000_000 };
+    let leaf = presets::preset("soybean-1997")?;
+    let g = Goniophotometer::figure_7();
+    let req = Request::new(vec![Side::Adaxial], vec![550.0], rays, 1);
+    let t0 = Instant::now();
+    let bdfs = g.measure(&leaf, &req, &Control::default())?;
+    let dt = t0.elapsed().as_secs_f64();
+    let walks: u64 = bdfs.iter().map(|b| b.rays).sum();
+    let events: u64 = bdfs.iter().map(|b| b.events).sum();
+    Ok(format!(
+        "\n## Goniophotometer, the paper's Figure 7 (issue 3)\n\n\
+         `phyllo gonio --preset soybean-1997 --incidence 15,30,45 --wavelength 550 \
+         --patches 20x40 --rays {rays}` (collimated, analog, 3 x {rays} rays): \
+         **{dt:.2} s** on {} threads ({:.3e} rays/s, {:.3e} events/s, {:.2} events per \
+         ray). Goal: under 10 s on 2 cores.\n",
+        cores(),
+        walks as f64 / dt,
+        events as f64 / dt,
+        events as f64 / walks as f64
+    ))
+}
+
 #[cfg(test)]
 mod tests {
     #[test]
@@ -146,4 +197,81 @@ mod tests {
         assert_eq!(super::civil_date(0), (1970, 1, 1));
         assert_eq!(super::civil_date(20_801), (2026, 12, 14));
     }
+}
+
+/// The path-reuse section (issue 5): the soybean spectrum at 1 nm, both sides, to
+/// +-0.001 at 95%, white against analog side by side, and path-set re-evaluation.
+pub fn white_section(quick: bool) -> Result<String, Failure> {
+    use phyllo_core::pathset::PathSet;
+    use phyllo_core::Estimator;
+    let leaf = presets::preset("soybean-1997")?;
+    let sp = Spectrophotometer::new(Source::Disk, 8.0)?;
+    let step = if quick { 20.0 } else { 1.0 };
+    let n = (300.0 / step) as usize;
+    let wl: Vec<f64> = (0..=n).map(|i| 400.0 + step * i as f64).collect();
+    let tol = if quick { 0.01 } else { 0.001 };
+    let both = vec![Side::Adaxial, Side::Abaxial];
+    let mut rows = String::new();
+    let mut times = vec![];
+    for est in [Estimator::White, Estimator::Analog] {
+        let req = Request::new(both.clone(), wl.clone(), 1, 1)
+            .with_estimator(est)
+            .with_tolerance(tol)?;
+        let t0 = Instant::now();
+        let s = sp.measure(&leaf, &req, &Control::default())?;
+        let dt = t0.elapsed().as_secs_f64();
+        let worst = s
+            .sides
+            .iter()
+            .flat_map(|x| x.reflectance_se.iter().chain(&x.transmittance_se))
+            .fold(0.0f64, |a, &b| a.max(b));
+        let rays: u64 = s.sides.iter().flat_map(|x| x.rays.iter()).sum();
+        rows.push_str(&format!(
+            "| {} | {dt:.3} | {} | {rays} | {:.5} |\n",
+            est.name(),
+            s.total_rays(),
+            1.96 * worst
+        ));
+        times.push(dt);
+    }
+    let mut md =
+        String::from("## Path reuse: a whole spectrum from one set of walks (issue 5)\n\n");
+    md.push_str(&format!(
+        "`phyllo spectrum --preset soybean-1997 --side both --wavelengths 400:700:{step}` \
+         ({} wavelengths x 2 sides), adaptive precision to +-{tol} at 95% \
+         (`--tolerance {tol}`), {} threads.\n\n",
+        wl.len(),
+        cores()
+    ));
+    md.push_str("| estimator | seconds | walks | rays behind the values | largest 1.96 se |\n|---|---|---|---|---|\n");
+    md.push_str(&rows);
+    md.push_str(&format!(
+        "\nwhite is **{:.0}x** faster than analog at the same precision (goal: >= 50x, and \
+         under 1 s).\n\n",
+        times[1] / times[0]
+    ));
+    // Re-evaluating a path set for a new pigment content.
+    let rays = if quick { 20_000 } else { 1_000_000 };
+    let paths = PathSet::walk(
+        &leaf,
+        &sp,
+        &Request::new(both, wl.clone(), rays, 1),
+        &Control::default(),
+    )?;
+    let mut other = phyllo_core::models::abm97::Abm97::soybean_1997();
+    other.chlorophyll_ug_cm2 = 30.0;
+    let other = phyllo_core::Leaf::Abm97(other);
+    let reps = 20;
+    let t0 = Instant::now();
+    for _ in 0..reps {
+        paths.spectrum(&other, &wl)?;
+    }
+    let per = t0.elapsed().as_secs_f64() / reps as f64;
+    md.push_str(&format!(
+        "Path set of {rays} rays per side (both sides): re-evaluating {} wavelengths for a \
+         new chlorophyll content takes **{:.2} ms** (mean of {reps}; goal: under 10 ms).\n\n",
+        wl.len(),
+        per * 1e3
+    ));
+    Ok(md)
 }
