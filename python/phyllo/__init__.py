@@ -5,6 +5,11 @@ A leaf is a model and its parameters (:class:`Leaf`); an instrument measures it:
 returns a :class:`Spectrum` of reflectance, transmittance and absorptance with
 their standard errors, per side of the leaf facing the light.
 
+:func:`goniophotometer` is the virtual goniophotometer: BRDF and BTDF per patch of a
+collector sphere, as a :class:`BDF` of numpy arrays; :func:`interactions` histograms
+the interface visits per ray (:class:`Interactions`). Each result has ``.plot()``
+(the paper's Figures 7 and 8) and ``.to_json()``/``.to_csv()`` (the CLI's formats).
+
 >>> import phyllo
 >>> leaf = phyllo.Leaf.preset("soybean-1997")
 >>> spec = phyllo.spectrum(leaf, side="both", wavelengths_nm=[550.0], rays=10_000)
@@ -16,6 +21,8 @@ and what is allowed; Ctrl-C stops a run with :class:`KeyboardInterrupt`.
 """
 
 from phyllo._phyllo import MODELS, Leaf, __version__, presets, rays_for_tolerance
+from phyllo.goniophotometer import BDF, goniophotometer
+from phyllo.interactions import Interactions, interactions
 from phyllo.spectrophotometer import (
     SIDES,
     PathSet,
@@ -26,13 +33,17 @@ from phyllo.spectrophotometer import (
 )
 
 __all__ = [
+    "BDF",
     "MODELS",
     "SIDES",
+    "Interactions",
     "Leaf",
     "PathSet",
     "SideSpectrum",
     "Spectrum",
     "__version__",
+    "goniophotometer",
+    "interactions",
     "presets",
     "rays_for_tolerance",
     "spectrum",

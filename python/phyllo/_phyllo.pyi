@@ -9,7 +9,8 @@ import numpy.typing as npt
 
 __version__: str
 MODELS: list[str]
-"""The model names phyllo knows: ``"abm97"``, ``"abm97-reduced"``."""
+"""The model names phyllo knows: ``"abm97"``, ``"abm97-reduced"``, ``"abmb"``,
+``"abmu"``."""
 
 class PresetInfo(TypedDict):
     name: str
@@ -25,6 +26,12 @@ class Leaf:
     (ug/cm^2, >= 0), ``mesophyll_thickness_cm`` (cm, > 0), ``eta_a`` (antidermal wall
     refractive index, >= 1; optional for ``abm97-reduced``), ``carotenoids_ug_cm2``
     (ug/cm^2, >= 0, default 0), ``chlorophyll_sac`` (``"npsg"`` or ``"prospect"``).
+    ``abmb`` / ``abmu`` (400-2500 nm): ``thickness_m`` (m, > 0),
+    ``mesophyll_fraction`` (in (0, 1]), ``chlorophyll_a_g_cm3``,
+    ``chlorophyll_b_g_cm3``, ``carotenoids_g_cm3``, ``protein_g_cm3``,
+    ``cellulose_g_cm3``, ``lignin_g_cm3`` (g/cm^3, >= 0), ``cuticle_undulations``,
+    ``epidermis_cell_caps``, ``palisade_cell_caps`` (``abmb`` only),
+    ``spongy_cell_caps`` (lobe exponents, >= 0), ``sieve`` (bool, default True).
     Raises ``ValueError`` for a missing, unknown or out-of-range parameter.
     """
 
@@ -36,13 +43,15 @@ class Leaf:
     def from_toml(text: str, source: str = "<string>") -> Leaf:
         """Parse a TOML leaf description; ``source`` names it in error messages."""
     @staticmethod
-    def from_file(path: str | PathLike[str]) -> Leaf:
-        """Read a TOML leaf file (``OSError`` if it cannot be read)."""
+    def from_file(path: str | PathLike[str], model: str | None = None) -> Leaf:
+        """Read a leaf file (``OSError`` if it cannot be read): TOML with a ``model``
+        key, or a reference ABM-B/ABM-U JSON sample file with ``model="abmb"`` or
+        ``"abmu"`` (for ``"abmu"`` the file's palisade ratio is ignored)."""
     def replace(self, **changes: float | str | None) -> Leaf:
         """The same leaf with some parameters changed; ``None`` removes one."""
     @property
     def model(self) -> str:
-        """The model's name: ``"abm97"`` or ``"abm97-reduced"``."""
+        """The model's name: ``"abm97"``, ``"abm97-reduced"``, ``"abmb"`` or ``"abmu"``."""
     @property
     def wavelength_range_nm(self) -> tuple[float, float]:
         """The range of wavelengths the model's data covers, nm."""
@@ -120,3 +129,69 @@ def walk(
     threads: int | None = None,
 ) -> PathSet:
     """Walk once for ``PathSet.spectrum``; ``phyllo.walk`` wraps it."""
+
+class _BdfMeasurement(TypedDict):
+    leaf: dict[str, Any]
+    instrument: dict[str, Any]
+    side: list[Literal["adaxial", "abaxial"]]
+    wavelength_nm: npt.NDArray[np.float64]
+    incidence_deg: npt.NDArray[np.float64]
+    theta_edges_deg: npt.NDArray[np.float64]
+    phi_edges_deg: npt.NDArray[np.float64]
+    projected_solid_angle_sr: npt.NDArray[np.float64]
+    brdf: npt.NDArray[np.float64]
+    brdf_se: npt.NDArray[np.float64]
+    btdf: npt.NDArray[np.float64]
+    btdf_se: npt.NDArray[np.float64]
+    reflectance: npt.NDArray[np.float64]
+    reflectance_se: npt.NDArray[np.float64]
+    transmittance: npt.NDArray[np.float64]
+    transmittance_se: npt.NDArray[np.float64]
+    absorptance: npt.NDArray[np.float64]
+    rays: npt.NDArray[np.int64]
+    events: npt.NDArray[np.int64]
+
+def measure_bdf(
+    leaf: Leaf,
+    side: Literal["adaxial", "abaxial", "both"] = "adaxial",
+    wavelength_nm: float | Sequence[float] | npt.ArrayLike | None = None,
+    incidence_deg: float | Sequence[float] | npt.ArrayLike | None = None,
+    patches: tuple[int, int] | Sequence[int] | None = None,
+    rays: int = 1_000_000,
+    seed: int = 0,
+    threads: int | None = None,
+    source: Literal["disk", "collimated"] = "collimated",
+    azimuth_deg: float = 0.0,
+) -> _BdfMeasurement:
+    """The goniophotometer's raw result; ``phyllo.goniophotometer`` wraps it."""
+
+class _InteractionsMeasurement(TypedDict):
+    leaf: dict[str, Any]
+    instrument: dict[str, Any]
+    side: list[Literal["adaxial", "abaxial"]]
+    wavelength_nm: npt.NDArray[np.float64]
+    counts: npt.NDArray[np.int64]
+    overflow: npt.NDArray[np.int64]
+    mean: npt.NDArray[np.float64]
+    mean_se: npt.NDArray[np.float64]
+    mode: npt.NDArray[np.int64]
+    max_seen: npt.NDArray[np.int64]
+    reflected: npt.NDArray[np.float64]
+    reflected_se: npt.NDArray[np.float64]
+    transmitted: npt.NDArray[np.float64]
+    transmitted_se: npt.NDArray[np.float64]
+    absorbed: npt.NDArray[np.float64]
+    absorbed_se: npt.NDArray[np.float64]
+
+def measure_interactions(
+    leaf: Leaf,
+    side: Literal["adaxial", "abaxial", "both"] = "adaxial",
+    wavelengths_nm: float | Sequence[float] | npt.ArrayLike | None = None,
+    rays: int = 10_000,
+    max_events: int = 50,
+    incidence_deg: float = 8.0,
+    source: Literal["disk", "collimated"] = "disk",
+    seed: int = 0,
+    threads: int | None = None,
+) -> _InteractionsMeasurement:
+    """The interaction histograms' raw result; ``phyllo.interactions`` wraps it."""

@@ -3,7 +3,12 @@
 //! (through the Python package) PNG files.
 
 mod bench;
+mod bench_abm;
+mod figures;
+mod gonio;
+mod interactions;
 mod output;
+mod validate;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -35,17 +40,59 @@ enum Command {
     Presets,
     /// Run the engine's benchmarks and print (or write) a Markdown report.
     Bench(bench::BenchArgs),
+    /// BRDF and BTDF per patch of a collector sphere with a virtual goniophotometer
+    /// (spec 3.2; the paper's Figure 7).
+    Gonio(gonio::GonioArgs),
+    /// Histogram of interface visits per ray, with the shares of rays reflected,
+    /// transmitted and absorbed (spec 3.3; the paper's Figure 8).
+    Interactions(interactions::InteractionsArgs),
+    /// Regenerate the paper's Figures 5-8 for the soybean leaf as PNGs and a Markdown
+    /// report (index.md) that checks each claim with measured numbers.
+    Figures(figures::FiguresArgs),
+    /// The ABM-U corn leaf (corn-0141) against its measured LOPEX93 spectra, 400-2500
+    /// nm: RMS differences per region in DIR/abm-validation.md, and a PNG.
+    Validate(validate::ValidateArgs),
 }
 
 #[derive(Args, Debug, Clone)]
-#[group(id = "leafsrc", required = true, multiple = false)]
 pub struct LeafArgs {
+    #[command(flatten)]
+    src: LeafSource,
+    /// The model of a reference JSON sample file given with --leaf: abmb (bifacial) or
+    /// abmu (unifacial; the file's palisade ratio is ignored).
+    #[arg(long, value_enum, value_name = "MODEL")]
+    model: Option<ModelArg>,
+}
+
+/// Where the leaf comes from: exactly one of --preset and --leaf.
+#[derive(Args, Debug, Clone)]
+#[group(id = "leafsrc", required = true, multiple = false)]
+pub struct LeafSource {
     /// A preset leaf (see `phyllo presets`), e.g. soybean-1997.
     #[arg(long, value_name = "NAME", group = "leafsrc")]
     preset: Option<String>,
-    /// A leaf file (TOML) with a `model` key and the model's parameters.
+    /// A leaf file: TOML with a `model` key and the model's parameters, or a sample
+    /// file of the ABM-B/ABM-U reference program (JSON, its own keys) with --model.
     #[arg(long, value_name = "FILE", group = "leafsrc")]
     leaf: Option<PathBuf>,
+}
+
+/// The models a reference JSON sample file can be run with.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ModelArg {
+    /// ABM-B, bifacial.
+    Abmb,
+    /// ABM-U, unifacial.
+    Abmu,
+}
+
+impl ModelArg {
+    fn name(self) -> &'static str {
+        match self {
+            ModelArg::Abmb => "abmb",
+            ModelArg::Abmu => "abmu",
+        }
+    }
 }
 
 #[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
@@ -227,13 +274,42 @@ impl From<Error> for Failure {
 
 /// Load the leaf named by `--preset` or `--leaf`.
 pub fn load_leaf(args: &LeafArgs) -> Result<Leaf, Failure> {
-    if let Some(name) = &args.preset {
+    if let Some(name) = &args.src.preset {
+        if args.model.is_some() {
+            return Err(Failure::Input(
+                "invalid --model: it applies only to a reference JSON sample file given with \
+                 --leaf (a preset has its model)"
+                    .into(),
+            ));
+        }
         return Ok(presets::preset(name)?);
     }
-    let path = args.leaf.as_ref().expect("clap requires one of the two");
+    let path = args
+        .src
+        .leaf
+        .as_ref()
+        .expect("clap requires one of the two");
     let text = std::fs::read_to_string(path)
         .map_err(|e| Failure::Input(format!("cannot read leaf file {}: {e}", path.display())))?;
-    Ok(Leaf::from_toml(&text, &path.display().to_string())?)
+    let source = path.display().to_string();
+    // A reference sample file is JSON: a `.json` name, or text that opens with `{`
+    // (which a TOML file cannot).
+    let is_json = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("json"))
+        || text.trim_start().starts_with('{');
+    match (is_json, args.model) {
+        (true, Some(m)) => Ok(Leaf::from_sample_json(&text, m.name(), &source)?),
+        (true, None) => Err(Failure::Input(format!(
+            "missing --model for {source}: a reference JSON sample file does not say its \
+             model (allowed: --model abmb or --model abmu)"
+        ))),
+        (false, Some(_)) => Err(Failure::Input(format!(
+            "invalid --model: it applies only to a reference JSON sample file; {source} is a \
+             TOML leaf file, whose `model` key names its model"
+        ))),
+        (false, None) => Ok(Leaf::from_toml(&text, &source)?),
+    }
 }
 
 /// A progress bar on stderr that appears once a run has lasted a second, and only
@@ -404,6 +480,10 @@ fn main() -> ExitCode {
         Command::Spectrum(a) => spectrum(a),
         Command::Presets => list_presets(),
         Command::Bench(a) => bench::run(a),
+        Command::Gonio(a) => gonio::run(a),
+        Command::Interactions(a) => interactions::run(a),
+        Command::Figures(a) => figures::run(a),
+        Command::Validate(a) => validate::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

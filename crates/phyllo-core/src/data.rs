@@ -164,6 +164,20 @@ pub fn prospect_chlorophyll() -> &'static Curve {
     })
 }
 
+/// LOPEX93 samples 0141 (reflectance) and 0142 (transmittance), a maize leaf, adaxial
+/// side toward the light at 8 degrees in an integrating sphere, 400-2500 nm at 1 nm
+/// (Hosgood et al. 1995): the measured target of the ABM-U test case `corn-0141`.
+pub fn lopex_0141_0142() -> &'static crate::measured::MeasuredSpectrum {
+    static M: OnceLock<crate::measured::MeasuredSpectrum> = OnceLock::new();
+    M.get_or_init(|| {
+        crate::measured::MeasuredSpectrum::parse(
+            "LOPEX93 0141 (R) / 0142 (T), maize",
+            include_str!("../data/lopex/lopex93_0141_0142_RT.csv"),
+        )
+        .expect("the shipped LOPEX file parses")
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -199,6 +213,15 @@ mod tests {
         assert_eq!(p.values.len(), 2101);
         assert_eq!(p.end_nm(), 2500.0);
         assert!((p.linear(400.0).unwrap() - 6.48815e-2).abs() < 1e-12);
+    }
+
+    #[test]
+    fn lopex_0141_0142_covers_400_to_2500_at_1_nm() {
+        let m = lopex_0141_0142();
+        assert_eq!(m.wavelength_nm.len(), 2101);
+        assert_eq!(m.at(400.0).unwrap(), (0.0485, 0.0003));
+        assert_eq!(m.at(2500.0).unwrap(), (0.0395, 0.0353));
+        assert!(m.provenance.contains("0141"));
     }
 
     #[test]

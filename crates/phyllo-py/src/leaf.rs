@@ -10,7 +10,8 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use std::path::PathBuf;
 
-/// A leaf: a model (`"abm97"`, `"abm97-reduced"`) and its parameters.
+/// A leaf: a model (`"abm97"`, `"abm97-reduced"`, `"abmb"`, `"abmu"`) and its
+/// parameters.
 ///
 /// Build it from a preset (`Leaf.preset("soybean-1997")`), a TOML leaf file
 /// (`Leaf.from_file("leaf.toml")`, `Leaf.from_toml(text)`) or keyword arguments named
@@ -23,6 +24,16 @@ use std::path::PathBuf;
 /// `mesophyll_thickness_cm` (cm, > 0), `eta_a` (antidermal wall refractive index,
 /// >= 1; optional for `abm97-reduced`), `carotenoids_ug_cm2` (ug/cm^2, >= 0,
 /// default 0), `chlorophyll_sac` (`"npsg"`, default, or `"prospect"`).
+///
+/// `abmb` (bifacial) and `abmu` (unifacial) parameters, 400-2500 nm: `thickness_m`
+/// (whole leaf, m, > 0), `mesophyll_fraction` (in (0, 1]), `chlorophyll_a_g_cm3`,
+/// `chlorophyll_b_g_cm3`, `carotenoids_g_cm3`, `protein_g_cm3`, `cellulose_g_cm3`,
+/// `lignin_g_cm3` (g/cm^3 of mesophyll, >= 0), the lobe exponents (aspect ratios,
+/// >= 0) `cuticle_undulations`, `epidermis_cell_caps`, `palisade_cell_caps` (`abmb`
+/// only) and `spongy_cell_caps`, and `sieve` (sieve and detour effects, default
+/// True). `Leaf.preset("soybean-0219")` (ABM-B) and `Leaf.preset("corn-0141")`
+/// (ABM-U) are the reference program's samples;
+/// `Leaf.from_file("lopex_0141_0142.json", model="abmu")` reads such a file.
 /// A bad or unknown parameter raises `ValueError`.
 #[pyclass(name = "Leaf", module = "phyllo", frozen, eq)]
 #[derive(Clone, PartialEq)]
@@ -62,12 +73,34 @@ impl PyLeaf {
         Ok(PyLeaf { inner })
     }
 
-    /// Read a TOML leaf file (`OSError` if it cannot be read).
+    /// Read a leaf file (`OSError` if it cannot be read): TOML with a `model` key, or
+    /// a sample file of the ABM-B/ABM-U reference program (JSON with its own keys, a
+    /// `.json` name or text opening with `{`), whose model `"abmb"` or `"abmu"` must
+    /// then be given as `model` (for `"abmu"` the file's palisade ratio is ignored).
     #[staticmethod]
-    fn from_file(path: PathBuf) -> PyResult<Self> {
+    #[pyo3(signature = (path, model = None))]
+    fn from_file(path: PathBuf, model: Option<&str>) -> PyResult<Self> {
         let text = std::fs::read_to_string(&path)?;
-        let inner =
-            Leaf::from_toml(&text, &path.display().to_string()).map_err(PyPhylloError::from)?;
+        let source = path.display().to_string();
+        let is_json = path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("json"))
+            || text.trim_start().starts_with('{');
+        let inner = match (is_json, model) {
+            (true, Some(m)) => Leaf::from_sample_json(&text, m, &source),
+            (true, None) => Err(Error::invalid(
+                "model",
+                "None",
+                &format!("\"abmb\" or \"abmu\" for {source}, a reference JSON sample file"),
+            )),
+            (false, Some(m)) => Err(Error::invalid(
+                "model",
+                format!("{m:?}"),
+                &format!("None for {source}, a TOML leaf file, whose `model` key names its model"),
+            )),
+            (false, None) => Leaf::from_toml(&text, &source),
+        }
+        .map_err(PyPhylloError::from)?;
         Ok(PyLeaf { inner })
     }
 
@@ -98,7 +131,7 @@ impl PyLeaf {
         from_kwargs(&model, Some(&params))
     }
 
-    /// The model's name: `"abm97"` or `"abm97-reduced"`.
+    /// The model's name: `"abm97"`, `"abm97-reduced"`, `"abmb"` or `"abmu"`.
     #[getter]
     fn model(&self) -> &'static str {
         self.inner.model()
@@ -110,7 +143,8 @@ impl PyLeaf {
         self.inner.wavelength_range_nm()
     }
 
-    /// The model's default wavelength grid, nm (400-700 nm every 5 nm for `abm97`).
+    /// The model's default wavelength grid, nm (400-700 nm every 5 nm for `abm97`,
+    /// 400-2500 nm every 5 nm for `abmb` and `abmu`).
     fn default_wavelengths_nm<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         PyArray1::from_vec(py, self.inner.default_wavelengths_nm())
     }

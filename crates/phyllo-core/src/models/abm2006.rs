@@ -225,7 +225,18 @@ impl Abm2006 {
             spongy_cell_caps: s.spongy_cell_caps_aspect_ratio,
             sieve: true,
         };
-        p.validate(kind)?;
+        // Name a bad value by the file's key, not the leaf-file key it maps to.
+        p.validate(kind).map_err(|e| match e {
+            Error::InvalidParameter {
+                field,
+                value,
+                allowed,
+            } => Error::Parse(format!(
+                "{source}: {}",
+                Error::invalid(sample_key(&field), value, &allowed)
+            )),
+            e => e,
+        })?;
         Ok(p)
     }
 
@@ -416,6 +427,25 @@ impl Abm2006 {
             ),
         };
         Ok((interfaces, layers))
+    }
+}
+
+/// The key of a reference sample file that holds the leaf-file parameter `field`.
+fn sample_key(field: &str) -> &str {
+    match field {
+        "thickness_m" => "wholeLeafThickness",
+        "mesophyll_fraction" => "mesophyllFraction",
+        "chlorophyll_a_g_cm3" => "chlorophyllAConcentration",
+        "chlorophyll_b_g_cm3" => "chlorophyllBConcentration",
+        "carotenoids_g_cm3" => "carotenoidConcentration",
+        "protein_g_cm3" => "proteinConcentration",
+        "cellulose_g_cm3" => "celluloseConcentration",
+        "lignin_g_cm3" => "linginConcentration",
+        "cuticle_undulations" => "cuticleUndulationsAspectRatio",
+        "epidermis_cell_caps" => "epidermisCellCapsAspectRatio",
+        "palisade_cell_caps" => "palisadeCellCapsAspectRatio",
+        "spongy_cell_caps" => "spongyCellCapsAspectRatio",
+        other => other,
     }
 }
 

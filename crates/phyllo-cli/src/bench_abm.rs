@@ -1,0 +1,67 @@
+//! The ABM-B benchmark (issue 4): the soybean-0219 spectrum, 400-2500 nm every 5 nm
+//! (421 wavelengths), 10^5 rays each, adaxial side at 8 degrees, analog estimator: the
+//! workload the authors' reference program takes 52.7 s for on one core.
+
+use crate::Failure;
+use phyllo_core::{presets, Control, Request, Side, Source, Spectrophotometer};
+use std::time::Instant;
+
+/// What the authors' program takes for the workload on one core, seconds (issue 4).
+pub const REFERENCE_ONE_CORE_S: f64 = 52.7;
+
+/// The goal on 2 cores: 20 times faster, seconds.
+pub const GOAL_S: f64 = 2.6;
+
+/// The benchmark section, as Markdown.
+pub fn section(quick: bool) -> Result<String, Failure> {
+    let rays: u64 = if quick { 2_000 } else { 100_000 };
+    let leaf = presets::preset("soybean-0219")?;
+    let wavelengths = leaf.default_wavelengths_nm();
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let mut md = format!(
+        "\n## ABM-B spectrum, 400-2500 nm (issue 4)\n\n\
+         soybean-0219 (ABM-B), adaxial, 8 degrees, {} wavelengths x {rays} rays, analog \
+         estimator. The authors' reference program takes {REFERENCE_ONE_CORE_S} s for this on \
+         one core (collimated); goal: under {GOAL_S} s on 2 cores.\n\n\
+         | command | threads | seconds | rays/s | events/s | events per ray | vs reference (1 core) |\n\
+         |---|---|---|---|---|---|---|\n",
+        wavelengths.len()
+    );
+    let runs = [
+        (
+            Source::Disk,
+            cores,
+            "`phyllo spectrum --preset soybean-0219 --rays 100000`",
+        ),
+        (
+            Source::Collimated,
+            cores,
+            "`... --source collimated` (the reference's beam)",
+        ),
+        (
+            Source::Collimated,
+            1,
+            "`... --source collimated --threads 1`",
+        ),
+    ];
+    for (source, threads, label) in runs {
+        let sp = Spectrophotometer::new(source, 8.0)?;
+        let req = Request::new(vec![Side::Adaxial], wavelengths.clone(), rays, 1);
+        let control = Control {
+            threads: Some(threads),
+            ..Default::default()
+        };
+        let t0 = Instant::now();
+        let s = sp.measure(&leaf, &req, &control)?;
+        let dt = t0.elapsed().as_secs_f64();
+        let (n, ev) = (s.total_rays() as f64, s.total_events() as f64);
+        md.push_str(&format!(
+            "| {label} | {threads} | **{dt:.2}** | {:.3e} | {:.3e} | {:.2} | {:.1}x |\n",
+            n / dt,
+            ev / dt,
+            ev / n,
+            REFERENCE_ONE_CORE_S * (rays as f64 / 100_000.0) / dt
+        ));
+    }
+    Ok(md)
+}

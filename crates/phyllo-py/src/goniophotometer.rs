@@ -1,0 +1,302 @@
+//! The goniophotometer (spec 3.2) and the interaction statistics (spec 3.3) from
+//! Python: argument checks with the core's messages, then one core call through
+//! [`run_detached`]; results as dicts of numpy arrays (`phyllo.goniophotometer` and
+//! `phyllo.interactions` wrap them).
+
+use crate::convert::to_python;
+use crate::detach::run_detached;
+use crate::error::to_py;
+use crate::leaf::PyLeaf;
+use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1};
+use phyllo_core::goniophotometer::{Goniophotometer, Patches};
+use phyllo_core::interactions::{check_max_events, interactions};
+use phyllo_core::{Error, Request, Side, Source, Spectrophotometer};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyFloat, PyInt, PyList};
+use serde_json::json;
+
+fn sides(side: &str) -> phyllo_core::Result<Vec<Side>> {
+    match side {
+        "adaxial" => Ok(vec![Side::Adaxial]),
+        "abaxial" => Ok(vec![Side::Abaxial]),
+        "both" => Ok(vec![Side::Adaxial, Side::Abaxial]),
+        other => Err(Error::invalid(
+            "side",
+            format!("{other:?}"),
+            "adaxial, abaxial or both",
+        )),
+    }
+}
+
+fn source(source: &str) -> phyllo_core::Result<Source> {
+    match source {
+        "disk" => Ok(Source::Disk),
+        "collimated" => Ok(Source::Collimated),
+        other => Err(Error::invalid(
+            "source",
+            format!("{other:?}"),
+            "disk or collimated",
+        )),
+    }
+}
+
+/// Numbers from a number, a sequence or a 1-D array; `field` names them in errors.
+fn numbers(field: &str, v: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
+    if v.is_instance_of::<PyFloat>() || v.is_instance_of::<PyInt>() {
+        return Ok(vec![v.extract::<f64>()?]);
+    }
+    if let Ok(a) = v.extract::<PyReadonlyArray1<'_, f64>>() {
+        return Ok(a.as_array().to_vec());
+    }
+    if let Ok(w) = v.extract::<Vec<f64>>() {
+        return Ok(w);
+    }
+    v.extract::<f64>().map(|w| vec![w]).map_err(|_| {
+        to_py(Error::invalid(
+            field,
+            v.repr().map(|r| r.to_string()).unwrap_or_default(),
+            "a number or a 1-D sequence of numbers",
+        ))
+    })
+}
+
+fn positive(field: &str, v: i64) -> phyllo_core::Result<u64> {
+    if v >= 1 {
+        Ok(v as u64)
+    } else {
+        Err(Error::invalid(field, v, "an integer >= 1"))
+    }
+}
+
+fn seed(seed: i128) -> PyResult<u64> {
+    u64::try_from(seed).map_err(|_| {
+        to_py(Error::invalid(
+            "seed",
+            seed,
+            "an integer from 0 to 2^64 - 1",
+        ))
+    })
+}
+
+fn threads(threads: Option<i64>) -> PyResult<Option<usize>> {
+    threads
+        .map(|t| positive("threads", t).map(|t| t as usize))
+        .transpose()
+        .map_err(to_py)
+}
+
+/// Measure BRDF and BTDF with the virtual goniophotometer; the result is a dict of
+/// numpy arrays, one row per (side, wavelength, incidence) in that order
+/// (`phyllo.goniophotometer` wraps it in a `BDF`).
+#[pyfunction]
+#[pyo3(signature = (
+    leaf, side = "adaxial", wavelength_nm = None, incidence_deg = None, patches = None,
+    rays = 1_000_000, seed = 0, threads = None, source = "collimated", azimuth_deg = 0.0
+))]
+#[allow(clippy::too_many_arguments)]
+pub fn measure_bdf<'py>(
+    py: Python<'py>,
+    leaf: &PyLeaf,
+    side: &str,
+    wavelength_nm: Option<&Bound<'py, PyAny>>,
+    incidence_deg: Option<&Bound<'py, PyAny>>,
+    patches: Option<&Bound<'py, PyAny>>,
+    rays: i64,
+    seed: i128,
+    threads: Option<i64>,
+    source: &str,
+    azimuth_deg: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let sides = sides(side).map_err(to_py)?;
+    let wavelengths = match wavelength_nm {
+        Some(v) if !v.is_none() => numbers("wavelength_nm", v)?,
+        _ => vec![550.0],
+    };
+    let incidences = match incidence_deg {
+        Some(v) if !v.is_none() => numbers("incidence_deg", v)?,
+        _ => vec![15.0, 30.0, 45.0],
+    };
+    let bad_patches = || {
+        to_py(Error::invalid(
+            "patches",
+            patches
+                .and_then(|v| v.repr().ok())
+                .map(|r| r.to_string())
+                .unwrap_or_default(),
+            "a pair (theta, phi) of integers: theta even, 2 to 1800 (polar bands over the whole sphere, half per hemisphere), phi 1 to 3600 (azimuth bins)",
+        ))
+    };
+    let (theta, phi) = match patches {
+        None => (20, 40),
+        Some(v) if v.is_none() => (20, 40),
+        Some(v) => match v.extract::<Vec<usize>>() {
+            Ok(tp) if tp.len() == 2 => (tp[0], tp[1]),
+            _ => v.extract::<(usize, usize)>().map_err(|_| bad_patches())?,
+        },
+    };
+    let p = Patches::new(theta, phi).map_err(|_| bad_patches())?;
+    let g = Goniophotometer::new(
+        self::source(source).map_err(to_py)?,
+        incidences,
+        azimuth_deg,
+        p,
+    )
+    .map_err(to_py)?;
+    let rays = positive("rays", rays).map_err(to_py)?;
+    let seed = self::seed(seed)?;
+    let threads = self::threads(threads)?;
+    let request = Request::new(sides, wavelengths, rays, seed);
+    let core_leaf = &leaf.inner;
+    let bdfs = run_detached(py, threads, |control| {
+        g.measure(core_leaf, &request, control)
+    })?;
+
+    let (n, nt, np) = (bdfs.len(), p.per_hemisphere(), p.phi);
+    let stack = |get: &dyn Fn(&phyllo_core::Bdf) -> &Vec<f64>| -> PyResult<Bound<'py, PyAny>> {
+        let flat: Vec<f64> = bdfs.iter().flat_map(|b| get(b).iter().copied()).collect();
+        Ok(PyArray1::from_vec(py, flat)
+            .reshape([n, nt, np])?
+            .into_any())
+    };
+    let column = |get: &dyn Fn(&phyllo_core::Bdf) -> f64| -> Bound<'py, PyAny> {
+        PyArray1::from_vec(py, bdfs.iter().map(get).collect()).into_any()
+    };
+    let out = PyDict::new(py);
+    out.set_item("leaf", to_python(py, core_leaf)?)?;
+    out.set_item(
+        "instrument",
+        to_python(
+            py,
+            &json!({
+                "name": "goniophotometer",
+                "source": g.source.name(),
+                "incidence_deg": g.incidence_deg,
+                "azimuth_deg": g.azimuth_deg,
+                "patches": [p.theta, p.phi],
+                "rays": rays,
+                "seed": seed,
+                "estimator": "analog",
+            }),
+        )?,
+    )?;
+    let side_names = PyList::new(py, bdfs.iter().map(|b| b.side.name()))?;
+    out.set_item("side", side_names)?;
+    out.set_item("wavelength_nm", column(&|b| b.wavelength_nm))?;
+    out.set_item("incidence_deg", column(&|b| b.incidence_deg))?;
+    out.set_item(
+        "theta_edges_deg",
+        PyArray1::from_vec(py, p.theta_edges_deg()),
+    )?;
+    out.set_item("phi_edges_deg", PyArray1::from_vec(py, p.phi_edges_deg()))?;
+    out.set_item(
+        "projected_solid_angle_sr",
+        PyArray1::from_vec(py, (0..nt).map(|i| p.projected_solid_angle_sr(i)).collect()),
+    )?;
+    out.set_item("brdf", stack(&|b| &b.brdf)?)?;
+    out.set_item("brdf_se", stack(&|b| &b.brdf_se)?)?;
+    out.set_item("btdf", stack(&|b| &b.btdf)?)?;
+    out.set_item("btdf_se", stack(&|b| &b.btdf_se)?)?;
+    out.set_item("reflectance", column(&|b| b.reflectance.value))?;
+    out.set_item("reflectance_se", column(&|b| b.reflectance.se))?;
+    out.set_item("transmittance", column(&|b| b.transmittance.value))?;
+    out.set_item("transmittance_se", column(&|b| b.transmittance.se))?;
+    out.set_item("absorptance", column(&|b| b.absorptance.value))?;
+    let counts = |get: &dyn Fn(&phyllo_core::Bdf) -> u64| {
+        PyArray1::from_vec(py, bdfs.iter().map(|b| get(b) as i64).collect()).into_any()
+    };
+    out.set_item("rays", counts(&|b| b.rays))?;
+    out.set_item("events", counts(&|b| b.events))?;
+    Ok(out)
+}
+
+/// Histograms of interface visits per ray for the spectrophotometer's rays; the
+/// result is a dict of numpy arrays, one row per (side, wavelength)
+/// (`phyllo.interactions` wraps it in an `Interactions`).
+#[pyfunction]
+#[pyo3(signature = (
+    leaf, side = "adaxial", wavelengths_nm = None, rays = 10_000, max_events = 50,
+    incidence_deg = 8.0, source = "disk", seed = 0, threads = None
+))]
+#[allow(clippy::too_many_arguments)]
+pub fn measure_interactions<'py>(
+    py: Python<'py>,
+    leaf: &PyLeaf,
+    side: &str,
+    wavelengths_nm: Option<&Bound<'py, PyAny>>,
+    rays: i64,
+    max_events: i64,
+    incidence_deg: f64,
+    source: &str,
+    seed: i128,
+    threads: Option<i64>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let sides = sides(side).map_err(to_py)?;
+    let sp = Spectrophotometer::new(self::source(source).map_err(to_py)?, incidence_deg)
+        .map_err(to_py)?;
+    let max_events = u32::try_from(max_events)
+        .map_err(|_| {
+            to_py(Error::invalid(
+                "max_events",
+                max_events,
+                "an integer from 1 to 1000000",
+            ))
+        })
+        .and_then(|m| check_max_events(m).map_err(to_py))?;
+    let wavelengths = match wavelengths_nm {
+        Some(v) if !v.is_none() => numbers("wavelengths_nm", v)?,
+        _ => leaf.inner.default_wavelengths_nm(),
+    };
+    let rays = positive("rays", rays).map_err(to_py)?;
+    let seed = self::seed(seed)?;
+    let threads = self::threads(threads)?;
+    let request = Request::new(sides, wavelengths, rays, seed);
+    let core_leaf = &leaf.inner;
+    let hist = run_detached(py, threads, |control| {
+        interactions(&sp, core_leaf, &request, max_events, control)
+    })?;
+
+    let n = hist.len();
+    let bins = max_events as usize + 1;
+    let column = |get: &dyn Fn(&phyllo_core::interactions::Histogram) -> f64| {
+        PyArray1::from_vec(py, hist.iter().map(get).collect()).into_any()
+    };
+    let icolumn = |get: &dyn Fn(&phyllo_core::interactions::Histogram) -> i64| {
+        PyArray1::from_vec(py, hist.iter().map(get).collect()).into_any()
+    };
+    let out = PyDict::new(py);
+    out.set_item("leaf", to_python(py, core_leaf)?)?;
+    out.set_item(
+        "instrument",
+        to_python(
+            py,
+            &json!({
+                "name": "spectrophotometer",
+                "source": sp.source.name(),
+                "incidence_deg": sp.incidence_deg,
+                "rays": rays,
+                "seed": seed,
+                "estimator": "analog",
+                "max_events": max_events,
+            }),
+        )?,
+    )?;
+    out.set_item("side", PyList::new(py, hist.iter().map(|h| h.side.name()))?)?;
+    out.set_item("wavelength_nm", column(&|h| h.wavelength_nm))?;
+    let counts: Vec<i64> = hist
+        .iter()
+        .flat_map(|h| h.counts.iter().map(|&c| c as i64))
+        .collect();
+    out.set_item("counts", PyArray1::from_vec(py, counts).reshape([n, bins])?)?;
+    out.set_item("overflow", icolumn(&|h| h.overflow as i64))?;
+    out.set_item("mean", column(&|h| h.mean().value))?;
+    out.set_item("mean_se", column(&|h| h.mean().se))?;
+    out.set_item("mode", icolumn(&|h| i64::from(h.mode())))?;
+    out.set_item("max_seen", icolumn(&|h| i64::from(h.max_seen)))?;
+    out.set_item("reflected", column(&|h| h.reflectance().value))?;
+    out.set_item("reflected_se", column(&|h| h.reflectance().se))?;
+    out.set_item("transmitted", column(&|h| h.transmittance().value))?;
+    out.set_item("transmitted_se", column(&|h| h.transmittance().se))?;
+    out.set_item("absorbed", column(&|h| h.absorptance().value))?;
+    out.set_item("absorbed_se", column(&|h| h.absorptance().se))?;
+    Ok(out)
+}
