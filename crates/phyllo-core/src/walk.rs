@@ -188,3 +188,29 @@ pub fn walk<A: Absorption>(
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lobe::Lobe;
+    use crate::rng::stream;
+
+    #[test]
+    fn rejection_keeps_every_sample_in_the_required_hemisphere() {
+        // Ideal directions near the horizon, where half of a wide lobe falls on the
+        // wrong side: every accepted draw travels the required way.
+        let mut rng = stream(21, &[]);
+        for e in [0.0, 1.0, 5.0] {
+            let lobe = Lobe::new(e);
+            for wz in [-0.999, -0.3, -0.01, -1e-9, 0.01, 0.5] {
+                let w = Vec3::new((1.0f64 - wz * wz).sqrt(), 0.0, wz);
+                let down = wz < 0.0;
+                for _ in 0..20_000 {
+                    let d = perturb(w, &lobe, down, &mut rng);
+                    assert!(if down { d.z < 0.0 } else { d.z > 0.0 });
+                    assert!((d.length() - 1.0).abs() < 1e-12);
+                }
+            }
+        }
+    }
+}

@@ -39,8 +39,16 @@ fn unperturbed_slab_matches_the_incoherent_series() {
     // Two interfaces, air / n / air, with an absorbing layer between: the closed-form
     // sum of the incoherent multiple reflections.
     let n = 1.5;
-    let (t_cm, a_per_cm) = (0.01, 40.0);
-    for theta in [0.0, 30.0, 60.0, 80.0] {
+    let t_cm = 0.01;
+    // a = 0 is the lossless series (R + T = 1); a = 40/cm absorbs about a third.
+    for (theta, a_per_cm) in [
+        (0.0, 40.0),
+        (30.0, 40.0),
+        (60.0, 40.0),
+        (80.0, 40.0),
+        (0.0, 0.0),
+        (70.0, 0.0),
+    ] {
         let stack = Stack::new(
             vec![plain(1.0, n), plain(n, 1.0)],
             vec![Layer::Absorbing(Absorbing {
