@@ -155,10 +155,10 @@ def _new_figure(path: object) -> tuple[Figure, Any]:
     if path is None:
         import matplotlib.pyplot as plt
 
-        return plt.subplots(1, 2, figsize=(10.0, 4.0), layout="constrained")
+        return plt.subplots(1, 2, figsize=(10.0, 4.5), layout="constrained")
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(10.0, 4.0), layout="constrained")
+    fig = Figure(figsize=(10.0, 4.5), layout="constrained")
     return fig, fig.subplots(1, 2)
 
 
@@ -242,7 +242,8 @@ def plot_validation(
         a.set_ylabel(label)
         a.set_ylim(bottom=0.0)
         a.grid(True, alpha=0.3)
-        a.legend(fontsize="small", loc="upper right")
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncols=3, fontsize="small")
     if "title" in data:
         axes[0].set_title(str(data["title"]), fontsize="small", loc="left")
     if path is not None:
@@ -303,7 +304,7 @@ def plot_gonio(
     import numpy as np
 
     if ax is None:
-        fig, axes = _figure(path, 2, 1, (7.0, 7.5), subplot_kw={"projection": "polar"})
+        fig, axes = _figure(path, 2, 1, (7.5, 6.5), subplot_kw={"projection": "polar"})
     else:
         axes = list(ax)
         if len(axes) != 2 or any(getattr(a, "name", "") != "polar" for a in axes):
@@ -365,6 +366,11 @@ def plot_gonio(
                 )
         a.set_ylim(0.0, top)
         a.set_thetagrids(range(-90, 91, 30))
+        from matplotlib.ticker import MaxNLocator
+
+        a.yaxis.set_major_locator(MaxNLocator(4))
+        a.tick_params(axis="y", labelsize="x-small")
+        a.tick_params(axis="x", labelsize="small")
         a.set_title(title, fontsize="small")
         a.grid(True, alpha=0.3)
     axes[0].legend(
@@ -394,7 +400,7 @@ def plot_interactions(
 
     Panel (a): the share of rays against the number of interactions, every bin
     0..max_events, log scale; (b): a zoom on the frequent counts (the bins holding
-    99% of the rays), linear; with several wavelengths, (c): the mean number of
+    95% of the rays), linear; with several wavelengths, (c): the mean number of
     interactions per ray against wavelength, +-2 standard errors. With more than
     eight rows, (a) and (b) draw eight of them, evenly spread.
 
@@ -436,7 +442,7 @@ def plot_interactions(
             set(np.linspace(0, len(inter) - 1, 8).round().astype(int).tolist())
         )
     cum = np.cumsum(share, axis=1)
-    zoom = int(max(np.argmax(c >= 0.99) if c[-1] >= 0.99 else len(c) - 1 for c in cum))
+    zoom = int(max(np.argmax(c >= 0.95) if c[-1] >= 0.95 else len(c) - 1 for c in cum))
     zoom = max(zoom, 3)
     sides = set(inter.side)
     for r in rows:
@@ -444,14 +450,18 @@ def plot_interactions(
         if len(sides) > 1:
             label += f", {inter.side[r]}"
         style = LINESTYLES.get(inter.side[r], "-")
+        # Empty bins (log scale): left out, not drawn at minus infinity.
+        masked = np.where(share[r] > 0, share[r], np.nan)
         (line,) = axes[0].plot(
-            events, share[r], style, drawstyle="steps-mid", label=label
+            events, masked, style, marker=".", linewidth=0.8, label=label
         )
         axes[1].plot(
             events[: zoom + 1],
             share[r, : zoom + 1],
             style,
-            drawstyle="steps-mid",
+            marker="o",
+            markersize=3,
+            linewidth=0.8,
             color=line.get_color(),
             label=label,
         )

@@ -190,15 +190,6 @@ pub fn gonio_section(quick: bool) -> Result<String, Failure> {
     ))
 }
 
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn civil_date_of_known_days() {
-        assert_eq!(super::civil_date(0), (1970, 1, 1));
-        assert_eq!(super::civil_date(20_801), (2026, 12, 14));
-    }
-}
-
 /// The path-reuse section (issue 5): the soybean spectrum at 1 nm, both sides, to
 /// +-0.001 at 95%, white against analog side by side, and path-set re-evaluation.
 pub fn white_section(quick: bool) -> Result<String, Failure> {
@@ -274,4 +265,13 @@ pub fn white_section(quick: bool) -> Result<String, Failure> {
         per * 1e3
     ));
     Ok(md)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn civil_date_of_known_days() {
+        assert_eq!(super::civil_date(0), (1970, 1, 1));
+        assert_eq!(super::civil_date(20_801), (2026, 12, 14));
+    }
 }

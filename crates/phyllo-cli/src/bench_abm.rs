@@ -27,12 +27,9 @@ pub fn section(quick: bool) -> Result<String, Failure> {
          |---|---|---|---|---|---|---|\n",
         wavelengths.len()
     );
+    let command = format!("`phyllo spectrum --preset soybean-0219 --rays {rays}`");
     let runs = [
-        (
-            Source::Disk,
-            cores,
-            "`phyllo spectrum --preset soybean-0219 --rays 100000`",
-        ),
+        (Source::Disk, cores, command.as_str()),
         (
             Source::Collimated,
             cores,

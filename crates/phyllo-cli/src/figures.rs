@@ -81,6 +81,18 @@ fn control(threads: Option<usize>) -> Control<'static> {
     }
 }
 
+/// `1234567` as `1,234,567`.
+fn thousands(n: u64) -> String {
+    let digits = n.to_string();
+    let groups: Vec<&str> = digits
+        .as_bytes()
+        .rchunks(3)
+        .rev()
+        .map(|g| std::str::from_utf8(g).expect("ASCII digits"))
+        .collect();
+    groups.join(",")
+}
+
 fn rms(a: impl Iterator<Item = f64>) -> f64 {
     let (mut s, mut n) = (0.0, 0usize);
     for x in a {
@@ -137,7 +149,7 @@ fn figure5_section(md: &mut String, face: &SideSpectrum, m: &MeasuredSpectrum) -
          {} rays per wavelength, against {} ({}). This is not the paper's exact leaf \
          (only its chlorophyll content comes from LOPEX), so, as in the paper, the \
          comparison is qualitative.\n",
-        face.rays.first().copied().unwrap_or(0),
+        thousands(face.rays.first().copied().unwrap_or(0)),
         m.name,
         m.provenance
     );
@@ -157,7 +169,7 @@ fn figure5_section(md: &mut String, face: &SideSpectrum, m: &MeasuredSpectrum) -
     let _ = writeln!(
         md,
         "\nGreen reflectance peak (500-600 nm): {green_model} nm modelled, {green_meas} nm \
-         measured. Verdict: the shapes agree (r = {corr_r:.2} and {corr_t:.2}), the levels \
+         measured. Verdict: the shapes agree (r = {corr_r:.3} and {corr_t:.3}), the levels \
          differ by {rms_r:.3} (R) and {rms_t:.3} (T) RMS: qualitative agreement, as the \
          paper claims.\n"
     );
@@ -238,18 +250,20 @@ fn figure7_section(md: &mut String, bdfs: &[Bdf], azimuth_deg: f64) {
          plane of incidence). Lambertian level = the hemisphere's total over pi. The \
          specular patch is the band containing the incidence angle at azimuth 180 \
          degrees from the source; backscatter is the same band toward the source.\n",
-        b0.rays,
+        thousands(b0.rays),
         p.theta,
         p.phi,
         p.dtheta_deg()
     );
     let _ = writeln!(
         md,
-        "| incidence | R | T | BRDF, specular patch (1/sr) | / Lambertian R/pi | BRDF, backscatter patch / Lambertian | largest in-plane BRDF (at theta) | BTDF max departure from Lambertian, in plane, theta < 60 | same, azimuthal rings |\n\
-         |---|---|---|---|---|---|---|---|---|"
+        "| incidence | R | T | BRDF, specular patch (1/sr) | / Lambertian R/pi | share of R in the specular patch | BRDF, backscatter patch / Lambertian | largest in-plane BRDF (band) | BTDF max departure from Lambertian: in-plane patches, theta < 60 | azimuthal rings, theta < 60 |\n\
+         |---|---|---|---|---|---|---|---|---|---|"
     );
     let mut peaks = Vec::new();
     let mut worst_ring: f64 = 0.0;
+    let mut intermediate = true;
+    let mut grazing_peak: Option<f64> = None;
     for b in bdfs {
         let lam_r = lambertian(b.reflectance.value);
         let lam_t = lambertian(b.transmittance.value);
@@ -257,6 +271,10 @@ fn figure7_section(md: &mut String, bdfs: &[Bdf], azimuth_deg: f64) {
         let k = i * p.phi + jf;
         let (peak, peak_se) = (b.brdf[k], b.brdf_se[k]);
         peaks.push((b.incidence_deg, peak, peak_se));
+        // A diffuse reflector has peak / Lambertian = 1, a mirror puts all of R in
+        // the specular patch.
+        let share = peak * p.projected_solid_angle_sr(i) / b.reflectance.value;
+        intermediate &= peak > lam_r + 4.0 * peak_se && share < 0.5;
         let back = b.brdf[i * p.phi + jb];
         let fwd = in_plane(&b.brdf, &b.brdf_se, b, jf);
         let (imax, vmax, _) =
@@ -264,6 +282,9 @@ fn figure7_section(md: &mut String, bdfs: &[Bdf], azimuth_deg: f64) {
                 (0, f64::NEG_INFINITY, 0.0),
                 |a, x| if x.1 > a.1 { x } else { a },
             );
+        if imax == p.per_hemisphere() - 1 && imax > i {
+            grazing_peak = Some(b.incidence_deg);
+        }
         let mut dev_plane: f64 = 0.0;
         let mut dev_ring: f64 = 0.0;
         for ii in 0..p.per_hemisphere() {
@@ -280,11 +301,12 @@ fn figure7_section(md: &mut String, bdfs: &[Bdf], azimuth_deg: f64) {
         worst_ring = worst_ring.max(dev_ring);
         let _ = writeln!(
             md,
-            "| {} deg | {:.4} | {:.4} | {peak:.4} +- {peak_se:.4} | {:.2} | {:.2} | {vmax:.4} ({:.1}-{:.1} deg) | {:.1}% | {:.1}% |",
+            "| {} deg | {:.4} | {:.4} | {peak:.4} +- {peak_se:.4} | {:.2} | {:.1}% | {:.2} | {vmax:.4} ({:.0}-{:.0} deg) | {:.1}% | {:.1}% |",
             b.incidence_deg,
             b.reflectance.value,
             b.transmittance.value,
             peak / lam_r,
+            100.0 * share,
             back / lam_r,
             imax as f64 * p.dtheta_deg(),
             (imax + 1) as f64 * p.dtheta_deg(),
@@ -307,25 +329,33 @@ fn figure7_section(md: &mut String, bdfs: &[Bdf], azimuth_deg: f64) {
         .collect();
     let noise = {
         let b = &bdfs[0];
-        let lam_t = lambertian(b.transmittance.value);
-        b.btdf_se[jf] / lam_t
+        b.btdf_se[jf] / lambertian(b.transmittance.value)
     };
+    let holds = |ok: bool| if ok { "holds" } else { "does not hold" };
     let _ = writeln!(
         md,
-        "\nSpecular peak steps: {}. Verdict: the BRDF is neither diffuse (the specular \
-         patch is above the Lambertian level and the backscatter patch below it) nor \
-         specular (light reaches every patch), and its peak {} with the incidence angle; \
-         the BTDF's azimuthal rings stay within {:.1}% of Lambertian below 60 degrees (a \
-         single in-plane patch has a relative standard error of about {:.1}%, so the \
-         in-plane departures are mostly noise): near-Lambertian {}.\n",
+        "\nSpecular peak steps: {}.\n\n\
+         Verdicts: *intermediate between diffuse and specular* {} (at every incidence \
+         the specular patch is above the Lambertian level by more than 4 SE, yet holds \
+         less than half of the reflected light); *the peak grows with the incidence \
+         angle* {}; *the BTDF is near-Lambertian* {}: its azimuthal rings stay within \
+         {:.1}% of the Lambertian level below 60 degrees (a single in-plane patch has a \
+         relative standard error of about {:.1}%, so most of the in-plane departure is \
+         noise); it falls below Lambertian toward grazing.{}\n",
         steps.join("; "),
-        if grows { "grows" } else { "does not grow" },
+        holds(intermediate),
+        holds(grows),
+        holds(worst_ring < 0.1),
         100.0 * worst_ring,
         100.0 * noise,
-        if worst_ring < 0.1 {
-            "holds"
-        } else {
-            "does not hold"
+        match grazing_peak {
+            Some(a) => format!(
+                " At {a} degrees the largest in-plane BRDF is at grazing exit, beyond the \
+                 mirror direction: the epidermal lobe about the mirror direction still \
+                 sends light toward the horizon, and a BDF divides that light by the \
+                 small projected solid angle of the grazing band (cos theta -> 0)."
+            ),
+            None => String::new(),
         }
     );
 }
@@ -367,7 +397,7 @@ fn figure8_section(md: &mut String, hist: &[Histogram]) {
          | rays with at most 5 / at most 10 interactions | {:.1}% / {:.1}% |\n\
          | rays with more than {} interactions | {} ({:.3}%) |\n\
          | largest count seen | {max_seen} |",
-        hist.first().map_or(0, |h| h.rays),
+        thousands(hist.first().map_or(0, |h| h.rays)),
         hist.len(),
         events as f64 / rays as f64,
         modes
@@ -510,10 +540,10 @@ pub fn make(dir: &Path, seed: u64, threads: Option<usize>, w: Workload) -> Resul
          histogram), in the formats of `phyllo spectrum`, `phyllo gonio` and `phyllo \
          interactions --format json`.",
         face.wavelength_nm.len(),
-        w.spectrum_rays,
-        w.gonio_rays,
+        thousands(w.spectrum_rays),
+        thousands(w.gonio_rays),
         hist.len(),
-        w.interaction_rays,
+        thousands(w.interaction_rays),
         started.elapsed().as_secs_f64()
     );
     output::write_atomic(&dir.join("index.md"), md.as_bytes())?;
@@ -536,4 +566,14 @@ pub fn run(a: FiguresArgs) -> Result<(), Failure> {
     make(&a.out, a.seed, a.threads, w)?;
     eprintln!("wrote {}", a.out.join("index.md").display());
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn thousands_groups_digits_by_three() {
+        assert_eq!(super::thousands(0), "0");
+        assert_eq!(super::thousands(960_400), "960,400");
+        assert_eq!(super::thousands(10_000_000), "10,000,000");
+    }
 }

@@ -84,11 +84,9 @@ impl Patches {
     /// A division into `theta` polar bands over the whole sphere and `phi` azimuth
     /// bins; `theta` must be even and at least 2, `phi` at least 1.
     pub fn new(theta: usize, phi: usize) -> Result<Patches> {
-        if theta < 2
-            || theta % 2 != 0
-            || theta > MAX_THETA_PATCHES
-            || phi < 1
-            || phi > MAX_PHI_PATCHES
+        if !(2..=MAX_THETA_PATCHES).contains(&theta)
+            || theta & 1 != 0
+            || !(1..=MAX_PHI_PATCHES).contains(&phi)
         {
             return Err(Error::invalid(
                 "patches",
@@ -416,8 +414,9 @@ impl Goniophotometer {
     }
 
     /// Measure BRDF and BTDF of `leaf` for every side and wavelength of `request` (its
-    /// rays and seed; the estimator must be analog) and every incidence of the
-    /// instrument, in parallel over blocks of rays. The results come side by side,
+    /// rays and seed; the estimator must be analog, and a tolerance for adaptive
+    /// precision does not apply: exactly `rays` rays are shot) and every incidence of
+    /// the instrument, in parallel over blocks of rays. The results come side by side,
     /// then wavelength by wavelength, then incidence by incidence.
     pub fn measure(&self, leaf: &Leaf, request: &Request, control: &Control) -> Result<Vec<Bdf>> {
         request.validate()?;

@@ -192,7 +192,7 @@ fn white_standard_error_is_not_larger_than_analog() {
     let a = run(&leaf, &sp, Side::Adaxial, &wl, n, Estimator::Analog, 4);
     let (w, a) = (&w.sides[0], &a.sides[0]);
     let (mut ratio, mut count) = (0.0, 0);
-    for i in 0..wl.len() {
+    for (i, &nm) in wl.iter().enumerate() {
         for (v, se, ase) in [
             (w.reflectance[i], w.reflectance_se[i], a.reflectance_se[i]),
             (
@@ -204,8 +204,7 @@ fn white_standard_error_is_not_larger_than_analog() {
             let bound = (v * (1.0 - v) / (n - 1) as f64).sqrt();
             assert!(
                 se <= bound * (1.0 + 1e-12),
-                "{} nm: se {se} > analog bound {bound}",
-                wl[i]
+                "{nm} nm: se {se} > analog bound {bound}"
             );
             ratio += se / ase;
             count += 1;
@@ -261,15 +260,14 @@ fn adaptive_precision_reaches_the_tolerance_or_the_cap() {
             let cap = rays_for_tolerance(tol).unwrap();
             let s = sp.measure(&leaf, &req, &Control::default()).unwrap();
             let s = &s.sides[0];
-            for i in 0..wl.len() {
+            for (i, &nm) in wl.iter().enumerate() {
                 assert!(s.rays[i] <= cap);
                 let worst = s.reflectance_se[i]
                     .max(s.transmittance_se[i])
                     .max(s.absorptance_se[i]);
                 assert!(
                     Z95 * worst < tol || s.rays[i] == cap,
-                    "{est:?} {tol} at {} nm",
-                    wl[i]
+                    "{est:?} {tol} at {nm} nm"
                 );
             }
             // The same adaptive run on one and two threads is identical.
