@@ -2,23 +2,11 @@
 //! sample files with --model, the default 400-2500 nm grid, bad input (one line, exit
 //! 2, no file) and `phyllo validate`.
 
+mod common;
+
+use common::{assert_refused, phyllo, stderr, stdout};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn phyllo(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_phyllo"))
-        .args(args)
-        .output()
-        .expect("phyllo runs")
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+use std::process::Command;
 
 fn sample(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -31,28 +19,6 @@ chlorophyll_a_g_cm3 = 0.0039775\nchlorophyll_b_g_cm3 = 0.0011613\ncarotenoids_g_
 protein_g_cm3 = 0.0787059\ncellulose_g_cm3 = 0.0377565\nlignin_g_cm3 = 0.0107441\n\
 cuticle_undulations = 5.0\nepidermis_cell_caps = 5.0\npalisade_cell_caps = 1.0\n\
 spongy_cell_caps = 5.0\n";
-
-/// Refused: exit 2, one line on stderr naming `field`, nothing on stdout, an existing
-/// output file untouched and no new one.
-fn assert_refused(args: &[&str], field: &str) {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("keep.csv");
-    std::fs::write(&out, "previous\n").unwrap();
-    let fresh = dir.path().join("new.csv");
-    for target in [&out, &fresh] {
-        let mut a: Vec<&str> = args.to_vec();
-        a.extend(["--out", target.to_str().unwrap()]);
-        let o = phyllo(&a);
-        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
-        let err = stderr(&o);
-        assert_eq!(err.lines().count(), 1, "{args:?}: one line, got {err:?}");
-        assert!(err.contains(field), "{args:?}: {err:?} should name {field}");
-        assert!(!err.contains("panicked"), "{err}");
-        assert!(stdout(&o).is_empty());
-    }
-    assert_eq!(std::fs::read_to_string(&out).unwrap(), "previous\n");
-    assert!(!fresh.exists());
-}
 
 #[test]
 fn default_grid_is_400_to_2500_nm_every_5_nm() {

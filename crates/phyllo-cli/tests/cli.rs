@@ -1,22 +1,8 @@
 //! The CLI contract: outputs, and one clear line + exit 2 + no file for bad input.
 
-use std::path::Path;
-use std::process::{Command, Output};
+mod common;
 
-fn phyllo(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_phyllo"))
-        .args(args)
-        .output()
-        .expect("phyllo runs")
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+use common::{assert_refused, phyllo, stderr, stdout};
 
 const SOY: &str = "model = \"abm97\"\neta_c = 1.6\nob = 5.0\neta_m = 1.41\nchlorophyll_ug_cm2 = 43.62\nmesophyll_thickness_cm = 0.0072\neta_a = 1.42\n";
 
@@ -120,26 +106,6 @@ fn out_file_is_written_and_reported() {
     assert!(stdout(&o).is_empty());
     assert!(stderr(&o).contains("wrote"));
     assert!(std::fs::read_to_string(&out).unwrap().starts_with("side,"));
-}
-
-fn assert_refused(args: &[&str], field: &str) {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("keep.csv");
-    std::fs::write(&out, "previous\n").unwrap();
-    let fresh = dir.path().join("new.csv");
-    for target in [&out, &fresh] {
-        let mut a: Vec<&str> = args.to_vec();
-        a.extend(["--out", target.to_str().unwrap()]);
-        let o = phyllo(&a);
-        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
-        let err = stderr(&o);
-        assert_eq!(err.lines().count(), 1, "{args:?}: one line, got {err:?}");
-        assert!(err.contains(field), "{args:?}: {err:?} should name {field}");
-        assert!(!err.contains("panicked"), "{err}");
-        assert!(stdout(&o).is_empty());
-    }
-    assert_eq!(std::fs::read_to_string(&out).unwrap(), "previous\n");
-    assert!(!Path::new(&fresh).exists());
 }
 
 #[test]

@@ -1,23 +1,11 @@
 //! The contracts of `phyllo gonio`, `phyllo interactions` and `phyllo figures`:
 //! outputs, and one clear line + exit 2 + no file for bad input.
 
+mod common;
+
+use common::{assert_refused, phyllo, stderr, stdout};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
-
-fn phyllo(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_phyllo"))
-        .args(args)
-        .output()
-        .expect("phyllo runs")
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
 
 const SOY: &[&str] = &["--preset", "soybean-1997"];
 
@@ -126,26 +114,6 @@ fn gonio_threads_do_not_change_results() {
     let (oa, ob) = (gonio(&a), gonio(&b));
     assert!(oa.status.success() && ob.status.success());
     assert_eq!(stdout(&oa), stdout(&ob));
-}
-
-fn assert_refused(args: &[&str], field: &str) {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("keep.csv");
-    std::fs::write(&out, "previous\n").unwrap();
-    let fresh = dir.path().join("new.csv");
-    for target in [&out, &fresh] {
-        let mut a: Vec<&str> = args.to_vec();
-        a.extend(["--out", target.to_str().unwrap()]);
-        let o = phyllo(&a);
-        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
-        let err = stderr(&o);
-        assert_eq!(err.lines().count(), 1, "{args:?}: one line, got {err:?}");
-        assert!(err.contains(field), "{args:?}: {err:?} should name {field}");
-        assert!(!err.contains("panicked"), "{err}");
-        assert!(stdout(&o).is_empty());
-    }
-    assert_eq!(std::fs::read_to_string(&out).unwrap(), "previous\n");
-    assert!(!Path::new(&fresh).exists());
 }
 
 #[test]
