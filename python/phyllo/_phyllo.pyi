@@ -94,8 +94,9 @@ def measure_spectrum(
     tolerance: float = 0.001,
     seed: int = 0,
     threads: int | None = None,
-    estimator: Literal["analog", "white"] | None = None,
+    estimator: Literal["analog", "white", "exact"] | None = None,
     roulette: bool = True,
+    grid: int | None = None,
 ) -> _Measurement:
     """The spectrophotometer's raw result; ``phyllo.spectrum`` wraps it."""
 

@@ -364,6 +364,7 @@ def spectrum(
     threads: int | None = None,
     estimator: str | None = None,
     roulette: bool = True,
+    grid: int | None = None,
 ) -> Spectrum:
     """Measure a leaf with the virtual spectrophotometer (spec 3.1).
 
@@ -397,14 +398,24 @@ def spectrum(
     threads
         Worker threads; default all cores.
     estimator
-        ``"analog"`` (one walk per ray and wavelength, the paper's; the definition)
-        or ``"white"`` (spectral path reuse, spec 4.2: one walk per ray for every
+        ``"analog"`` (one walk per ray and wavelength, the paper's; the definition),
+        ``"white"`` (spectral path reuse, spec 4.2: one walk per ray for every
         wavelength; only for models whose refractive indices do not vary with
-        wavelength). Default: ``"white"`` where it applies (``abm97``), else
-        ``"analog"``.
+        wavelength) or ``"exact"`` (no rays: the walk's expected values solved as a
+        linear transport problem on a grid of direction cosines, milliseconds per
+        spectrum; ``rays`` must be ``None`` and ``tolerance`` is ignored). Default:
+        ``"white"`` where it applies (``abm97``), else ``"analog"``.
     roulette
         Russian roulette in the white estimator (unbiased; off, walks run until they
         leave the leaf).
+    grid
+        Cells of the exact solver's grid in ``mu = |cos theta|`` (even, 4 to 256;
+        default 64 for ``abm97`` and ``abm97-reduced``, 32 for ``abmb`` and ``abmu``).
+        Every value is solved on ``grid`` and ``grid / 2`` cells and
+        Richardson-extrapolated; the ``*_se`` arrays then hold the discretisation
+        error estimate (the larger change of R and T between the two grids,
+        conservative: typically ten times the actual error), and ``rays`` is 0. Only
+        with ``estimator="exact"``.
 
     Returns
     -------
@@ -431,6 +442,7 @@ def spectrum(
         threads=threads,
         estimator=estimator,
         roulette=roulette,
+        grid=grid,
     )
     return _from_raw(raw)
 

@@ -154,6 +154,7 @@ pub fn report(quick: bool) -> Result<String, Failure> {
     md.push_str(&white_section(quick)?);
     md.push_str(&gonio_section(quick)?);
     md.push_str(&crate::bench_abm::section(quick)?);
+    md.push_str(&crate::bench_exact::section(quick)?);
     Ok(md)
 }
 

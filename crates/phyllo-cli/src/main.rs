@@ -4,6 +4,7 @@
 
 mod bench;
 mod bench_abm;
+mod bench_exact;
 mod figures;
 mod gonio;
 mod interactions;
@@ -116,6 +117,8 @@ enum EstimatorArg {
     Analog,
     /// Spectral path reuse (spec 4.2).
     White,
+    /// No rays: the walk's expected values solved on a grid of direction cosines.
+    Exact,
 }
 
 #[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
@@ -150,12 +153,22 @@ struct SpectrumArgs {
     /// 3.1; 960,400 for the default 0.001, the paper's 10^6).
     #[arg(long, value_name = "T", default_value = "0.001", value_parser = parse_tolerance, allow_hyphen_values = true)]
     tolerance: f64,
-    /// Estimator: analog (one walk per ray and wavelength, the paper's; the definition)
-    /// or white (spectral path reuse: one walk per ray for every wavelength; only for
-    /// models whose refractive indices do not vary with wavelength). Default: white
-    /// where it applies (abm97), else analog.
+    /// Estimator: analog (one walk per ray and wavelength, the paper's; the definition),
+    /// white (spectral path reuse: one walk per ray for every wavelength; only for
+    /// models whose refractive indices do not vary with wavelength) or exact (no rays:
+    /// the walk's expected reflectance and transmittance solved as a linear transport
+    /// problem on a grid of direction cosines, see --grid; --rays and --tolerance do
+    /// not apply). Default: white where it applies (abm97), else analog.
     #[arg(long, value_enum)]
     estimator: Option<EstimatorArg>,
+    /// Cells of the exact solver's grid in mu = |cos theta| (even, 4 to 256; default 64
+    /// for abm97 and abm97-reduced, 32 for abmb and abmu). Each value is solved on N
+    /// and N/2 cells and Richardson-extrapolated; the *_se columns then hold the
+    /// discretisation error estimate, the larger change of R and T between the two
+    /// grids (conservative: typically ten times the actual error). Only with
+    /// --estimator exact.
+    #[arg(long, value_name = "N", value_parser = parse_grid, allow_hyphen_values = true)]
+    grid: Option<usize>,
     /// Turn off Russian roulette in the white estimator (it changes no result beyond
     /// noise; off, walks run until they leave the leaf).
     #[arg(long)]
@@ -252,6 +265,11 @@ fn parse_rays(s: &str) -> Result<u64, String> {
 
 fn parse_threads(s: &str) -> Result<usize, String> {
     parse_count("threads", s).map(|n| n as usize)
+}
+
+fn parse_grid(s: &str) -> Result<usize, String> {
+    let n = parse_count("grid", s)? as usize;
+    phyllo_core::exact::check_grid(n).map_err(|e| e.to_string())
 }
 
 /// A failure the CLI reports: bad input (exit 2) or a failure at run time (exit 1).
@@ -375,21 +393,40 @@ fn spectrum(a: SpectrumArgs) -> Result<(), Failure> {
     let estimator = match a.estimator {
         Some(EstimatorArg::Analog) => Estimator::Analog,
         Some(EstimatorArg::White) => Estimator::White,
+        Some(EstimatorArg::Exact) => Estimator::Exact,
         None if leaf.indices_constant() => Estimator::White,
         None => Estimator::Analog,
     };
+    let exact = estimator == Estimator::Exact;
+    if a.grid.is_some() && !exact {
+        return Err(Failure::Input(
+            "invalid --grid: it applies only to --estimator exact".into(),
+        ));
+    }
+    if a.rays.is_some() && exact {
+        return Err(Failure::Input(
+            "invalid --rays: --estimator exact shoots no rays (its precision is set by --grid)"
+                .into(),
+        ));
+    }
     let instrument = Spectrophotometer::new(source, a.incidence)?;
     let mut request = Request::new(sides, wavelengths, 1, a.seed).with_estimator(estimator);
     request.roulette = !a.no_roulette;
+    request.grid = a.grid;
     let request = match a.rays {
         Some(n) => Request { rays: n, ..request },
+        None if exact => request,
         None => request.with_tolerance(a.tolerance)?,
     };
     if estimator == Estimator::White {
         // Refuse early (exit 2) where path reuse does not apply.
         phyllo_core::spectrophotometer::white_geometry(&leaf, &request.wavelengths_nm)?;
     }
-    let (rays, tolerance) = (request.rays, request.tolerance);
+    let (rays, tolerance) = if exact {
+        (0, None)
+    } else {
+        (request.rays, request.tolerance)
+    };
     output::check_writable(a.out.as_deref())?;
     output::check_writable(a.plot.as_deref())?;
     let total = rays * (request.sides.len() * request.wavelengths_nm.len()) as u64;
@@ -413,7 +450,7 @@ fn spectrum(a: SpectrumArgs) -> Result<(), Failure> {
             estimator.name()
         );
     }
-    let meta = output::Meta {
+    let mut meta = output::Meta {
         leaf: leaf.to_json(),
         instrument: serde_json::json!({
             "name": "spectrophotometer",
@@ -426,6 +463,11 @@ fn spectrum(a: SpectrumArgs) -> Result<(), Failure> {
             "roulette": estimator == Estimator::White && request.roulette,
         }),
     };
+    if exact {
+        meta.instrument["grid"] = serde_json::json!(request
+            .grid
+            .unwrap_or_else(|| phyllo_core::exact::default_grid(&leaf)));
+    }
     let json = output::spectrum_json(&meta, &spectrum);
     if let Some(png) = &a.plot {
         output::plot("spectrum", &json, png)?;

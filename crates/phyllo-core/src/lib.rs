@@ -11,6 +11,7 @@ pub mod control;
 pub mod data;
 pub mod error;
 pub mod estimator;
+pub mod exact;
 pub mod fastmath;
 pub mod fresnel;
 pub mod goniophotometer;

@@ -165,6 +165,7 @@ impl Spectrophotometer {
         match request.estimator {
             Estimator::Analog => self.measure_analog(leaf, request, control),
             Estimator::White => self.measure_white(leaf, request, request.roulette, control),
+            Estimator::Exact => crate::exact::measure(self, leaf, request, control),
         }
     }
 
@@ -405,14 +406,19 @@ pub enum Estimator {
     /// Spectral path reuse (spec 4.2): one walk per ray for every wavelength; needs
     /// refractive indices constant over the requested wavelengths.
     White,
+    /// No walks: the expected values of the walk solved as a linear transport problem
+    /// on a grid of direction cosines (`exact.rs`); the standard errors are the
+    /// discretisation error estimates.
+    Exact,
 }
 
 impl Estimator {
-    /// `"analog"` or `"white"`.
+    /// `"analog"`, `"white"` or `"exact"`.
     pub fn name(self) -> &'static str {
         match self {
             Estimator::Analog => "analog",
             Estimator::White => "white",
+            Estimator::Exact => "exact",
         }
     }
 }
@@ -436,6 +442,9 @@ pub struct Request {
     /// below this (for R, T and A alike); `rays` is then the cap. `None`: exactly
     /// `rays` rays.
     pub tolerance: Option<f64>,
+    /// Cells of the exact solver's grid in `mu` (`None`: its default); other
+    /// estimators ignore it.
+    pub grid: Option<usize>,
 }
 
 impl Request {
@@ -449,6 +458,7 @@ impl Request {
             estimator: Estimator::Analog,
             roulette: true,
             tolerance: None,
+            grid: None,
         }
     }
 

@@ -26,6 +26,9 @@ struct Instrument {
     seed: u64,
     estimator: &'static str,
     roulette: bool,
+    /// The exact solver's grid (only with `estimator="exact"`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    grid: Option<usize>,
 }
 
 fn parse_estimator(name: Option<&str>, leaf: &phyllo_core::Leaf) -> phyllo_core::Result<Estimator> {
@@ -34,10 +37,11 @@ fn parse_estimator(name: Option<&str>, leaf: &phyllo_core::Leaf) -> phyllo_core:
         None => Ok(Estimator::Analog),
         Some("analog") => Ok(Estimator::Analog),
         Some("white") => Ok(Estimator::White),
+        Some("exact") => Ok(Estimator::Exact),
         Some(other) => Err(Error::invalid(
             "estimator",
             format!("{other:?}"),
-            "analog or white",
+            "analog, white or exact",
         )),
     }
 }
@@ -152,7 +156,7 @@ pub fn rays_for_tolerance(tolerance: f64) -> PyResult<u64> {
 #[pyo3(signature = (
     leaf, side = "adaxial", wavelengths_nm = None, incidence_deg = 8.0, source = "disk",
     rays = None, tolerance = 0.001, seed = 0, threads = None, estimator = None,
-    roulette = true
+    roulette = true, grid = None
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn measure_spectrum<'py>(
@@ -168,9 +172,38 @@ pub fn measure_spectrum<'py>(
     threads: Option<i64>,
     estimator: Option<&str>,
     roulette: bool,
+    grid: Option<i64>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let sides = parse_sides(side).map_err(to_py)?;
     let estimator = parse_estimator(estimator, &leaf.inner).map_err(to_py)?;
+    let exact = estimator == Estimator::Exact;
+    // As the CLI: a grid only for the exact solver, which shoots no rays.
+    let grid = match grid {
+        None => None,
+        Some(_) if !exact => {
+            return Err(to_py(Error::invalid(
+                "grid",
+                format!("{grid:?}"),
+                "None unless estimator=\"exact\"",
+            )))
+        }
+        Some(g) => Some(
+            phyllo_core::exact::check_grid(usize::try_from(g).unwrap_or(0)).map_err(|_| {
+                to_py(Error::invalid(
+                    "grid",
+                    g,
+                    &format!("an even integer from 4 to {}", phyllo_core::exact::MAX_GRID),
+                ))
+            })?,
+        ),
+    };
+    if exact && rays.is_some() {
+        return Err(to_py(Error::invalid(
+            "rays",
+            format!("{rays:?}"),
+            "None with estimator=\"exact\" (it shoots no rays; its precision is set by grid)",
+        )));
+    }
     let instrument = Spectrophotometer::new(parse_source(source).map_err(to_py)?, incidence_deg)
         .map_err(to_py)?;
     let seed = parse_seed(seed).map_err(to_py)?;
@@ -178,6 +211,7 @@ pub fn measure_spectrum<'py>(
     let wavelengths_nm = wavelengths_or_default(leaf, wavelengths_nm)?;
     let mut request = Request::new(sides, wavelengths_nm, 1, seed).with_estimator(estimator);
     request.roulette = roulette;
+    request.grid = grid;
     // As the CLI: given rays are exact; otherwise the tolerance drives adaptive
     // precision (and is only checked then).
     let request = match rays {
@@ -185,12 +219,17 @@ pub fn measure_spectrum<'py>(
             rays: positive("rays", n).map_err(to_py)?,
             ..request
         },
+        None if exact => request,
         None => request.with_tolerance(tolerance).map_err(to_py)?,
     };
     if estimator == Estimator::White {
         white_geometry(&leaf.inner, &request.wavelengths_nm).map_err(to_py)?;
     }
-    let (rays, tolerance) = (request.rays, request.tolerance);
+    let (rays, tolerance) = if exact {
+        (0, None)
+    } else {
+        (request.rays, request.tolerance)
+    };
     let core_leaf = &leaf.inner;
     let spectrum = run_detached(py, threads, |control| {
         instrument.measure(core_leaf, &request, control)
@@ -211,6 +250,11 @@ pub fn measure_spectrum<'py>(
                 seed,
                 estimator: estimator.name(),
                 roulette: estimator == Estimator::White && request.roulette,
+                grid: exact.then(|| {
+                    request
+                        .grid
+                        .unwrap_or_else(|| phyllo_core::exact::default_grid(core_leaf))
+                }),
             },
         )?,
     )?;

@@ -24,8 +24,7 @@
 //! perturbs it (with the lobe's exact cell masses at its exact cosine).
 
 use super::dense::{Lu, Mat};
-use super::kernel::cell_masses;
-use super::transfer::{FaceOps, Grid};
+use super::transfer::{FaceOps, Grid, Junction, Op};
 use crate::fresnel::fresnel;
 use crate::stack::{Face, Stack};
 use std::sync::Arc;
@@ -74,29 +73,115 @@ fn survival(depth: f64, sieve: bool, mu: f64) -> f64 {
     }
 }
 
-/// The operators of every interface of a stack on a grid.
+/// The operators of every junction of a stack on its layers' grids.
+///
+/// A clear layer in which nothing is perturbed (no lobe on any outcome that enters it,
+/// stays in it or leaves it other than the direct reflections off its two
+/// interfaces) is *collapsed*: its two interfaces become one junction, solved exactly
+/// at each cosine. Without that, light crossing it would be remapped between grids
+/// twice per round trip (ABM-B's antidermal wall between the air gap and the abaxial
+/// epidermis), a slowly converging error.
 #[derive(Debug, Clone)]
 pub struct Operators {
-    /// The grid.
-    pub grid: Grid,
-    /// Interface `k` met going down.
+    /// The uniform grid the layers' grids refine.
+    pub uniform: Grid,
+    /// The grid of each layer that is not collapsed.
+    pub grids: Vec<Grid>,
+    /// For each layer of the stack, its index among the grid layers (`None`: collapsed).
+    pub layer_map: Vec<Option<usize>>,
+    /// Junction `k` met going down (between grid layers `k-1` and `k`).
     pub down: Vec<FaceOps>,
-    /// Interface `k` met going up.
+    /// Junction `k` met going up.
     pub up: Vec<FaceOps>,
 }
 
+/// Whether layer `l` of `stack` can be collapsed (see [`Operators`]).
+fn collapsible(stack: &Stack, l: usize) -> bool {
+    matches!(stack.layers()[l], crate::stack::Layer::Clear)
+        && stack.down[l].lobe_t.is_none()
+        && stack.up[l].lobe_r.is_none()
+        && stack.up[l].lobe_t.is_none()
+        && stack.down[l + 1].lobe_r.is_none()
+        && stack.down[l + 1].lobe_t.is_none()
+        && stack.up[l + 1].lobe_t.is_none()
+}
+
 impl Operators {
-    /// Build them for `stack` on `grid`.
-    pub fn new(stack: &Stack, grid: &Grid) -> Operators {
+    /// Build them for `stack` on the uniform grid of `n` cells, split at each layer's
+    /// edges.
+    pub fn new(stack: &Stack, n: usize) -> Operators {
+        let k_n = stack.len();
+        let layers = k_n - 1;
+        // Collapse layers greedily, never two neighbours.
+        let mut collapsed = vec![false; layers];
+        for l in 0..layers {
+            collapsed[l] = collapsible(stack, l) && !(l > 0 && collapsed[l - 1]);
+        }
+        let mut layer_map = vec![None; layers];
+        let mut next = 0;
+        for l in 0..layers {
+            if !collapsed[l] {
+                layer_map[l] = Some(next);
+                next += 1;
+            }
+        }
+        let edges = super::transfer::edges(stack);
+        let grids: Vec<Grid> = (0..layers)
+            .filter(|&l| !collapsed[l])
+            .map(|l| Grid::layer(n, &edges[l].grazing, &edges[l].cuts))
+            .collect();
+        // Junctions, top to bottom.
+        let mut down_j = Vec::new();
+        let mut up_j = Vec::new();
+        let mut k = 0;
+        while k < k_n {
+            if k < layers && collapsed[k] {
+                down_j.push(Junction::Composite {
+                    first: stack.down[k],
+                    back: stack.up[k],
+                    far: stack.down[k + 1],
+                });
+                up_j.push(Junction::Composite {
+                    first: stack.up[k + 1],
+                    back: stack.down[k + 1],
+                    far: stack.up[k],
+                });
+                k += 2;
+            } else {
+                down_j.push(Junction::Plain(stack.down[k]));
+                up_j.push(Junction::Plain(stack.up[k]));
+                k += 1;
+            }
+        }
+        let kj = down_j.len();
+        // Grid layer j lies below junction j and above junction j+1.
+        let above = |k: usize| (k >= 1).then(|| &grids[k - 1]);
+        let below = |k: usize| (k + 1 < kj).then(|| &grids[k]);
+        let uniform = Grid::uniform(n);
         Operators {
-            grid: grid.clone(),
-            down: stack.down.iter().map(|f| FaceOps::new(f, grid)).collect(),
-            up: stack.up.iter().map(|f| FaceOps::new(f, grid)).collect(),
+            down: (0..kj)
+                .map(|k| FaceOps::new(&down_j[k], above(k), below(k), &uniform))
+                .collect(),
+            up: (0..kj)
+                .map(|k| FaceOps::new(&up_j[k], below(k), above(k), &uniform))
+                .collect(),
+            uniform,
+            layer_map,
+            grids,
         }
     }
 
     fn layers(&self) -> usize {
         self.down.len() - 1
+    }
+
+    /// The losses of the grid layers, from those of every layer of the stack.
+    pub fn grid_losses(&self, losses: Vec<Option<Loss>>) -> Vec<Option<Loss>> {
+        losses
+            .into_iter()
+            .zip(&self.layer_map)
+            .filter_map(|(l, m)| m.map(|_| l))
+            .collect()
     }
 }
 
@@ -153,9 +238,9 @@ fn scaled_columns(mut m: Mat, loss: &Option<Loss>) -> Mat {
 /// Eliminate layer `l` given `G_l`: the step and, for `l > 0`, `G_{l-1}` before the
 /// absorption of layer `l - 1`.
 fn eliminate(ops: &Operators, losses: &[Option<Loss>], l: usize, g: Mat) -> (Step, Option<Mat>) {
-    let n = ops.grid.n();
+    let n = ops.grids[l].n();
     let ag = scaled_rows(&g, &losses[l]);
-    let mut h = ops.up[l].r.mul(&ag);
+    let mut h = r_op(&ops.up[l]).mul(&ag);
     for i in 0..n {
         for j in 0..n {
             h[(i, j)] = -h[(i, j)];
@@ -164,13 +249,21 @@ fn eliminate(ops: &Operators, losses: &[Option<Loss>], l: usize, g: Mat) -> (Ste
     }
     let h = Lu::new(h);
     let sigma = (l > 0).then(|| {
-        let w = ops.up[l].t.mul(&ag);
+        let w = t_op(&ops.up[l]).mul(&ag);
         let v = h.right_solve(&w);
-        let mut s = ops.down[l].r.to_dense(n);
-        s.add(&ops.down[l].t.mul_left(&v));
+        let mut s = r_op(&ops.down[l]).to_dense();
+        s.add(&t_op(&ops.down[l]).mul_left(&v));
         s
     });
     (Step { g, h }, sigma)
+}
+
+fn r_op(f: &FaceOps) -> &Op {
+    f.r.as_ref().expect("reflection inside the leaf")
+}
+
+fn t_op(f: &FaceOps) -> &Op {
+    f.t.as_ref().expect("refraction inside the leaf")
 }
 
 /// The index of the first layer of the clear suffix.
@@ -190,8 +283,7 @@ pub fn suffix(ops: &Operators, losses: &[Option<Loss>]) -> Option<Arc<Suffix>> {
     if from >= layers {
         return None;
     }
-    let n = ops.grid.n();
-    let mut g = ops.down[layers].r.to_dense(n);
+    let mut g = r_op(&ops.down[layers]).to_dense();
     let mut steps = Vec::new();
     let mut sigma = None;
     for l in (from..layers).rev() {
@@ -212,15 +304,18 @@ pub fn suffix(ops: &Operators, losses: &[Option<Loss>]) -> Option<Arc<Suffix>> {
 /// operators, with the same clear layers).
 pub fn sweep(ops: &Operators, losses: &[Option<Loss>], suffix: Option<&Arc<Suffix>>) -> Sweep {
     let layers = ops.layers();
-    let n = ops.grid.n();
     let (mut l_end, mut g) = match suffix {
         Some(s) => match &s.sigma {
-            Some(sigma) => (s.from, Some(scaled_columns(sigma.clone(), &losses[s.from - 1]))),
+            Some(sigma) => (
+                s.from,
+                Some(scaled_columns(sigma.clone(), &losses[s.from - 1])),
+            ),
             None => (0, None),
         },
         None => (
             layers,
-            (layers > 0).then(|| scaled_columns(ops.down[layers].r.to_dense(n), &losses[layers - 1])),
+            (layers > 0)
+                .then(|| scaled_columns(r_op(&ops.down[layers]).to_dense(), &losses[layers - 1])),
         ),
     };
     let mut top = Vec::with_capacity(l_end);
@@ -255,11 +350,11 @@ pub struct Sources {
 }
 
 impl Sources {
-    /// No light, for `layers` layers on `n` cells.
-    pub fn new(layers: usize, n: usize) -> Sources {
+    /// No light, on the layers' grids.
+    pub fn new(grids: &[Grid]) -> Sources {
         Sources {
-            down: vec![vec![0.0; n]; layers],
-            up: vec![vec![0.0; n]; layers],
+            down: grids.iter().map(|g| vec![0.0; g.n()]).collect(),
+            up: grids.iter().map(|g| vec![0.0; g.n()]).collect(),
             top: 0.0,
             bottom: 0.0,
         }
@@ -286,25 +381,40 @@ fn escape(ops: &FaceOps, x: &[f64]) -> f64 {
 }
 
 /// The light leaving the top and the bottom for `sources`.
-pub fn respond(ops: &Operators, sweep: &Sweep, losses: &[Option<Loss>], src: &Sources) -> (f64, f64) {
+pub fn respond(
+    ops: &Operators,
+    sweep: &Sweep,
+    losses: &[Option<Loss>],
+    src: &Sources,
+) -> (f64, f64) {
     let layers = ops.layers();
     if layers == 0 {
         return (src.top, src.bottom);
     }
-    // Upward: g_l and z_l = H_l^-1 (R^u_l A_l g_l + s^D_l).
-    let mut g = vec![Vec::new(); layers];
-    let mut z = vec![Vec::new(); layers];
-    g[layers - 1] = src.up[layers - 1].clone();
-    for l in (0..layers).rev() {
+    // Upward: g_l and z_l = H_l^-1 (R^u_l A_l g_l + s^D_l); both vanish below the
+    // deepest source.
+    let zero = |v: &[f64]| v.iter().all(|&x| x == 0.0);
+    let deepest = (0..layers)
+        .rev()
+        .find(|&l| !zero(&src.up[l]) || !zero(&src.down[l]))
+        .unwrap_or(0);
+    let mut g: Vec<Vec<f64>> = ops.grids.iter().map(|gr| vec![0.0; gr.n()]).collect();
+    let mut z = g.clone();
+    g[deepest] = src.up[deepest].clone();
+    for l in (0..=deepest).rev() {
         let st = sweep.step(l);
-        let ag = absorb(&g[l], &losses[l]);
-        let mut r = ops.up[l].r.apply(&ag);
-        add(&mut r, &src.down[l]);
+        let mut r = if l == deepest && zero(&g[l]) {
+            src.down[l].clone()
+        } else {
+            let mut r = r_op(&ops.up[l]).apply(&absorb(&g[l], &losses[l]));
+            add(&mut r, &src.down[l]);
+            r
+        };
         st.h.solve(&mut r);
         if l > 0 {
             let mut u = st.g.apply(&r);
             add(&mut u, &g[l]);
-            let mut next = ops.up[l].t.apply(&absorb(&u, &losses[l]));
+            let mut next = t_op(&ops.up[l]).apply(&absorb(&u, &losses[l]));
             add(&mut next, &src.up[l - 1]);
             g[l - 1] = next;
         }
@@ -316,7 +426,7 @@ pub fn respond(ops: &Operators, sweep: &Sweep, losses: &[Option<Loss>], src: &So
     add(&mut u0, &g[0]);
     let top = src.top + escape(&ops.up[0], &absorb(&u0, &losses[0]));
     for l in 1..layers {
-        let mut y = ops.down[l].t.apply(&absorb(&d, &losses[l - 1]));
+        let mut y = t_op(&ops.down[l]).apply(&absorb(&d, &losses[l - 1]));
         sweep.step(l).h.solve(&mut y);
         add(&mut y, &z[l]);
         d = y;
@@ -324,6 +434,10 @@ pub fn respond(ops: &Operators, sweep: &Sweep, losses: &[Option<Loss>], src: &So
     let bottom = src.bottom + escape(&ops.down[layers], &absorb(&d, &losses[layers - 1]));
     (top, bottom)
 }
+
+/// One arrival's outcome in the specular chain: its amplitude as a constant plus a
+/// coefficient on one unknown, the probability of the outcome, and where it goes.
+type Transfer = (f64, Option<(usize, f64)>, f64, Route);
 
 /// Where an amplitude of the specular chain goes.
 #[derive(Debug, Clone, Copy)]
@@ -337,13 +451,15 @@ enum Route {
 }
 
 /// Follow a beam entering with cosine `mu0` from the top (`from_top`) or the bottom,
-/// with weight `weight`, exactly until lobes perturb it; add what it puts on the grid
-/// and what leaves to `src`. `buf` is scratch of the grid's size.
+/// with weight `weight`, exactly until lobes perturb it (`losses`: of every layer of
+/// the stack, collapsed or not); add what it puts on the grid
+/// and what leaves to `src`; `masses(e, mu, out)` gives a lobe's cell masses on the
+/// uniform grid.
 #[allow(clippy::too_many_arguments)]
 pub fn specular(
     stack: &Stack,
     losses: &[Option<Loss>],
-    grid: &Grid,
+    ops: &Operators,
     mu0: f64,
     from_top: bool,
     weight: f64,
@@ -356,13 +472,13 @@ pub fn specular(
     let mut mu = vec![0.0; layers];
     if from_top {
         let mut m = mu0;
-        for k in 0..layers {
-            let f = fresnel(m, stack.down[k].n1, stack.down[k].n2);
+        for (face, mu_k) in stack.down.iter().zip(mu.iter_mut()) {
+            let f = fresnel(m, face.n1, face.n2);
             if f.reflectance >= 1.0 {
                 break;
             }
-            mu[k] = f.cos_t;
-            m = mu[k];
+            *mu_k = f.cos_t;
+            m = f.cos_t;
         }
     } else {
         let mut m = mu0;
@@ -379,7 +495,7 @@ pub fn specular(
     // Unknowns: d_l = index l, u_l = index layers + l.
     let nu = 2 * layers;
     // Each arrival: (amplitude as constant + coefficient on an unknown), routes.
-    let mut transfers: Vec<(f64, Option<(usize, f64)>, f64, Route)> = Vec::new();
+    let mut transfers: Vec<Transfer> = Vec::new();
     let route = |face: &Face, reflect: bool, k: usize, down_arrival: bool| -> Route {
         let lobe = if reflect { face.lobe_r } else { face.lobe_t };
         // Travel direction after the event, and the layer it enters.
@@ -439,7 +555,7 @@ pub fn specular(
         lu.solve(&mut b);
         x = b;
     }
-    let mut buf = vec![0.0; grid.n()];
+    let mut buf = vec![0.0; ops.uniform.n()];
     for &(c, coef, p, r) in &transfers {
         let amp = weight * p * (c + coef.map_or(0.0, |(j, s)| s * x[j]));
         if amp == 0.0 {
@@ -451,18 +567,15 @@ pub fn specular(
             Route::Chain(_) => {}
             Route::Grid(layer, down, e, m) => {
                 masses(e, m, &mut buf);
+                let g = ops.layer_map[layer].expect("no lobe leads into a collapsed layer");
+                let split = ops.grids[g].split(&buf);
                 let v = if down {
-                    &mut src.down[layer]
+                    &mut src.down[g]
                 } else {
-                    &mut src.up[layer]
+                    &mut src.up[g]
                 };
-                v.iter_mut().zip(&buf).for_each(|(a, b)| *a += amp * b);
+                v.iter_mut().zip(&split).for_each(|(a, b)| *a += amp * b);
             }
         }
     }
-}
-
-/// The exact cell masses of a lobe (no cache).
-pub fn exact_masses(grid: &Grid) -> impl FnMut(f64, f64, &mut [f64]) + '_ {
-    move |e, mu, out| cell_masses(e, mu, grid, out)
 }

@@ -80,7 +80,13 @@ pub fn discrete_gauss(points: &[f64], v: &[f64], q: usize) -> (Vec<f64>, Vec<f64
         if norm <= 1e-300 {
             break;
         }
-        let ak = s.iter().zip(&cur).zip(v).map(|((x, p), w)| w * x * p * p).sum::<f64>() / norm;
+        let ak = s
+            .iter()
+            .zip(&cur)
+            .zip(v)
+            .map(|((x, p), w)| w * x * p * p)
+            .sum::<f64>()
+            / norm;
         let bk = if k == 0 { 0.0 } else { norm / norm_prev };
         a.push(ak);
         b.push(bk);

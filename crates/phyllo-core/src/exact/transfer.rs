@@ -1,38 +1,191 @@
-//! The transfer of one interface on a grid of direction cosines.
+//! The transfer of one interface on grids of direction cosines.
 //!
-//! The state of a ray between two interfaces is the cell of its `mu` in a grid of
-//! `N` cells on `[0, 1]` (the mass of a distribution over `mu`, taken uniform within
-//! each cell). An interface met from one side (a `Face`) sends the mass of arrival
-//! cell `j` to
+//! The state of a ray between two interfaces is the cell of its `mu` in the grid of
+//! the layer it is in: the mass of a distribution over `mu`, modelled within each cell
+//! as uniform in a variable `v` of the cell. Lobe kernels are tabulated once on the
+//! *uniform* grid (`N` equal cells in `mu`, density uniform in `mu`); each layer's grid
+//! covers `[0, 1]` with about as many cells, placed where the layer's light changes:
+//!
+//! - light refracted without a lobe from a less dense medium (index ratio `eta < 1`)
+//!   fills `mu >= sqrt(1 - eta^2)` with a density that grows like
+//!   `1 / sqrt(mu - sqrt(1 - eta^2))` at that *grazing edge*, but is smooth in the
+//!   cosine it had in the medium it came from, `v = sqrt(1 - (1 - mu^2) / eta^2)`. So
+//!   above each grazing edge the cells are uniform in that `v` (and modelled uniform in
+//!   it); below the lowest, uniform in `mu`. Treating such light as uniform in `mu`
+//!   would misplace it at first order in the cell size, and light that entered a dense
+//!   layer from air would partly be totally reflected on its way back.
+//! - cells are also split at *cuts*: the critical cosines of the interfaces the
+//!   layer's rays meet, and the images of the edges and cuts of layers whose light
+//!   reaches this one unperturbed.
+//!
+//! An interface met from one side sends the mass of arrival cell `j` to
 //!
 //! - reflection: `F_j` (Fresnel averaged over the cell) stays in cell `j` (no lobe),
-//!   or is spread by the lobe kernel `K_e` about the same cosine: `K_e[i, j] F_j`;
-//! - refraction: the conservative remap `P[m, j] = (1/h_j) int_{cell j, cos_t(mu) in
-//!   cell m} (1 - F(mu)) dmu` of Snell's law (no lobe), or `K_e P` with a lobe.
+//!   or is spread by the lobe kernel `K_e` about the same cosine;
+//! - refraction: the conservative remap `P[m, j] = int_{cell j, cos_t(mu) in cell m}
+//!   (1 - F(mu)) rho_j(mu) dmu` of Snell's law (`rho_j` the cell's density model, unit
+//!   mass), or `K_e P` with a lobe.
 //!
-//! `P` is integrated in the cosine of the less dense medium, where both `cos_t` and
-//! `1 - F` are smooth (the critical angle's square root sits at the end of the
-//! interval, not inside it), on the intervals between the images of both grids'
-//! boundaries. `F_j = 1 - sum_m P[m, j]`, so every column of reflection plus
-//! refraction sums to 1 exactly and a lossless stack conserves energy to rounding.
+//! A lobe acts on the uniform grid: a cell's mass is handed to the uniform cells it
+//! overlaps by its own density model, and the mass the kernel puts in a uniform cell is
+//! shared among the layer's cells it overlaps by width. `P` is integrated in the cosine
+//! of the less dense medium, where `cos_t` and `1 - F` are smooth, on the intervals
+//! between the images of both grids' boundaries, with a substitution that absorbs the
+//! square roots at their ends. `F_j = 1 - sum_m P[m, j]`, so every column of
+//! reflection plus refraction sums to 1 exactly and a lossless stack conserves energy
+//! to rounding.
 
 use super::dense::Mat;
 use super::kernel::cell_kernel;
 use super::quadrature::gauss_legendre;
 use crate::fresnel::fresnel;
-use crate::stack::Face;
+use crate::stack::{Face, Stack};
+use std::f64::consts::PI;
 
-/// A grid of `n` cells on `[0, 1]` in the direction cosine `mu`.
+/// The variable in which a cell's density is modelled as uniform.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Var {
+    /// `v = mu`.
+    Mu,
+    /// The cosine in a less dense medium the light was refracted from, unperturbed,
+    /// with index ratio `eta < 1`: `v = sqrt(1 - (1 - mu^2) / eta^2)`.
+    Source(f64),
+}
+
+impl Var {
+    /// `v(mu)`.
+    #[inline]
+    pub fn v(self, mu: f64) -> f64 {
+        match self {
+            Var::Mu => mu,
+            Var::Source(eta) => (1.0 - (1.0 - mu * mu) / (eta * eta)).max(0.0).sqrt(),
+        }
+    }
+
+    /// `mu(v)`.
+    #[inline]
+    pub fn mu(self, v: f64) -> f64 {
+        match self {
+            Var::Mu => v,
+            Var::Source(eta) => (1.0 - eta * eta * (1.0 - v * v)).max(0.0).sqrt(),
+        }
+    }
+}
+
+/// A grid of cells on `[0, 1]` in the direction cosine `mu`, each with its density
+/// model, and how it overlaps the uniform grid of `N` cells.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Grid {
     bounds: Vec<f64>,
+    var: Vec<Var>,
+    /// For each cell, the uniform cells it overlaps and the share of their mass (uniform
+    /// in `mu`) it holds.
+    share: Vec<Vec<(usize, f64)>>,
+    /// For each cell, the uniform cells it overlaps and the part of its own mass (by
+    /// its density model) in each.
+    parts: Vec<Vec<(usize, f64)>>,
+    uniform: usize,
 }
+
+/// Cells narrower than this are not made.
+const MIN_WIDTH: f64 = 1e-9;
 
 impl Grid {
     /// `n` cells of equal width in `mu`.
     pub fn uniform(n: usize) -> Grid {
+        let bounds: Vec<f64> = (0..=n).map(|i| i as f64 / n as f64).collect();
+        Grid::finish(n, bounds, vec![Var::Mu; n])
+    }
+
+    /// A layer's grid on the uniform grid of `n` cells: cells uniform in the source
+    /// cosine above each grazing edge `(edge, eta)`, uniform in `mu` below the lowest,
+    /// no wider than about one uniform cell, then split at `cuts`.
+    pub fn layer(n: usize, grazing: &[(f64, f64)], cuts: &[f64]) -> Grid {
+        let h = 1.0 / n as f64;
+        let mut g: Vec<(f64, f64)> = grazing
+            .iter()
+            .copied()
+            .filter(|&(e, eta)| e > MIN_WIDTH && e < 1.0 - MIN_WIDTH && eta < 1.0)
+            .collect();
+        g.sort_by(|a, b| b.0.total_cmp(&a.0));
+        g.dedup_by(|a, b| (a.0 - b.0).abs() < 1e-12);
+        let mut bounds = Vec::new();
+        let mut var = Vec::new();
+        let mut top = 1.0;
+        let mut regions: Vec<(f64, f64, Var)> = Vec::new();
+        for &(e, eta) in &g {
+            if top - e > MIN_WIDTH {
+                regions.push((e, top, Var::Source(eta)));
+            }
+            top = e;
+        }
+        regions.push((0.0, top, Var::Mu));
+        for &(a, b, v) in regions.iter().rev() {
+            let (va, vb) = (v.v(a), v.v(b));
+            // Cells uniform in v; enough of them that none is much wider than h in mu
+            // (dmu/dv is largest at the top of the region).
+            let widest = match v {
+                Var::Mu => 1.0,
+                Var::Source(eta) => eta * eta * vb / b.max(MIN_WIDTH),
+            };
+            let k = ((b - a) / h)
+                .round()
+                .max(((vb - va) * widest / (1.25 * h)).ceil())
+                .max(1.0) as usize;
+            for i in 0..k {
+                bounds.push(if i == 0 {
+                    a
+                } else {
+                    v.mu(va + (vb - va) * i as f64 / k as f64)
+                });
+                var.push(v);
+            }
+        }
+        bounds.push(1.0);
+        for &c in cuts {
+            if c <= MIN_WIDTH || c >= 1.0 - MIN_WIDTH {
+                continue;
+            }
+            let i = bounds.partition_point(|&b| b <= c).clamp(1, var.len()) - 1;
+            if c - bounds[i] > MIN_WIDTH && bounds[i + 1] - c > MIN_WIDTH {
+                bounds.insert(i + 1, c);
+                var.insert(i + 1, var[i]);
+            }
+        }
+        Grid::finish(n, bounds, var)
+    }
+
+    fn finish(n: usize, bounds: Vec<f64>, var: Vec<Var>) -> Grid {
+        let h = 1.0 / n as f64;
+        let mut share = Vec::with_capacity(var.len());
+        let mut parts = Vec::with_capacity(var.len());
+        for (i, &v) in var.iter().enumerate() {
+            let (lo, hi) = (bounds[i], bounds[i + 1]);
+            let first = ((lo * n as f64) as usize).min(n - 1);
+            let (vlo, vhi) = (v.v(lo), v.v(hi));
+            let mut s = Vec::new();
+            let mut p = Vec::new();
+            for q in first..n {
+                let (ql, qh) = (q as f64 * h, (q + 1) as f64 * h);
+                if ql >= hi {
+                    break;
+                }
+                let (a, b) = (lo.max(ql), hi.min(qh));
+                if b <= a {
+                    continue;
+                }
+                s.push((q, (b - a) / h));
+                p.push((q, (v.v(b) - v.v(a)) / (vhi - vlo)));
+            }
+            share.push(s);
+            parts.push(p);
+        }
         Grid {
-            bounds: (0..=n).map(|i| i as f64 / n as f64).collect(),
+            bounds,
+            var,
+            share,
+            parts,
+            uniform: n,
         }
     }
 
@@ -42,59 +195,100 @@ impl Grid {
         self.bounds.len() - 1
     }
 
+    /// Number of cells of the uniform grid.
+    #[inline]
+    pub fn uniform_n(&self) -> usize {
+        self.uniform
+    }
+
     /// Lower boundary of cell `i` (`bound(n) = 1`).
     #[inline]
     pub fn bound(&self, i: usize) -> f64 {
         self.bounds[i]
     }
 
-    /// Width of cell `i`.
+    /// Width of cell `i` in `mu`.
     #[inline]
     pub fn width(&self, i: usize) -> f64 {
         self.bounds[i + 1] - self.bounds[i]
     }
 
-    /// The cell that holds `mu` (cells are closed below).
-    pub fn cell(&self, mu: f64) -> usize {
-        let k = self.bounds.partition_point(|&b| b <= mu);
-        k.clamp(1, self.n()) - 1
+    /// The density model of cell `i`.
+    #[inline]
+    pub fn var(&self, i: usize) -> Var {
+        self.var[i]
     }
 
-    /// A key identifying the grid (for caches).
+    /// A key identifying the uniform grid (for the kernel cache).
     pub fn key(&self) -> u64 {
-        self.n() as u64
+        self.uniform as u64
     }
 
-    /// The average of `f` over each cell (Gauss-Legendre, `points` per cell).
+    /// The average of `f` over each cell by its density model (Gauss-Legendre in `v`,
+    /// `points` per cell).
     pub fn averages(&self, points: usize, f: impl Fn(f64) -> f64) -> Vec<f64> {
         let (x, w) = gauss_legendre(points);
         (0..self.n())
             .map(|i| {
-                let (lo, h) = (self.bound(i), self.width(i));
-                x.iter().zip(w).map(|(x, w)| w * f(lo + h * x)).sum()
+                let v = self.var[i];
+                let (a, b) = (v.v(self.bounds[i]), v.v(self.bounds[i + 1]));
+                x.iter()
+                    .zip(w)
+                    .map(|(x, w)| w * f(v.mu(a + (b - a) * x)))
+                    .sum()
             })
             .collect()
     }
+
+    /// Masses on the uniform grid (uniform in `mu` within its cells) on this grid.
+    pub fn split(&self, uniform: &[f64]) -> Vec<f64> {
+        self.share
+            .iter()
+            .map(|s| s.iter().map(|&(p, f)| f * uniform[p]).sum())
+            .collect()
+    }
+
+    /// `S k`: rows of `k` indexed by uniform cells, shared among this grid's cells.
+    fn split_rows(&self, k: &Mat) -> Mat {
+        let mut out = Mat::new(self.n(), k.cols());
+        for (i, s) in self.share.iter().enumerate() {
+            let row = out.row_mut(i);
+            for &(p, f) in s {
+                row.iter_mut().zip(k.row(p)).for_each(|(o, v)| *o += f * v);
+            }
+        }
+        out
+    }
 }
 
-/// A transfer operator on the grid: where the mass of each source cell goes.
+/// A transfer operator between two grids: where the mass of each source cell goes.
 #[derive(Debug, Clone)]
 pub enum Op {
     /// Diagonal (an unperturbed reflection).
     Diag(Vec<f64>),
-    /// Sparse, as `(row, column, value)` (an unperturbed refraction).
-    Sparse(Vec<(usize, usize, f64)>),
+    /// Sparse, `rows x cols` with entries `(row, column, value)` (an unperturbed
+    /// refraction).
+    Sparse(usize, usize, Vec<(usize, usize, f64)>),
     /// Dense (anything perturbed by a lobe).
     Dense(Mat),
 }
 
 impl Op {
+    /// Rows (destination cells).
+    pub fn rows(&self) -> usize {
+        match self {
+            Op::Diag(d) => d.len(),
+            Op::Sparse(r, _, _) => *r,
+            Op::Dense(m) => m.rows(),
+        }
+    }
+
     /// `y = Op x`.
     pub fn apply(&self, x: &[f64]) -> Vec<f64> {
         match self {
             Op::Diag(d) => d.iter().zip(x).map(|(a, b)| a * b).collect(),
-            Op::Sparse(t) => {
-                let mut y = vec![0.0; x.len()];
+            Op::Sparse(rows, _, t) => {
+                let mut y = vec![0.0; *rows];
                 for &(i, j, v) in t {
                     y[i] += v * x[j];
                 }
@@ -112,11 +306,14 @@ impl Op {
                 c.scale_rows(d);
                 c
             }
-            Op::Sparse(t) => {
-                let mut c = Mat::zeros(m.n());
+            Op::Sparse(rows, _, t) => {
+                let mut c = Mat::new(*rows, m.cols());
                 for &(i, j, v) in t {
-                    let (src, dst) = (m.row(j).to_vec(), c.row_mut(i));
-                    dst.iter_mut().zip(&src).for_each(|(a, b)| *a += v * b);
+                    let src = m.row(j).to_vec();
+                    c.row_mut(i)
+                        .iter_mut()
+                        .zip(&src)
+                        .for_each(|(a, b)| *a += v * b);
                 }
                 c
             }
@@ -132,12 +329,12 @@ impl Op {
                 c.scale_columns(d);
                 c
             }
-            Op::Sparse(t) => {
-                let n = m.n();
-                let mut c = Mat::zeros(n);
-                for &(i, j, v) in t {
-                    for r in 0..n {
-                        c[(r, j)] += m[(r, i)] * v;
+            Op::Sparse(_, cols, t) => {
+                let mut c = Mat::new(m.rows(), *cols);
+                for r in 0..m.rows() {
+                    let (src, dst) = (m.row(r), c.row_mut(r));
+                    for &(i, j, v) in t {
+                        dst[j] += src[i] * v;
                     }
                 }
                 c
@@ -146,11 +343,24 @@ impl Op {
         }
     }
 
-    /// The operator as a dense matrix of order `n`.
-    pub fn to_dense(&self, n: usize) -> Mat {
+    /// The operator as a dense matrix.
+    pub fn to_dense(&self) -> Mat {
         match self {
             Op::Dense(a) => a.clone(),
-            other => other.mul(&Mat::identity(n)),
+            Op::Diag(d) => {
+                let mut m = Mat::zeros(d.len());
+                for (i, v) in d.iter().enumerate() {
+                    m[(i, i)] = *v;
+                }
+                m
+            }
+            Op::Sparse(rows, cols, t) => {
+                let mut m = Mat::new(*rows, *cols);
+                for &(i, j, v) in t {
+                    m[(i, j)] += v;
+                }
+                m
+            }
         }
     }
 }
@@ -158,63 +368,242 @@ impl Op {
 /// Gauss-Legendre points per interval of the refraction remap.
 const REMAP_POINTS: usize = 6;
 
-/// One face of an interface on a grid: reflection and refraction operators and the
+/// What light meets between two layers of the grid solver: one interface met from one
+/// side, or two interfaces around a clear layer in which nothing is perturbed (a
+/// *collapsed* layer, solved exactly at each cosine by the incoherent series).
+#[derive(Debug, Clone)]
+pub(crate) enum Junction {
+    /// One interface.
+    Plain(Face),
+    /// `first` (met on arrival), then inside the collapsed layer `far` (toward the
+    /// other side) and `back` (the first interface met from inside). Only the direct
+    /// reflection off `first` may carry a lobe.
+    Composite { first: Face, back: Face, far: Face },
+}
+
+impl Junction {
+    fn first(&self) -> &Face {
+        match self {
+            Junction::Plain(f) => f,
+            Junction::Composite { first, .. } => first,
+        }
+    }
+
+    /// `n1 / n2` of Snell's law from the arrival medium to the refracted one.
+    fn eta(&self) -> f64 {
+        match self {
+            Junction::Plain(f) => f.n1 / f.n2,
+            Junction::Composite { first, far, .. } => (first.n1 / first.n2) * (far.n1 / far.n2),
+        }
+    }
+
+    /// Lobe exponent of the refraction.
+    fn lobe_t(&self) -> Option<f64> {
+        match self {
+            Junction::Plain(f) => f.lobe_t.map(|l| l.exponent),
+            Junction::Composite { .. } => None,
+        }
+    }
+
+    /// `(direct reflection, reflection back through the collapsed layer,
+    /// transmission)` at arrival cosine `mu`; they sum to 1.
+    pub(crate) fn split(&self, mu: f64) -> (f64, f64, f64) {
+        match self {
+            Junction::Plain(f) => {
+                let r = fresnel(mu, f.n1, f.n2).reflectance;
+                (r, 0.0, 1.0 - r)
+            }
+            Junction::Composite { first, back, far } => {
+                let f1 = fresnel(mu, first.n1, first.n2);
+                if f1.reflectance >= 1.0 {
+                    return (1.0, 0.0, 0.0);
+                }
+                let r2 = fresnel(f1.cos_t, far.n1, far.n2).reflectance;
+                let rb = fresnel(f1.cos_t, back.n1, back.n2).reflectance;
+                let d = 1.0 - rb * r2;
+                if d <= 0.0 {
+                    return (f1.reflectance, 1.0 - f1.reflectance, 0.0);
+                }
+                let enter = 1.0 - f1.reflectance;
+                let through = enter * r2 * (1.0 - rb) / d;
+                (f1.reflectance, through, enter - through)
+            }
+        }
+    }
+
+    /// Arrival cosines where the outcome has a kink: critical angles met on the way.
+    fn kinks(&self) -> Vec<f64> {
+        let crit = |f: &Face| (f.n1 > f.n2).then(|| (1.0 - (f.n2 / f.n1).powi(2)).sqrt());
+        match self {
+            Junction::Plain(f) => crit(f).into_iter().collect(),
+            Junction::Composite { first, far, .. } => {
+                let mut k: Vec<f64> = crit(first).into_iter().collect();
+                if let Some(c) = crit(far) {
+                    // The arrival cosine refracted to c by `first`.
+                    let v = 1.0 - (first.n2 / first.n1).powi(2) * (1.0 - c * c);
+                    if v > 0.0 {
+                        k.push(v.sqrt());
+                    }
+                }
+                k
+            }
+        }
+    }
+}
+
+/// One face of the grid solver: reflection and refraction operators and the
 /// cell-averaged reflectance.
 #[derive(Debug, Clone)]
 pub struct FaceOps {
-    /// `F_j`: Fresnel reflectance averaged over arrival cell `j`.
+    /// `F_j`: the reflectance (all of it, back into the arrival layer) averaged over
+    /// arrival cell `j`.
     pub reflectance: Vec<f64>,
-    /// Reflection.
-    pub r: Op,
-    /// Refraction.
-    pub t: Op,
+    /// Reflection (arrival grid to itself); `None` when arrivals come from outside.
+    pub r: Option<Op>,
+    /// Refraction (arrival grid to the next layer's); `None` when it leaves the leaf.
+    pub t: Option<Op>,
 }
 
 impl FaceOps {
-    /// The operators of `face` on `grid`.
-    pub fn new(face: &Face, grid: &Grid) -> FaceOps {
-        let n = grid.n();
-        let remap = remap(face.n1, face.n2, grid);
-        let mut escape = vec![0.0; n];
+    /// The operators of `junction` from layer grid `arrival` (`None`: the light
+    /// arrives from outside, and only reaches the grid through the specular chain) to
+    /// `refracted` (`None`: refracted light leaves the leaf).
+    pub(crate) fn new(
+        junction: &Junction,
+        arrival: Option<&Grid>,
+        refracted: Option<&Grid>,
+        uniform: &Grid,
+    ) -> FaceOps {
+        let Some(arrival) = arrival else {
+            return FaceOps {
+                reflectance: vec![],
+                r: None,
+                t: None,
+            };
+        };
+        let lobe_t = junction.lobe_t();
+        let target = match (lobe_t, refracted) {
+            (None, Some(g)) => g,
+            _ => uniform,
+        };
+        let kinks = junction.kinks();
+        let remap = remap(junction, &kinks, arrival, target);
+        let mut escape = vec![0.0; arrival.n()];
         for &(_, j, v) in &remap {
             escape[j] += v;
         }
         let reflectance: Vec<f64> = escape.iter().map(|t| (1.0 - t).max(0.0)).collect();
-        let r = match &face.lobe_r {
+        // The direct part of the reflection (all of it for one interface).
+        let direct: Vec<f64> = match junction {
+            Junction::Plain(_) => reflectance.clone(),
+            Junction::Composite { .. } => cell_averages(arrival, &kinks, |mu| junction.split(mu).0)
+                .iter()
+                .zip(&reflectance)
+                .map(|(d, r)| d.min(*r))
+                .collect(),
+        };
+        let r = match &junction.first().lobe_r {
             None => Op::Diag(reflectance.clone()),
             Some(l) => {
-                let mut k = (*cell_kernel(l.exponent, grid)).clone();
-                k.scale_columns(&reflectance);
-                Op::Dense(k)
+                // S K C diag(F): each cell's mass handed to the uniform cells it overlaps.
+                let k = cell_kernel(l.exponent, uniform);
+                let mut kc = Mat::new(k.rows(), arrival.n());
+                for i in 0..k.rows() {
+                    let (ki, row) = (k.row(i), kc.row_mut(i));
+                    for (j, parts) in arrival.parts.iter().enumerate() {
+                        let v: f64 = parts.iter().map(|&(q, c)| ki[q] * c).sum();
+                        row[j] = v * direct[j];
+                    }
+                }
+                let mut m = arrival.split_rows(&kc);
+                for (j, (r, d)) in reflectance.iter().zip(&direct).enumerate() {
+                    m[(j, j)] += r - d;
+                }
+                Op::Dense(m)
             }
         };
-        let t = match &face.lobe_t {
-            None => Op::Sparse(remap),
-            Some(l) => Op::Dense(Op::Sparse(remap).mul_left(&cell_kernel(l.exponent, grid))),
-        };
-        FaceOps { reflectance, r, t }
+        let t = refracted.map(|g| {
+            let p = Op::Sparse(target.n(), arrival.n(), remap);
+            match lobe_t {
+                None => p,
+                Some(e) => Op::Dense(g.split_rows(&p.mul_left(&cell_kernel(e, uniform)))),
+            }
+        });
+        FaceOps {
+            reflectance,
+            r: Some(r),
+            t,
+        }
     }
 }
 
-/// The refraction remap of `n1 -> n2` on `grid` as `(m, j, P[m, j])` (see the module
-/// documentation).
-fn remap(n1: f64, n2: f64, grid: &Grid) -> Vec<(usize, usize, f64)> {
-    let n = grid.n();
-    if n1 == n2 {
-        return (0..n).map(|j| (j, j, 1.0)).collect();
-    }
-    let eta = n1 / n2;
-    // u: the cosine in the less dense medium; mu(u) on the arrival side, mt(u) on the
-    // refracted side; dmu/du.
-    let dense_arrival = eta > 1.0;
-    let to_dense = |u: f64| (1.0 - (1.0 - u * u) / (eta * eta)).sqrt();
-    let to_less = |v: f64| {
-        let k = eta.max(1.0 / eta);
-        (1.0 - k * k * (1.0 - v * v)).max(0.0).sqrt()
-    };
-    let arrival_u: Vec<f64> = (0..=n)
+/// Cell averages of `f` on `grid` by each cell's density model, each cell split at
+/// `kinks` and integrated in `v` with Gauss-Legendre after the substitution
+/// `x = a + (b - a)(1 - cos(pi t))/2`, which absorbs square roots at the ends of each
+/// piece.
+fn cell_averages(grid: &Grid, kinks: &[f64], f: impl Fn(f64) -> f64) -> Vec<f64> {
+    (0..grid.n())
         .map(|j| {
-            let b = grid.bound(j);
+            let v = grid.var(j);
+            let (lo, hi) = (grid.bound(j), grid.bound(j + 1));
+            let mut cuts = vec![lo, hi];
+            cuts.extend(kinks.iter().copied().filter(|&k| k > lo && k < hi));
+            cuts.sort_by(f64::total_cmp);
+            let mut s = 0.0;
+            for c in cuts.windows(2) {
+                s += ends_absorbed(v.v(c[0]), v.v(c[1]), |x| f(v.mu(x)));
+            }
+            s / (v.v(hi) - v.v(lo))
+        })
+        .collect()
+}
+
+/// `int_a^b g(x) dx` by Gauss-Legendre in `t` after `x = a + (b - a)(1 - cos(pi t))/2`.
+#[inline]
+fn ends_absorbed(a: f64, b: f64, g: impl Fn(f64) -> f64) -> f64 {
+    let (x, w) = substituted_rule();
+    let mut s = 0.0;
+    for (xi, wi) in x.iter().zip(w) {
+        s += wi * g(a + (b - a) * xi);
+    }
+    s * (b - a)
+}
+
+/// The nodes `(1 - cos(pi t))/2` and weights `w (pi/2) sin(pi t)` of the substituted
+/// Gauss-Legendre rule on `[0, 1]`.
+fn substituted_rule() -> &'static ([f64; REMAP_POINTS], [f64; REMAP_POINTS]) {
+    static RULE: std::sync::OnceLock<([f64; REMAP_POINTS], [f64; REMAP_POINTS])> =
+        std::sync::OnceLock::new();
+    RULE.get_or_init(|| {
+        let (x, w) = gauss_legendre(REMAP_POINTS);
+        let mut nodes = [0.0; REMAP_POINTS];
+        let mut weights = [0.0; REMAP_POINTS];
+        for i in 0..REMAP_POINTS {
+            let (st, ct) = (PI * x[i]).sin_cos();
+            nodes[i] = 0.5 * (1.0 - ct);
+            weights[i] = w[i] * 0.5 * PI * st;
+        }
+        (nodes, weights)
+    })
+}
+
+/// The refraction remap of `junction` from grid `arrival` to grid `refracted` as
+/// `(m, j, P[m, j])` (see the module documentation); `kinks` are arrival cosines where
+/// the transmission has a kink, cut at as well.
+fn remap(
+    junction: &Junction,
+    kinks: &[f64],
+    arrival: &Grid,
+    refracted: &Grid,
+) -> Vec<(usize, usize, f64)> {
+    let eta = junction.eta();
+    // u: the cosine in the less dense medium; mu(u) on the arrival side, dmu/du.
+    let dense_arrival = eta > 1.0;
+    let k = eta.max(1.0 / eta);
+    let to_less = |v: f64| (1.0 - k * k * (1.0 - v * v)).max(0.0).sqrt();
+    let arrival_u: Vec<f64> = (0..=arrival.n())
+        .map(|j| {
+            let b = arrival.bound(j);
             if dense_arrival {
                 to_less(b)
             } else {
@@ -222,10 +611,10 @@ fn remap(n1: f64, n2: f64, grid: &Grid) -> Vec<(usize, usize, f64)> {
             }
         })
         .collect();
-    let refracted_u: Vec<f64> = (0..=n)
+    let refracted_u: Vec<f64> = (0..=refracted.n())
         .map(|m| {
-            let b = grid.bound(m);
-            if dense_arrival {
+            let b = refracted.bound(m);
+            if dense_arrival || eta == 1.0 {
                 b
             } else {
                 to_less(b)
@@ -233,36 +622,136 @@ fn remap(n1: f64, n2: f64, grid: &Grid) -> Vec<(usize, usize, f64)> {
         })
         .collect();
     let mut cuts: Vec<f64> = arrival_u.iter().chain(&refracted_u).copied().collect();
+    cuts.extend(
+        kinks
+            .iter()
+            .map(|&m| if dense_arrival { to_less(m) } else { m }),
+    );
     cuts.sort_by(f64::total_cmp);
     cuts.dedup();
-    let (x, w) = gauss_legendre(REMAP_POINTS);
-    let mut out: Vec<(usize, usize, f64)> = Vec::with_capacity(2 * n + 2);
+    let mut out: Vec<(usize, usize, f64)> = Vec::with_capacity(arrival.n() + refracted.n());
     for pair in cuts.windows(2) {
         let (lo, hi) = (pair[0], pair[1]);
         if hi <= lo {
             continue;
         }
         let mid = 0.5 * (lo + hi);
-        let j = (arrival_u.partition_point(|&b| b <= mid)).clamp(1, n) - 1;
-        let m = (refracted_u.partition_point(|&b| b <= mid)).clamp(1, n) - 1;
-        let mut s = 0.0;
-        for (xi, wi) in x.iter().zip(w) {
-            let u = lo + (hi - lo) * xi;
-            let (mu, dmu) = if dense_arrival {
-                let mu = to_dense(u);
-                (mu, u / (eta * eta * mu))
+        let j = (arrival_u.partition_point(|&b| b <= mid)).clamp(1, arrival.n()) - 1;
+        let m = (refracted_u.partition_point(|&b| b <= mid)).clamp(1, refracted.n()) - 1;
+        // Integrate over the arrival cosines of the interval in the cell's own
+        // variable, where its density is uniform.
+        let var = arrival.var(j);
+        let dv = var.v(arrival.bound(j + 1)) - var.v(arrival.bound(j));
+        let mu_of = |u: f64| {
+            if dense_arrival {
+                (1.0 - (1.0 - u * u) / (eta * eta)).max(0.0).sqrt()
             } else {
-                (u, 1.0)
-            };
-            s += wi * (1.0 - fresnel(mu, n1, n2).reflectance) * dmu;
-        }
-        let v = s * (hi - lo) / grid.width(j);
+                u
+            }
+        };
+        let (va, vb) = (var.v(mu_of(lo)), var.v(mu_of(hi)));
+        let v = if eta == 1.0 && matches!(junction, Junction::Plain(_)) {
+            (vb - va) / dv
+        } else {
+            ends_absorbed(va, vb, |x| junction.split(var.mu(x)).2) / dv
+        };
         match out.last_mut() {
             Some(last) if last.0 == m && last.1 == j => last.2 += v,
             _ => out.push((m, j, v)),
         }
     }
     out
+}
+
+/// Most grazing edges and cuts kept per layer.
+const MAX_EDGES: usize = 24;
+
+/// What shapes one layer's grid: grazing edges `(edge, eta)` and cuts.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Edges {
+    /// Where light refracted unperturbed from a less dense medium (index ratio `eta`
+    /// from it) begins.
+    pub grazing: Vec<(f64, f64)>,
+    /// Critical cosines and the images of other layers' edges and cuts.
+    pub cuts: Vec<f64>,
+}
+
+fn push(v: &mut Vec<f64>, e: f64) -> bool {
+    if e > 0.0 && e < 1.0 && v.len() < MAX_EDGES && v.iter().all(|x| (x - e).abs() > 1e-12) {
+        v.push(e);
+        true
+    } else {
+        false
+    }
+}
+
+/// The edges of every layer of `stack` (see the module documentation): the critical
+/// cosines of the two faces its rays meet as cuts, and, through every refraction
+/// without a lobe into it, the grazing edge of a less dense medium and the images of
+/// the source layer's grazing edges and cuts (followed until nothing changes).
+pub fn edges(stack: &Stack) -> Vec<Edges> {
+    let layers = stack.len() - 1;
+    let mut edges: Vec<Edges> = vec![Edges::default(); layers];
+    let critical = |f: &Face| (f.n1 > f.n2).then(|| (1.0 - (f.n2 / f.n1).powi(2)).sqrt());
+    for (l, e) in edges.iter_mut().enumerate() {
+        // Rays in layer l meet interface l+1 going down and interface l going up.
+        for f in [&stack.down[l + 1], &stack.up[l]] {
+            if let Some(c) = critical(f) {
+                push(&mut e.cuts, c);
+            }
+        }
+    }
+    // Unperturbed refractions into layer l: from layer l-1 through interface l going
+    // down, from layer l+1 through interface l+1 going up.
+    for _ in 0..2 * stack.len() {
+        let mut changed = false;
+        for l in 0..layers {
+            let sources = [
+                (l >= 1).then(|| (&stack.down[l], l - 1)),
+                (l + 1 < layers).then(|| (&stack.up[l + 1], l + 1)),
+            ];
+            for (f, src) in sources.into_iter().flatten() {
+                if f.lobe_t.is_some() {
+                    continue;
+                }
+                let eta = f.n1 / f.n2;
+                let mut grazing = Vec::new();
+                if eta < 1.0 {
+                    grazing.push(((1.0 - eta * eta).sqrt(), eta));
+                }
+                for &(e, eta0) in &edges[src].grazing {
+                    let r = fresnel(e, f.n1, f.n2);
+                    if r.reflectance < 1.0 && eta0 * eta < 1.0 {
+                        grazing.push((r.cos_t, eta0 * eta));
+                    }
+                }
+                let cuts: Vec<f64> = edges[src]
+                    .cuts
+                    .iter()
+                    .filter_map(|&c| {
+                        let r = fresnel(c, f.n1, f.n2);
+                        (r.reflectance < 1.0).then_some(r.cos_t)
+                    })
+                    .collect();
+                let dst = &mut edges[l];
+                for (e, eta) in grazing {
+                    if dst.grazing.len() < MAX_EDGES
+                        && dst.grazing.iter().all(|(x, _)| (x - e).abs() > 1e-12)
+                    {
+                        dst.grazing.push((e, eta));
+                        changed = true;
+                    }
+                }
+                for c in cuts {
+                    changed |= push(&mut dst.cuts, c);
+                }
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    edges
 }
 
 #[cfg(test)]
@@ -272,26 +761,74 @@ mod tests {
     #[test]
     fn remap_transmits_what_fresnel_does_not_reflect() {
         let grid = Grid::uniform(40);
-        for (n1, n2) in [(1.0, 1.5), (1.5, 1.0), (1.41, 1.0), (1.0, 1.42), (1.6, 1.41)] {
-            let p = remap(n1, n2, &grid);
-            let mut col = vec![0.0; 40];
-            for &(_, j, v) in &p {
-                col[j] += v;
-            }
-            // The column sum is the average of 1 - F over the cell.
-            let expect = grid.averages(24, |mu| 1.0 - fresnel(mu, n1, n2).reflectance);
-            for j in 0..40 {
-                assert!((col[j] - expect[j]).abs() < 2e-5, "{n1}->{n2} cell {j}");
-            }
-            // Mass lands where Snell sends it.
-            for &(m, j, v) in &p {
-                if v > 0.0 {
-                    let (lo, hi) = (grid.bound(j), grid.bound(j + 1));
-                    let t_lo = fresnel(lo, n1, n2).cos_t;
-                    let t_hi = fresnel(hi, n1, n2).cos_t;
-                    assert!(grid.bound(m) <= t_hi + 1e-12 && grid.bound(m + 1) >= t_lo - 1e-12);
+        let split = Grid::layer(40, &[(0.6, 0.8)], &[0.3333, 0.81]);
+        for (n1, n2) in [
+            (1.0, 1.5),
+            (1.5, 1.0),
+            (1.41, 1.0),
+            (1.0, 1.42),
+            (1.6, 1.41),
+        ] {
+            for (from, to) in [(&grid, &grid), (&split, &grid), (&grid, &split)] {
+                let face = Face {
+                    n1,
+                    n2,
+                    lobe_r: None,
+                    lobe_t: None,
+                };
+                let j = Junction::Plain(face);
+                let p = remap(&j, &j.kinks(), from, to);
+                let mut col = vec![0.0; from.n()];
+                for &(_, j, v) in &p {
+                    col[j] += v;
+                }
+                // The column sum is the average of 1 - F over the cell by its density
+                // model (here by a fine midpoint rule in v, which the critical angle's
+                // square root slows down).
+                for (j, c) in col.iter().enumerate() {
+                    let m = 20_000;
+                    let v = from.var(j);
+                    let (a, b) = (v.v(from.bound(j)), v.v(from.bound(j + 1)));
+                    let expect = (0..m)
+                        .map(|i| {
+                            let mu = v.mu(a + (b - a) * (i as f64 + 0.5) / m as f64);
+                            1.0 - fresnel(mu, n1, n2).reflectance
+                        })
+                        .sum::<f64>()
+                        / m as f64;
+                    assert!(
+                        (c - expect).abs() < 1e-7,
+                        "{n1}->{n2} cell {j}: {c} vs {expect}"
+                    );
+                }
+                // Mass lands where Snell sends it.
+                for &(m, j, v) in &p {
+                    if v > 0.0 {
+                        let t_lo = fresnel(from.bound(j), n1, n2).cos_t;
+                        let t_hi = fresnel(from.bound(j + 1), n1, n2).cos_t;
+                        assert!(to.bound(m) <= t_hi + 1e-12 && to.bound(m + 1) >= t_lo - 1e-12);
+                    }
                 }
             }
+        }
+    }
+
+    #[test]
+    fn layer_grids_share_mass_consistently() {
+        let g = Grid::layer(8, &[(0.6, 0.8), (0.3, 0.95)], &[0.1, 0.5, 0.77]);
+        assert!(g.n() >= 10);
+        // Every uniform cell's mass is shared out entirely; every cell's own mass is
+        // handed out entirely.
+        let s = g.split(&[1.0; 8]);
+        assert!((s.iter().sum::<f64>() - 8.0).abs() < 1e-12);
+        for p in &g.parts {
+            assert!((p.iter().map(|x| x.1).sum::<f64>() - 1.0).abs() < 1e-12);
+        }
+        // Above the top grazing edge the cells are uniform in the source cosine.
+        assert_eq!(g.var(g.n() - 1), Var::Source(0.8));
+        assert_eq!(g.var(0), Var::Mu);
+        for i in 0..g.n() {
+            assert!(g.width(i) < 1.3 / 8.0);
         }
     }
 }

@@ -1,0 +1,141 @@
+//! The exact solver's benchmark (issue 6): the soybean-0219 ABM-B spectrum 400-2500 nm
+//! every 5 nm (421 wavelengths) and the soybean abm97 spectrum 400-700 nm every 1 nm
+//! (301 wavelengths), each timed cold (the first call in the process, building the
+//! lobe kernel tables) and warm, with the actual error against a much finer grid and
+//! the error estimate the solver reports.
+
+use crate::Failure;
+use phyllo_core::exact::default_grid;
+use phyllo_core::{
+    presets, Control, Estimator, Leaf, Request, Side, Source, Spectrophotometer, Spectrum,
+};
+use std::time::Instant;
+
+/// The goal for each spectrum on 2 cores, seconds (issue 6).
+pub const GOAL_S: f64 = 0.050;
+
+fn run(
+    leaf: &Leaf,
+    source: Source,
+    sides: &[Side],
+    wavelengths: &[f64],
+    grid: Option<usize>,
+) -> Result<(Spectrum, f64), Failure> {
+    let sp = Spectrophotometer::new(source, 8.0)?;
+    let mut req =
+        Request::new(sides.to_vec(), wavelengths.to_vec(), 1, 0).with_estimator(Estimator::Exact);
+    req.grid = grid;
+    let t0 = Instant::now();
+    let s = sp.measure(leaf, &req, &Control::default())?;
+    Ok((s, t0.elapsed().as_secs_f64()))
+}
+
+/// Largest |difference| of R and T between two spectra, and the largest reported
+/// standard error of the first.
+fn errors(a: &Spectrum, reference: &Spectrum) -> (f64, f64) {
+    let mut err: f64 = 0.0;
+    let mut se: f64 = 0.0;
+    for (x, y) in a.sides.iter().zip(&reference.sides) {
+        for i in 0..x.reflectance.len() {
+            err = err
+                .max((x.reflectance[i] - y.reflectance[i]).abs())
+                .max((x.transmittance[i] - y.transmittance[i]).abs());
+            se = se.max(x.reflectance_se[i]).max(x.transmittance_se[i]);
+        }
+    }
+    (err, se)
+}
+
+/// One row: preset, label, wavelengths, source, sides, reference grid.
+type Run<'a> = (&'a str, &'a str, &'a [f64], Source, &'a [Side], usize);
+
+/// The benchmark section, as Markdown.
+pub fn section(quick: bool) -> Result<String, Failure> {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let mut md = format!(
+        "\n## Exact solver (issue 6)\n\n\
+         `phyllo spectrum --estimator exact` on {cores} threads, disk emitter at 8 degrees \
+         (the default) unless stated. Cold: the first call in the process (it builds the \
+         lobe kernel tables, cached for the process after); warm: the median of 5 later \
+         calls. Actual error: the largest |difference| of any R or T from the same solver \
+         on a much finer grid; reported: the largest standard error it reports (the \
+         discretisation error estimate, conservative by design). Goal: each spectrum under \
+         {:.0} ms on 2 cores at an accuracy better than 1e-4.\n\n\
+         | spectrum | grid | cold ms | warm ms | actual error | reported error | reference grid |\n\
+         |---|---|---|---|---|---|---|\n",
+        GOAL_S * 1e3
+    );
+    let step_abmb = if quick { 100.0 } else { 5.0 };
+    let step_abm97 = if quick { 20.0 } else { 1.0 };
+    let abmb: Vec<f64> = (0..)
+        .map(|i| 400.0 + step_abmb * i as f64)
+        .take_while(|&w| w <= 2500.0)
+        .collect();
+    let abm97: Vec<f64> = (0..)
+        .map(|i| 400.0 + step_abm97 * i as f64)
+        .take_while(|&w| w <= 700.0)
+        .collect();
+    let adaxial = [Side::Adaxial];
+    let both = [Side::Adaxial, Side::Abaxial];
+    let runs: [Run; 5] = [
+        (
+            "soybean-0219",
+            "abmb, 400-2500 nm every 5 nm, adaxial",
+            &abmb,
+            Source::Disk,
+            &adaxial,
+            128,
+        ),
+        (
+            "soybean-0219",
+            "abmb, the same, collimated",
+            &abmb,
+            Source::Collimated,
+            &adaxial,
+            128,
+        ),
+        (
+            "soybean-0219",
+            "abmb, the same, both sides",
+            &abmb,
+            Source::Disk,
+            &both,
+            128,
+        ),
+        (
+            "soybean-1997",
+            "abm97, 400-700 nm every 1 nm, adaxial",
+            &abm97,
+            Source::Disk,
+            &adaxial,
+            256,
+        ),
+        (
+            "soybean-1997",
+            "abm97, the same, both sides",
+            &abm97,
+            Source::Disk,
+            &both,
+            256,
+        ),
+    ];
+    for (preset, label, wl, source, sides, reference_grid) in runs {
+        let leaf = presets::preset(preset)?;
+        let (first, cold) = run(&leaf, source, sides, wl, None)?;
+        let mut warm: Vec<f64> = (0..5)
+            .map(|_| run(&leaf, source, sides, wl, None).map(|r| r.1))
+            .collect::<Result<_, _>>()?;
+        warm.sort_by(f64::total_cmp);
+        let reference_grid = if quick { 128 } else { reference_grid };
+        let (reference, _) = run(&leaf, source, sides, wl, Some(reference_grid))?;
+        let (err, se) = errors(&first, &reference);
+        md.push_str(&format!(
+            "| {preset}, {label} ({} wavelengths) | {} | {:.1} | **{:.1}** | {err:.1e} | {se:.1e} | {reference_grid} |\n",
+            wl.len(),
+            default_grid(&leaf),
+            cold * 1e3,
+            warm[2] * 1e3,
+        ));
+    }
+    Ok(md)
+}

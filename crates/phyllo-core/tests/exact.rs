@@ -1,0 +1,334 @@
+//! The exact solver (`--estimator exact`): agreement with the Monte Carlo engine on
+//! every model, both sides, several angles and the disk emitter; convergence under
+//! grid refinement; and the limits with closed forms (one interface, no perturbation,
+//! no absorption).
+//!
+//! Statistical comparisons pass within 4 combined standard errors (the Monte Carlo
+//! standard error and the exact solver's error estimate). `abm97` is compared with the
+//! white estimator (spec 4.2; 10^7 rays at 8 degrees, collimated and disk, 10^6 for
+//! the other angles), `abmb` and `abmu` with the analog estimator (spec 4.1) at 3 x
+//! 10^5 rays: the tests are sized to run in well under a minute on two cores.
+
+use phyllo_core::exact::{self, check_grid};
+use phyllo_core::fresnel::fresnel;
+use phyllo_core::models::abm97::Abm97;
+use phyllo_core::stack::{Absorbing, Interface, Layer, Split, Stack};
+use phyllo_core::{
+    presets, Control, Estimator, Leaf, Request, Side, Source, Spectrophotometer, Spectrum,
+};
+
+const BOTH: [Side; 2] = [Side::Adaxial, Side::Abaxial];
+
+fn measure(
+    leaf: &Leaf,
+    source: Source,
+    incidence_deg: f64,
+    wavelengths_nm: &[f64],
+    estimator: Estimator,
+    rays: u64,
+    grid: Option<usize>,
+) -> Spectrum {
+    let sp = Spectrophotometer::new(source, incidence_deg).unwrap();
+    let mut req =
+        Request::new(BOTH.to_vec(), wavelengths_nm.to_vec(), rays, 11).with_estimator(estimator);
+    req.grid = grid;
+    sp.measure(leaf, &req, &Control::default()).unwrap()
+}
+
+/// Every value of `mc` within 4 combined standard errors of `ex`; returns the largest
+/// |z|.
+fn agree(mc: &Spectrum, ex: &Spectrum, what: &str) -> f64 {
+    let mut worst: f64 = 0.0;
+    for (a, b) in mc.sides.iter().zip(&ex.sides) {
+        for i in 0..a.wavelength_nm.len() {
+            for (name, x, sx, y, sy) in [
+                (
+                    "R",
+                    a.reflectance[i],
+                    a.reflectance_se[i],
+                    b.reflectance[i],
+                    b.reflectance_se[i],
+                ),
+                (
+                    "T",
+                    a.transmittance[i],
+                    a.transmittance_se[i],
+                    b.transmittance[i],
+                    b.transmittance_se[i],
+                ),
+            ] {
+                let z = (x - y) / (sx * sx + sy * sy).sqrt();
+                assert!(
+                    z.abs() < 4.0,
+                    "{what}, {} {} nm {name}: Monte Carlo {x} +- {sx}, exact {y} +- {sy} (z = {z:.2})",
+                    a.side.name(),
+                    a.wavelength_nm[i]
+                );
+                worst = worst.max(z.abs());
+            }
+        }
+    }
+    worst
+}
+
+#[test]
+fn exact_agrees_with_white_monte_carlo_on_abm97_at_ten_million_rays() {
+    let leaf = presets::preset("soybean-1997").unwrap();
+    let wl = [450.0, 550.0, 680.0];
+    for source in [Source::Collimated, Source::Disk] {
+        let mc = measure(&leaf, source, 8.0, &wl, Estimator::White, 10_000_000, None);
+        let ex = measure(&leaf, source, 8.0, &wl, Estimator::Exact, 1, None);
+        agree(&mc, &ex, &format!("soybean-1997 {source:?} 8 deg"));
+    }
+}
+
+#[test]
+fn exact_agrees_with_white_monte_carlo_on_abm97_at_every_angle_and_leaf() {
+    let soy = presets::preset("soybean-1997").unwrap();
+    let mut other = Abm97::soybean_1997();
+    other.ob = 2.0;
+    other.eta_c = 1.5;
+    other.eta_m = 1.36;
+    other.eta_a = Some(1.47);
+    other.chlorophyll_ug_cm2 = 20.0;
+    other.carotenoids_ug_cm2 = 6.0;
+    let other = Leaf::Abm97(other);
+    let wl = [430.0, 560.0, 670.0, 700.0];
+    for (leaf, name) in [(&soy, "soybean-1997"), (&other, "other abm97")] {
+        for (source, deg) in [
+            (Source::Collimated, 0.0),
+            (Source::Collimated, 30.0),
+            (Source::Collimated, 60.0),
+            (Source::Collimated, 80.0),
+            (Source::Disk, 45.0),
+        ] {
+            let mc = measure(leaf, source, deg, &wl, Estimator::White, 1_000_000, None);
+            let ex = measure(leaf, source, deg, &wl, Estimator::Exact, 1, None);
+            agree(&mc, &ex, &format!("{name} {source:?} {deg} deg"));
+        }
+    }
+}
+
+#[test]
+fn exact_agrees_with_white_monte_carlo_on_the_reduced_model() {
+    let leaf = presets::preset("soybean-1997-reduced").unwrap();
+    let wl = [450.0, 550.0, 680.0];
+    for (source, deg) in [(Source::Collimated, 30.0), (Source::Disk, 8.0)] {
+        let mc = measure(&leaf, source, deg, &wl, Estimator::White, 2_000_000, None);
+        let ex = measure(&leaf, source, deg, &wl, Estimator::Exact, 1, None);
+        agree(
+            &mc,
+            &ex,
+            &format!("soybean-1997-reduced {source:?} {deg} deg"),
+        );
+    }
+}
+
+#[test]
+fn exact_agrees_with_analog_monte_carlo_on_abmb_and_abmu() {
+    for (name, wl) in [
+        ("soybean-0219", vec![550.0, 1000.0, 1450.0, 1910.0]),
+        ("corn-0141", vec![680.0, 1200.0, 2200.0]),
+    ] {
+        let leaf = presets::preset(name).unwrap();
+        for (source, deg) in [
+            (Source::Collimated, 0.0),
+            (Source::Collimated, 60.0),
+            (Source::Disk, 8.0),
+        ] {
+            let mc = measure(&leaf, source, deg, &wl, Estimator::Analog, 300_000, None);
+            let ex = measure(&leaf, source, deg, &wl, Estimator::Exact, 1, None);
+            agree(&mc, &ex, &format!("{name} {source:?} {deg} deg"));
+        }
+    }
+}
+
+#[test]
+fn doubling_the_grid_changes_results_by_less_than_the_reported_error() {
+    for (name, wl, n) in [
+        ("soybean-1997", vec![450.0, 550.0, 680.0], 32),
+        ("soybean-1997", vec![450.0, 550.0, 680.0], 64),
+        ("soybean-1997-reduced", vec![550.0], 32),
+        ("soybean-0219", vec![515.0, 1000.0, 1840.0, 1910.0], 32),
+        ("corn-0141", vec![550.0, 1450.0], 16),
+    ] {
+        let leaf = presets::preset(name).unwrap();
+        for (source, deg) in [(Source::Collimated, 8.0), (Source::Disk, 60.0)] {
+            let a = measure(&leaf, source, deg, &wl, Estimator::Exact, 1, Some(n));
+            let b = measure(&leaf, source, deg, &wl, Estimator::Exact, 1, Some(2 * n));
+            for (x, y) in a.sides.iter().zip(&b.sides) {
+                for (i, nm) in wl.iter().enumerate() {
+                    for (v, e, w, f) in [
+                        (
+                            x.reflectance[i],
+                            x.reflectance_se[i],
+                            y.reflectance[i],
+                            y.reflectance_se[i],
+                        ),
+                        (
+                            x.transmittance[i],
+                            x.transmittance_se[i],
+                            y.transmittance[i],
+                            y.transmittance_se[i],
+                        ),
+                    ] {
+                        let what = format!("{name} N={n} {source:?} {deg} {:?} {nm}", x.side);
+                        assert!(
+                            (v - w).abs() < e,
+                            "{what}: moved {} > error {e}",
+                            (v - w).abs()
+                        );
+                        // and the error estimate shrinks (second order: by about 4)
+                        assert!(f < 0.6 * e, "{what}: error {e} -> {f}");
+                    }
+                }
+            }
+        }
+    }
+}
+
+fn plain(n_above: f64, n_below: f64) -> Interface {
+    Interface {
+        n_above,
+        n_below,
+        down_r: None,
+        down_t: None,
+        up_r: None,
+        up_t: None,
+    }
+}
+
+#[test]
+fn one_interface_reflects_the_fresnel_fraction() {
+    for (n1, n2, lobes) in [(1.0, 1.5, false), (1.0, 1.6, true), (1.33, 1.0, true)] {
+        let mut i = plain(n1, n2);
+        if lobes {
+            // Perturbing what leaves changes nothing hemispherical.
+            i.down_r = Some(5.0);
+            i.down_t = Some(1.0);
+            i.up_r = Some(2.0);
+            i.up_t = Some(0.0);
+        }
+        let stack = Stack::new(vec![i], vec![]).unwrap();
+        for deg in [0.0, 30.0, 60.0, 89.0] {
+            let mu0 = f64::cos(f64::to_radians(deg));
+            for side in [Side::Adaxial, Side::Abaxial] {
+                let (a, b) = match side {
+                    Side::Adaxial => (n1, n2),
+                    Side::Abaxial => (n2, n1),
+                };
+                let f = fresnel(mu0, a, b).reflectance;
+                let (r, t) = exact::collimated(&stack, side, mu0, 8);
+                assert!(
+                    (r - f).abs() < 1e-14 && (t - (1.0 - f)).abs() < 1e-14,
+                    "{r} {f}"
+                );
+            }
+        }
+    }
+    // Normal incidence on 1.0 / 1.5: 4%.
+    let stack = Stack::new(vec![plain(1.0, 1.5)], vec![]).unwrap();
+    assert!((exact::collimated(&stack, Side::Adaxial, 1.0, 8).0 - 0.04).abs() < 1e-15);
+}
+
+#[test]
+fn unperturbed_slab_matches_the_incoherent_series() {
+    // Two interfaces, air / n / air, absorbing layer between (the same closed form as
+    // tests/physics.rs): the specular chain is exact, at any grid.
+    let n = 1.5;
+    let t_cm = 0.01;
+    for (deg, a_per_cm) in [
+        (0.0, 40.0),
+        (30.0, 40.0),
+        (60.0, 40.0),
+        (80.0, 40.0),
+        (70.0, 0.0),
+    ] {
+        let stack = Stack::new(
+            vec![plain(1.0, n), plain(n, 1.0)],
+            vec![Layer::Absorbing(Absorbing {
+                thickness_cm: t_cm,
+                absorption_per_cm: a_per_cm,
+                split: Split::None,
+                sieve: false,
+            })],
+        )
+        .unwrap();
+        let mu0 = f64::cos(f64::to_radians(deg));
+        let f1 = fresnel(mu0, 1.0, n);
+        let mu = f1.cos_t;
+        let r1 = f1.reflectance;
+        let r2 = fresnel(mu, n, 1.0).reflectance;
+        let tau = (-a_per_cm * t_cm / mu).exp();
+        let denom = 1.0 - r2 * r2 * tau * tau;
+        let r_exact = r1 + (1.0 - r1) * (1.0 - r2) * r2 * tau * tau / denom;
+        let t_exact = (1.0 - r1) * (1.0 - r2) * tau / denom;
+        for side in BOTH {
+            let (r, t) = exact::collimated(&stack, side, mu0, 4);
+            assert!((r - r_exact).abs() < 1e-13, "{deg}: R {r} vs {r_exact}");
+            assert!((t - t_exact).abs() < 1e-13, "{deg}: T {t} vs {t_exact}");
+        }
+    }
+}
+
+#[test]
+fn lossless_stacks_conserve_energy() {
+    for name in [
+        "soybean-1997",
+        "soybean-1997-reduced",
+        "soybean-0219",
+        "corn-0141",
+    ] {
+        let leaf = presets::preset(name).unwrap();
+        for w in [450.0, 680.0] {
+            let stack = leaf.stack(w).unwrap().with_absorption(|_, _| 0.0).unwrap();
+            for deg in [0.0, 45.0, 85.0] {
+                let mu0 = f64::cos(f64::to_radians(deg));
+                for side in BOTH {
+                    for n in [8, 32] {
+                        let (r, t) = exact::collimated(&stack, side, mu0, n);
+                        assert!(
+                            (r + t - 1.0).abs() < 1e-9,
+                            "{name} {w} nm {deg} deg {side:?} N={n}: R + T - 1 = {:e}",
+                            r + t - 1.0
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn spectra_have_the_monte_carlo_shape_and_bad_grids_are_refused() {
+    let leaf = presets::preset("soybean-1997").unwrap();
+    let s = measure(
+        &leaf,
+        Source::Disk,
+        8.0,
+        &[500.0, 600.0],
+        Estimator::Exact,
+        1,
+        None,
+    );
+    assert_eq!(s.sides.len(), 2);
+    for side in &s.sides {
+        assert_eq!(side.reflectance.len(), 2);
+        for i in 0..2 {
+            let a = 1.0 - side.reflectance[i] - side.transmittance[i];
+            assert!((side.absorptance[i] - a).abs() < 1e-15);
+            assert!(side.reflectance_se[i] > 0.0 && side.reflectance_se[i] < 1e-3);
+        }
+    }
+    // Face versus back (spec 5): abaxial reflectance above adaxial in the visible.
+    assert!(s.sides[1].reflectance[0] > s.sides[0].reflectance[0]);
+    for bad in [0, 3, 7, 1000] {
+        assert!(check_grid(bad).is_err(), "{bad}");
+        let sp = Spectrophotometer::new(Source::Disk, 8.0).unwrap();
+        let mut req =
+            Request::new(vec![Side::Adaxial], vec![550.0], 1, 0).with_estimator(Estimator::Exact);
+        req.grid = Some(bad);
+        let e = sp.measure(&leaf, &req, &Control::default()).unwrap_err();
+        assert!(e.to_string().contains("grid"), "{e}");
+    }
+}
