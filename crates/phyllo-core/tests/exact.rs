@@ -68,6 +68,7 @@ fn agree(mc: &Spectrum, ex: &Spectrum, what: &str) -> f64 {
             }
         }
     }
+    println!("{what}: largest |z| {worst:.2}");
     worst
 }
 

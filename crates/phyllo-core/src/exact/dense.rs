@@ -485,35 +485,6 @@ impl Lu {
 mod tests {
     use super::*;
 
-    #[test]
-    #[ignore]
-    fn speed() {
-        for n in [18, 36, 68] {
-            let a = test_matrix(n, 1);
-            let b = test_matrix(n, 2);
-            let reps = 2_000_000 / (n * n * n / 100);
-            let t0 = std::time::Instant::now();
-            let mut c = a.clone();
-            for _ in 0..reps {
-                c = std::hint::black_box(&a).mul(std::hint::black_box(&b));
-            }
-            let dt = t0.elapsed().as_secs_f64();
-            let lu = Lu::new(a.clone());
-            let t1 = std::time::Instant::now();
-            let mut v = b.clone();
-            for _ in 0..reps {
-                v = lu.right_solve(std::hint::black_box(&b));
-            }
-            let dt1 = t1.elapsed().as_secs_f64();
-            println!(
-                "n={n}: matmul {:.2} GFlop/s, right solve {:.2} GFlop/s ({})",
-                2.0 * (n * n * n * reps) as f64 / dt / 1e9,
-                2.0 * (n * n * n * reps) as f64 / dt1 / 1e9,
-                c[(0, 0)] + v[(0, 0)]
-            );
-        }
-    }
-
     fn test_matrix(n: usize, seed: u64) -> Mat {
         let mut m = Mat::zeros(n);
         let mut s = seed;
