@@ -7,38 +7,14 @@ use crate::convert::to_python;
 use crate::detach::run_detached;
 use crate::error::to_py;
 use crate::leaf::PyLeaf;
+use crate::spectrophotometer::{parse_seed, parse_sides, parse_source, parse_threads, positive};
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1};
 use phyllo_core::goniophotometer::{Goniophotometer, Patches};
 use phyllo_core::interactions::{check_max_events, interactions};
-use phyllo_core::{Error, Request, Side, Source, Spectrophotometer};
+use phyllo_core::{Error, Request, Spectrophotometer};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyFloat, PyInt, PyList};
 use serde_json::json;
-
-fn sides(side: &str) -> phyllo_core::Result<Vec<Side>> {
-    match side {
-        "adaxial" => Ok(vec![Side::Adaxial]),
-        "abaxial" => Ok(vec![Side::Abaxial]),
-        "both" => Ok(vec![Side::Adaxial, Side::Abaxial]),
-        other => Err(Error::invalid(
-            "side",
-            format!("{other:?}"),
-            "adaxial, abaxial or both",
-        )),
-    }
-}
-
-fn source(source: &str) -> phyllo_core::Result<Source> {
-    match source {
-        "disk" => Ok(Source::Disk),
-        "collimated" => Ok(Source::Collimated),
-        other => Err(Error::invalid(
-            "source",
-            format!("{other:?}"),
-            "disk or collimated",
-        )),
-    }
-}
 
 /// Numbers from a number, a sequence or a 1-D array; `field` names them in errors.
 fn numbers(field: &str, v: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
@@ -58,31 +34,6 @@ fn numbers(field: &str, v: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
             "a number or a 1-D sequence of numbers",
         ))
     })
-}
-
-fn positive(field: &str, v: i64) -> phyllo_core::Result<u64> {
-    if v >= 1 {
-        Ok(v as u64)
-    } else {
-        Err(Error::invalid(field, v, "an integer >= 1"))
-    }
-}
-
-fn seed(seed: i128) -> PyResult<u64> {
-    u64::try_from(seed).map_err(|_| {
-        to_py(Error::invalid(
-            "seed",
-            seed,
-            "an integer from 0 to 2^64 - 1",
-        ))
-    })
-}
-
-fn threads(threads: Option<i64>) -> PyResult<Option<usize>> {
-    threads
-        .map(|t| positive("threads", t).map(|t| t as usize))
-        .transpose()
-        .map_err(to_py)
 }
 
 /// Measure BRDF and BTDF with the virtual goniophotometer; the result is a dict of
@@ -107,7 +58,7 @@ pub fn measure_bdf<'py>(
     source: &str,
     azimuth_deg: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let sides = sides(side).map_err(to_py)?;
+    let sides = parse_sides(side).map_err(to_py)?;
     let wavelengths = match wavelength_nm {
         Some(v) if !v.is_none() => numbers("wavelength_nm", v)?,
         _ => vec![550.0],
@@ -136,15 +87,15 @@ pub fn measure_bdf<'py>(
     };
     let p = Patches::new(theta, phi).map_err(|_| bad_patches())?;
     let g = Goniophotometer::new(
-        self::source(source).map_err(to_py)?,
+        parse_source(source).map_err(to_py)?,
         incidences,
         azimuth_deg,
         p,
     )
     .map_err(to_py)?;
     let rays = positive("rays", rays).map_err(to_py)?;
-    let seed = self::seed(seed)?;
-    let threads = self::threads(threads)?;
+    let seed = parse_seed(seed).map_err(to_py)?;
+    let threads = parse_threads(threads).map_err(to_py)?;
     let request = Request::new(sides, wavelengths, rays, seed);
     let core_leaf = &leaf.inner;
     let bdfs = run_detached(py, threads, |control| {
@@ -230,8 +181,8 @@ pub fn measure_interactions<'py>(
     seed: i128,
     threads: Option<i64>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let sides = sides(side).map_err(to_py)?;
-    let sp = Spectrophotometer::new(self::source(source).map_err(to_py)?, incidence_deg)
+    let sides = parse_sides(side).map_err(to_py)?;
+    let sp = Spectrophotometer::new(parse_source(source).map_err(to_py)?, incidence_deg)
         .map_err(to_py)?;
     let max_events = u32::try_from(max_events)
         .map_err(|_| {
@@ -247,8 +198,8 @@ pub fn measure_interactions<'py>(
         _ => leaf.inner.default_wavelengths_nm(),
     };
     let rays = positive("rays", rays).map_err(to_py)?;
-    let seed = self::seed(seed)?;
-    let threads = self::threads(threads)?;
+    let seed = parse_seed(seed).map_err(to_py)?;
+    let threads = parse_threads(threads).map_err(to_py)?;
     let request = Request::new(sides, wavelengths, rays, seed);
     let core_leaf = &leaf.inner;
     let hist = run_detached(py, threads, |control| {

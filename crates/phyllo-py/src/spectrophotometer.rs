@@ -46,11 +46,11 @@ fn parse_estimator(name: Option<&str>, leaf: &phyllo_core::Leaf) -> phyllo_core:
     }
 }
 
-fn parse_seed(seed: i128) -> phyllo_core::Result<u64> {
+pub(crate) fn parse_seed(seed: i128) -> phyllo_core::Result<u64> {
     u64::try_from(seed).map_err(|_| Error::invalid("seed", seed, "an integer from 0 to 2^64 - 1"))
 }
 
-fn parse_threads(threads: Option<i64>) -> phyllo_core::Result<Option<usize>> {
+pub(crate) fn parse_threads(threads: Option<i64>) -> phyllo_core::Result<Option<usize>> {
     threads
         .map(|t| positive("threads", t).map(|t| t as usize))
         .transpose()
@@ -88,7 +88,7 @@ fn results<'py>(py: Python<'py>, spectrum: phyllo_core::Spectrum) -> PyResult<Bo
     Ok(results)
 }
 
-fn parse_sides(side: &str) -> phyllo_core::Result<Vec<Side>> {
+pub(crate) fn parse_sides(side: &str) -> phyllo_core::Result<Vec<Side>> {
     match side {
         "adaxial" => Ok(vec![Side::Adaxial]),
         "abaxial" => Ok(vec![Side::Abaxial]),
@@ -101,7 +101,7 @@ fn parse_sides(side: &str) -> phyllo_core::Result<Vec<Side>> {
     }
 }
 
-fn parse_source(source: &str) -> phyllo_core::Result<Source> {
+pub(crate) fn parse_source(source: &str) -> phyllo_core::Result<Source> {
     match source {
         "disk" => Ok(Source::Disk),
         "collimated" => Ok(Source::Collimated),
@@ -134,7 +134,7 @@ fn parse_wavelengths(v: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
     })
 }
 
-fn positive(field: &str, v: i64) -> phyllo_core::Result<u64> {
+pub(crate) fn positive(field: &str, v: i64) -> phyllo_core::Result<u64> {
     if v >= 1 {
         Ok(v as u64)
     } else {
