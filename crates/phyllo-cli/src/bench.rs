@@ -17,7 +17,16 @@ pub struct BenchArgs {
     /// Fewer rays (a smoke test of the benchmark itself, not a measurement).
     #[arg(long)]
     quick: bool,
+    /// Run only these sections (comma-separated): engine, spectrum, white, gonio, abm,
+    /// exact, bsdf, render. Default: all.
+    #[arg(long, value_name = "SECTIONS", value_delimiter = ',')]
+    only: Vec<String>,
 }
+
+/// Every section of the report, in order.
+pub const SECTIONS: [&str; 8] = [
+    "engine", "spectrum", "white", "gonio", "abm", "exact", "bsdf", "render",
+];
 
 /// Days since 1970-01-01 to a civil date (H. Hinnant's algorithm).
 fn civil_date(days: i64) -> (i64, u32, u32) {
@@ -76,8 +85,13 @@ fn timed(
 }
 
 /// Run every benchmark and return the Markdown report.
-pub fn report(quick: bool) -> Result<String, Failure> {
-    let scale = if quick { 0.02 } else { 1.0 };
+pub fn report(quick: bool, only: &[String]) -> Result<String, Failure> {
+    if let Some(bad) = only.iter().find(|o| !SECTIONS.contains(&o.as_str())) {
+        return Err(
+            phyllo_core::Error::invalid("only", format!("{bad:?}"), &SECTIONS.join(", ")).into(),
+        );
+    }
+    let want = |name: &str| only.is_empty() || only.iter().any(|o| o == name);
     let mut md = String::new();
     md.push_str("# Benchmarks\n\n");
     md.push_str(&format!(
@@ -93,7 +107,37 @@ pub fn report(quick: bool) -> Result<String, Failure> {
         cpu_model()
     ));
 
-    // 1. The analog engine: rays/s and interface events/s, one thread and all cores.
+    if want("engine") {
+        md.push_str(&engine_section(quick)?);
+    }
+    if want("spectrum") {
+        md.push_str(&spectrum_section(quick)?);
+    }
+    if want("white") {
+        md.push_str(&white_section(quick)?);
+    }
+    if want("gonio") {
+        md.push_str(&gonio_section(quick)?);
+    }
+    if want("abm") {
+        md.push_str(&crate::bench_abm::section(quick)?);
+    }
+    if want("exact") {
+        md.push_str(&crate::bench_exact::section(quick)?);
+    }
+    if want("bsdf") {
+        md.push_str(&crate::bench_bsdf::section(quick)?);
+    }
+    if want("render") {
+        md.push_str(&crate::bench_bsdf::render_section(quick)?);
+    }
+    Ok(md)
+}
+
+/// The analog engine (issue 2): rays/s and interface events/s, one thread and all cores.
+fn engine_section(quick: bool) -> Result<String, Failure> {
+    let scale = if quick { 0.02 } else { 1.0 };
+    let mut md = String::new();
     md.push_str("## Analog engine (issue 2)\n\n");
     md.push_str("soybean-1997, adaxial, disk emitter at 8 degrees, 550 nm, analog estimator.\n\n");
     md.push_str("| threads | rays | seconds | rays/s | interface events/s | events/s per core | events per ray |\n|---|---|---|---|---|---|---|\n");
@@ -111,8 +155,12 @@ pub fn report(quick: bool) -> Result<String, Failure> {
         ));
     }
     md.push_str("\nGoal: at least 1.5e7 interface events per second per core.\n\n");
+    Ok(md)
+}
 
-    // 2. The paper's spectrum at the default tolerance.
+/// The paper's spectrum at the default tolerance (issue 2).
+fn spectrum_section(quick: bool) -> Result<String, Failure> {
+    let mut md = String::new();
     md.push_str("## Soybean spectrum at the default tolerance (issue 2)\n\n");
     let n = if quick {
         20_000
@@ -151,17 +199,13 @@ pub fn report(quick: bool) -> Result<String, Failure> {
     md.push_str(
         "\n(`phyllo spectrum`'s default is the white estimator with `--tolerance 0.001`.)\n\n",
     );
-    md.push_str(&white_section(quick)?);
-    md.push_str(&gonio_section(quick)?);
-    md.push_str(&crate::bench_abm::section(quick)?);
-    md.push_str(&crate::bench_exact::section(quick)?);
     Ok(md)
 }
 
 /// `phyllo bench`.
 pub fn run(a: BenchArgs) -> Result<(), Failure> {
     output::check_writable(a.out.as_deref())?;
-    let md = report(a.quick)?;
+    let md = report(a.quick, &a.only)?;
     output::emit(&md, a.out.as_deref())
 }
 

@@ -4,6 +4,7 @@
 
 mod bench;
 mod bench_abm;
+mod bench_bsdf;
 mod bench_exact;
 mod figures;
 mod gonio;
@@ -53,6 +54,24 @@ enum Command {
     /// The ABM-U corn leaf (corn-0141) against its measured LOPEX93 spectra, 400-2500
     /// nm: RMS differences per region in DIR/abm-validation.md, and a PNG.
     Validate(validate::ValidateArgs),
+    /// Render a scene of soybean-like leaves lit from the front and from behind with
+    /// the leaf as a Mitsuba 3 BSDF (runs `python -m phyllo.render ARGS`; see
+    /// `phyllo render --help`).
+    #[command(disable_help_flag = true)]
+    Render(Forwarded),
+    /// Export a leaf for renderers without a plugin: pbrt-v4 spectra, a spectral table,
+    /// sRGB colours under D65 and the tabulated BSDF (runs `python -m phyllo.export
+    /// ARGS`; see `phyllo export --help`).
+    #[command(disable_help_flag = true)]
+    Export(Forwarded),
+}
+
+/// Arguments handed unchanged to a module of the Python package.
+#[derive(Args, Debug)]
+pub struct Forwarded {
+    /// The module's arguments (`--help` for its own help).
+    #[arg(trailing_var_arg = true, allow_hyphen_values = true, num_args = 0..)]
+    args: Vec<String>,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -526,6 +545,8 @@ fn main() -> ExitCode {
         Command::Interactions(a) => interactions::run(a),
         Command::Figures(a) => figures::run(a),
         Command::Validate(a) => validate::run(a),
+        Command::Render(a) => return output::forward("phyllo.render", &a.args),
+        Command::Export(a) => return output::forward("phyllo.export", &a.args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -133,6 +133,30 @@ fn python() -> PathBuf {
     PathBuf::from("python3")
 }
 
+/// Run `python -m MODULE ARGS` with the package's interpreter, its standard streams
+/// inherited, and exit with its status (the Python module reports its own errors, in
+/// one line with exit code 2 for bad input).
+pub fn forward(module: &str, args: &[String]) -> std::process::ExitCode {
+    let py = python();
+    match Command::new(&py).arg("-m").arg(module).args(args).status() {
+        Ok(status) => {
+            std::process::ExitCode::from(status.code().map_or(1, |c| c.clamp(0, 255) as u8))
+        }
+        Err(e) => {
+            eprintln!(
+                "phyllo: cannot run {} -m {module} ({e}); install the phyllo Python package or set PHYLLO_PYTHON",
+                py.display()
+            );
+            std::process::ExitCode::from(1)
+        }
+    }
+}
+
+/// The package's interpreter (see [`forward`]), for benchmarks that time Python.
+pub fn python_path() -> PathBuf {
+    python()
+}
+
 /// Draw `kind` ("spectrum", ...) from its JSON result into `png` with
 /// `python -m phyllo.plot KIND IN.json OUT.png` (plotting lives in the Python package).
 pub fn plot(kind: &str, data: &Value, png: &Path) -> Result<(), Failure> {

@@ -7,6 +7,7 @@
 //! The physics is defined in `shared/docs/abm-spec.md`; equation numbers in the doc
 //! comments refer to it or to the paper.
 
+pub mod bsdf;
 pub mod control;
 pub mod data;
 pub mod error;
@@ -27,6 +28,7 @@ pub mod stack;
 pub mod vec3;
 pub mod walk;
 
+pub use bsdf::{BsdfTable, LeafBsdf};
 pub use control::Control;
 pub use error::{Error, Result};
 pub use goniophotometer::{Bdf, Goniophotometer, Patches};

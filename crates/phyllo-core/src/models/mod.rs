@@ -171,6 +171,20 @@ impl Leaf {
         }
     }
 
+    /// `(start_nm, step_nm)` when every parameter of the stack is looked up
+    /// piecewise-constant on that grid (`abmb`, `abmu`: the reference program's
+    /// look-up, spec 2.2), so that the stack is the same over each bin
+    /// `[start + i step, start + (i + 1) step)`; `None` for models that interpolate.
+    pub fn piecewise_grid_nm(&self) -> Option<(f64, f64)> {
+        match self {
+            Leaf::Abm97(_) | Leaf::Abm97Reduced(_) => None,
+            Leaf::Abmb(_) | Leaf::Abmu(_) => {
+                let c = crate::data::chlorophyll_ab();
+                Some((c.start_nm, c.step_nm))
+            }
+        }
+    }
+
     /// True when the refractive indices do not depend on wavelength (false for `abmb`
     /// and `abmu`, whose indices are tabulated per 5 nm).
     pub fn indices_constant(&self) -> bool {
