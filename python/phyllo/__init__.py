@@ -7,7 +7,9 @@ their standard errors, per side of the leaf facing the light.
 
 :func:`goniophotometer` is the virtual goniophotometer: BRDF and BTDF per patch of a
 collector sphere, as a :class:`BDF` of numpy arrays; :func:`interactions` histograms
-the interface visits per ray (:class:`Interactions`). Each result has ``.plot()``
+the interface visits per ray (:class:`Interactions`). :class:`Bsdf` is the leaf as a
+renderer's BSDF: ``sample`` by the model's walk, ``eval``/``pdf`` from a table
+(:class:`BsdfTable`); ``phyllo.mitsuba`` registers it with Mitsuba 3. Each result has ``.plot()``
 (the paper's Figures 7 and 8) and ``.to_json()``/``.to_csv()`` (the CLI's formats).
 
 >>> import phyllo
@@ -21,6 +23,7 @@ and what is allowed; Ctrl-C stops a run with :class:`KeyboardInterrupt`.
 """
 
 from phyllo._phyllo import MODELS, Leaf, __version__, presets, rays_for_tolerance
+from phyllo.bsdf import Bsdf, BsdfSample, BsdfTable
 from phyllo.goniophotometer import BDF, goniophotometer
 from phyllo.interactions import Interactions, interactions
 from phyllo.spectrophotometer import (
@@ -34,6 +37,9 @@ from phyllo.spectrophotometer import (
 
 __all__ = [
     "BDF",
+    "Bsdf",
+    "BsdfSample",
+    "BsdfTable",
     "MODELS",
     "SIDES",
     "Interactions",

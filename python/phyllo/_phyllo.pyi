@@ -196,3 +196,68 @@ def measure_interactions(
     threads: int | None = None,
 ) -> _InteractionsMeasurement:
     """The interaction histograms' raw result; ``phyllo.interactions`` wraps it."""
+
+class BsdfSampler:
+    """The walk as a BSDF sampler; ``phyllo.Bsdf`` wraps it."""
+
+    def __init__(self, leaf: Leaf) -> None: ...
+    @property
+    def wavelength_range_nm(self) -> tuple[float, float]: ...
+    @property
+    def reuses_paths(self) -> bool: ...
+    def sample(
+        self,
+        wi: npt.NDArray[np.float64],
+        wavelengths_nm: npt.NDArray[np.float64],
+        k: int,
+        seed: int = 0,
+        keys: npt.NDArray[np.uint64] | None = None,
+        roulette: bool = True,
+        threads: int | None = None,
+    ) -> tuple[
+        npt.NDArray[np.float64],
+        npt.NDArray[np.float64],
+        npt.NDArray[np.bool_],
+        npt.NDArray[np.bool_],
+    ]:
+        """Flat ``(wo, weight, is_transmission, absorbed)``."""
+
+class BsdfTableData:
+    """The tabulated BSDF; ``phyllo.BsdfTable`` holds its arrays."""
+
+    @staticmethod
+    def build(
+        leaf: Leaf,
+        wavelengths_nm: Sequence[float] | None = None,
+        incidence_deg: Sequence[float] | None = None,
+        patches: str | None = None,
+        rays: int | None = None,
+        seed: int = 0,
+        threads: int | None = None,
+    ) -> BsdfTableData: ...
+    @staticmethod
+    def from_arrays(
+        wavelengths_nm: Sequence[float],
+        incidence_deg: Sequence[float],
+        theta_bands: int,
+        phi_bins: int,
+        brdf: Sequence[float],
+        btdf: Sequence[float],
+        pdf_reflect: Sequence[float],
+        pdf_transmit: Sequence[float],
+        reflectance: Sequence[float],
+        transmittance: Sequence[float],
+        rays: int,
+        seed: int,
+    ) -> BsdfTableData: ...
+    def arrays(self) -> dict[str, Any]: ...
+    def eval(
+        self,
+        wi: npt.NDArray[np.float64],
+        wo: npt.NDArray[np.float64],
+        wavelengths_nm: npt.NDArray[np.float64],
+        k: int,
+    ) -> npt.NDArray[np.float64]: ...
+    def pdf(
+        self, wi: npt.NDArray[np.float64], wo: npt.NDArray[np.float64]
+    ) -> npt.NDArray[np.float64]: ...

@@ -2,6 +2,7 @@
 //! calls (style.md 5). Every long call goes through [`detach::run_detached`]; every
 //! core error becomes `ValueError` with the core's one-line text ([`error`]).
 
+mod bsdf;
 mod convert;
 mod detach;
 mod error;
@@ -16,6 +17,8 @@ fn _phyllo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("MODELS", phyllo_core::models::MODELS.to_vec())?;
     m.add_class::<leaf::PyLeaf>()?;
+    m.add_class::<bsdf::PyBsdfSampler>()?;
+    m.add_class::<bsdf::PyBsdfTable>()?;
     m.add_function(wrap_pyfunction!(leaf::presets, m)?)?;
     m.add_function(wrap_pyfunction!(spectrophotometer::rays_for_tolerance, m)?)?;
     m.add_function(wrap_pyfunction!(spectrophotometer::measure_spectrum, m)?)?;
