@@ -37,11 +37,11 @@ from phyllo.spectrophotometer import (
 
 __all__ = [
     "BDF",
+    "MODELS",
+    "SIDES",
     "Bsdf",
     "BsdfSample",
     "BsdfTable",
-    "MODELS",
-    "SIDES",
     "Interactions",
     "Leaf",
     "PathSet",

@@ -283,7 +283,7 @@ class Bsdf:
         threads: int | None = None,
     ) -> None:
         if not isinstance(leaf, Leaf):
-            raise ValueError(f"invalid leaf: {leaf!r} (allowed: a phyllo.Leaf)")
+            raise TypeError(f"invalid leaf: {leaf!r} (allowed: a phyllo.Leaf)")
         self._leaf = leaf
         self._sampler = _phyllo.BsdfSampler(leaf)
 
@@ -305,7 +305,7 @@ class Bsdf:
     def from_table(cls, leaf: Leaf, table: BsdfTable) -> Bsdf:
         """A BSDF whose :meth:`eval` and :meth:`pdf` read ``table`` (no rebuild)."""
         if not isinstance(table, BsdfTable):
-            raise ValueError(f"invalid table: {table!r} (allowed: a phyllo.BsdfTable)")
+            raise TypeError(f"invalid table: {table!r} (allowed: a phyllo.BsdfTable)")
         b = cls(leaf)
         b._raw_table = table._to_raw()
         b._table = table
