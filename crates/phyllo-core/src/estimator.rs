@@ -161,7 +161,7 @@ impl Absorption for PathRecorder {
     fn cross(&mut self, rng: &mut WalkRng, _layer: usize, _a: f64, path_cm: f64) -> bool {
         self.path_cm += path_cm;
         if self.a_min > 0.0 {
-            let w_max = self.factor * (-self.a_min * self.path_cm).exp();
+            let w_max = self.factor * exp_neg(-self.a_min * self.path_cm);
             if w_max < ROULETTE_THRESHOLD {
                 let p = w_max / ROULETTE_THRESHOLD;
                 if uniform(rng) < p {
