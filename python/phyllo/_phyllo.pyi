@@ -250,6 +250,10 @@ class BsdfTableData:
         rays: int,
         seed: int,
     ) -> BsdfTableData: ...
+    @staticmethod
+    def integration_weights_sr(
+        theta_bands: int, phi_bins: int
+    ) -> npt.NDArray[np.float64]: ...
     def arrays(self) -> dict[str, Any]: ...
     def eval(
         self,

@@ -23,8 +23,11 @@ every wavelength (pbrt-v4's termination of secondary wavelengths).
 :meth:`Bsdf.eval` and :meth:`Bsdf.pdf` read a :class:`BsdfTable`: goniophotometer
 data from a collimated beam at a grid of incidence angles, symmetrised about the plane
 of incidence and normalised so that each tabulated BRDF/BTDF integrates to the exact
-solver's reflectance/transmittance. Linear between incidences and wavelengths (the
-table's end values beyond its wavelength grid), constant within a patch.
+solver's reflectance/transmittance. ``eval`` is bilinear in the exit direction
+between patch centres (where the values sit), the normalisation being of that
+interpolant (:meth:`BsdfTable.integration_weights_sr`), so no patch edges show in a
+render; ``pdf`` is constant within a patch. Both are linear between incidences and
+wavelengths (the table's end values beyond its wavelength grid).
 
 >>> import numpy as np, phyllo
 >>> bsdf = phyllo.Bsdf(phyllo.Leaf.preset("soybean-1997"))
@@ -117,7 +120,7 @@ class BsdfTable:
     theta_edges_deg: np.ndarray
     #: Azimuth bin edges, degrees, ``(P + 1,)``.
     phi_edges_deg: np.ndarray
-    #: BRDF, 1/sr, ``(2, I, B, P, W)``.
+    #: BRDF, 1/sr, ``(2, I, B, P, W)``, at the patch centres.
     brdf: np.ndarray
     #: BTDF, 1/sr, ``(2, I, B, P, W)``.
     btdf: np.ndarray
@@ -173,6 +176,14 @@ class BsdfTable:
         dphi = np.radians(np.diff(self.phi_edges_deg))
         band = 0.5 * (np.sin(t[1:]) ** 2 - np.sin(t[:-1]) ** 2)
         return band[:, None] * dphi[None, :]
+
+    def integration_weights_sr(self) -> np.ndarray:
+        """Weights ``W``, sr, ``(B, P)``, such that ``(brdf * W).sum()`` over a
+        hemisphere's patches is the exact integral of the bilinearly interpolated
+        ``f |cos theta|`` that :meth:`Bsdf.eval` returns (sums to pi)."""
+        b, p = self.theta_edges_deg.size - 1, self.phi_edges_deg.size - 1
+        w = np.asarray(_phyllo.BsdfTableData.integration_weights_sr(b, p))
+        return np.repeat(w[:, None], p, axis=1)
 
     def solid_angle_sr(self) -> np.ndarray:
         """Solid angle of each patch, sr, ``(B, P)`` (sums to 2 pi)."""

@@ -120,9 +120,12 @@ BDF_CONVENTIONS = (
     "exit polar bands between theta_edges_deg, 0 along the normal of the exit "
     "hemisphere (the light's side for brdf, the other side for btdf). phi: exit "
     "azimuth bins between phi_edges_deg, relative to the plane of incidence, 0 the "
-    "forward (specular) direction. brdf and btdf integrate (times cos theta, over the "
-    "patches) to reflectance and transmittance; pdf_reflect and pdf_transmit are the "
-    "densities of sampled exit directions."
+    "forward (specular) direction. brdf and btdf are values at the patch centres, "
+    "interpolated bilinearly in (theta, phi) between centres (constant beyond the first "
+    "and last band centre) and linearly in incidence and wavelength; so interpolated, "
+    "they integrate (times cos theta) to reflectance and transmittance "
+    "(phyllo.BsdfTable.integration_weights_sr). pdf_reflect and pdf_transmit are the "
+    "densities of sampled exit directions, constant within a patch."
 )
 
 BDF_FORMAT = "phyllo-bdf-npz"

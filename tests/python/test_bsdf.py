@@ -102,7 +102,9 @@ def test_table_pdf_and_eval_integrate_as_documented(soybean_bsdf):
     assert np.isclose(omega.sum(), 2 * np.pi) and np.isclose(proj.sum(), np.pi)
     total = ((t.pdf_reflect + t.pdf_transmit) * omega).sum(axis=(2, 3))
     assert np.allclose(total, 1.0, rtol=0, atol=1e-12)
-    r = (t.brdf * proj[None, None, :, :, None]).sum(axis=(2, 3))
+    weights = t.integration_weights_sr()
+    assert np.isclose(weights.sum(), np.pi)
+    r = (t.brdf * weights[None, None, :, :, None]).sum(axis=(2, 3))
     assert np.allclose(r, t.reflectance, rtol=1e-12, atol=1e-15)
     # eval reads the table: the patch straight back along the normal at 0 degrees.
     f = soybean_bsdf.eval(direction(0.0), direction(1.0), [550.0])

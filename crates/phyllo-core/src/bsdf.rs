@@ -34,8 +34,12 @@
 //! the density of `sample`'s `wo` per steradian: the exit distribution of walks
 //! without absorption (exact for `abm97` with roulette off; with roulette the sampled
 //! density leans slightly toward short paths, which only matters for MIS weights).
-//! Between tabulated incidences and wavelengths both are linear; within a patch
-//! constant; wavelengths beyond the table's grid take its end values.
+//! `eval` is bilinear in the exit direction (polar angle, azimuth) between patch
+//! centres, where the tabulated values sit (constant beyond the first and last band's
+//! centre), and the normalisation is of that interpolant's exact integral (see
+//! [`integration_weights_sr`]), so no patch edges show in a render; `pdf` is constant
+//! within a patch (its integral is then exactly 1). Both are linear between tabulated
+//! incidences and wavelengths; wavelengths beyond the table's grid take its end values.
 
 use crate::control::Control;
 use crate::error::{check_range, Error, Result};
@@ -428,7 +432,9 @@ pub struct BsdfTable {
     /// `-wi`: the specular direction for reflection, straight through for
     /// transmission).
     pub patches: Patches,
-    /// BRDF, 1/sr, `[side][incidence][band][bin][wavelength]`.
+    /// BRDF, 1/sr, `[side][incidence][band][bin][wavelength]`: the value at each
+    /// patch's centre (the walks' patch average, normalised with
+    /// [`integration_weights_sr`]).
     pub brdf: Vec<f64>,
     /// BTDF, 1/sr, same layout.
     pub btdf: Vec<f64>,
@@ -455,6 +461,42 @@ struct BlockSums {
     counts: Vec<u64>,
     /// `[hemisphere][patch][wavelength]`.
     sums: Vec<f64>,
+}
+
+/// `W_i = integral of h_i(theta) cos(theta) d omega` over a hemisphere for the
+/// interpolation basis of one patch centre in polar band `i` (`h_i` the hat function
+/// of [`BsdfTable::eval`]'s bilinear interpolation, constant beyond the first and last
+/// centre; the azimuth hats integrate to one bin width each), sr: `sum_p f_p W_(band p)`
+/// is the exact integral of the interpolated `f |cos theta|`. The bands sum to `pi`.
+pub fn integration_weights_sr(p: &Patches) -> Vec<f64> {
+    let nb = p.per_hemisphere();
+    let dt = FRAC_PI_2 / nb as f64;
+    let dphi = TAU / p.phi as f64;
+    // Gauss-Legendre (8 nodes) on each half band: the integrand (linear x sin 2 theta / 2)
+    // is smooth there, so this is exact to rounding.
+    let (x, w) = crate::exact::quadrature::gauss_legendre(8);
+    let mut out = vec![0.0; nb];
+    for half in 0..2 * nb {
+        let (a, b) = (half as f64 * 0.5 * dt, (half + 1) as f64 * 0.5 * dt);
+        for (xq, wq) in x.iter().zip(w.iter()) {
+            // Nodes and weights on [0, 1].
+            let theta = a + (b - a) * xq;
+            let jac = (b - a) * wq;
+            let g = theta.cos() * theta.sin() * jac * dphi;
+            let t = theta / dt - 0.5;
+            if t <= 0.0 {
+                out[0] += g;
+            } else if t >= (nb - 1) as f64 {
+                out[nb - 1] += g;
+            } else {
+                let i = t as usize;
+                let f = t - i as f64;
+                out[i] += g * (1.0 - f);
+                out[i + 1] += g * f;
+            }
+        }
+    }
+    out
 }
 
 /// Solid angle of a patch in polar band `i`, sr.
@@ -717,10 +759,12 @@ impl BsdfTable {
         }
     }
 
-    /// Scale each (side, incidence, wavelength) so that the BRDF and BTDF integrate
-    /// to the exact solver's reflectance and transmittance for a collimated beam.
+    /// Scale each (side, incidence, wavelength) so that the interpolated BRDF and BTDF
+    /// integrate to the exact solver's reflectance and transmittance for a collimated
+    /// beam.
     fn normalise(&mut self, leaf: &Leaf, control: &Control) -> Result<()> {
         let p = self.patches;
+        let weights = integration_weights_sr(&p);
         let (nw, ni, np) = (self.wavelengths_nm.len(), self.incidence_deg.len(), p.len());
         for (k, &inc) in self.incidence_deg.clone().iter().enumerate() {
             let instrument = Spectrophotometer::new(Source::Collimated, inc)?;
@@ -742,9 +786,8 @@ impl BsdfTable {
                             &mut self.btdf
                         };
                         let at = |idx: usize| ((s * ni + k) * np + idx) * nw + w;
-                        let total: f64 = (0..np)
-                            .map(|idx| bdf[at(idx)] * p.projected_solid_angle_sr(idx / p.phi))
-                            .sum();
+                        let total: f64 =
+                            (0..np).map(|idx| bdf[at(idx)] * weights[idx / p.phi]).sum();
                         if total > 0.0 {
                             let scale = target.max(0.0) / total;
                             (0..np).for_each(|idx| bdf[at(idx)] *= scale);
@@ -841,27 +884,73 @@ impl BsdfTable {
         ))
     }
 
+    /// The exit direction's position among the patch centres: `(i0, i1, fi)` in polar
+    /// bands (clamped to the first and last centre) and `(j0, j1, fj)` in azimuth bins
+    /// (periodic), for bilinear interpolation.
+    #[inline]
+    fn centres(&self, wi: Vec3, wo: Vec3) -> ((usize, usize, f64), (usize, usize, f64)) {
+        let p = &self.patches;
+        let nb = p.per_hemisphere();
+        let t = wo.z.abs().min(1.0).acos() * (nb as f64 / FRAC_PI_2) - 0.5;
+        let band = if t <= 0.0 {
+            (0, 0, 0.0)
+        } else if t >= (nb - 1) as f64 {
+            (nb - 1, nb - 1, 0.0)
+        } else {
+            let i = t as usize;
+            (i, i + 1, t - i as f64)
+        };
+        // Azimuth from the forward direction (that of -wi), in bins.
+        let (fx, fy) = (-wi.x, -wi.y);
+        let r = (fx * fx + fy * fy).sqrt();
+        let (c, s) = if r > 1e-12 {
+            (fx / r, fy / r)
+        } else {
+            (1.0, 0.0)
+        };
+        let x = wo.x * c + wo.y * s;
+        let y = -wo.x * s + wo.y * c;
+        let u = y.atan2(x) * (p.phi as f64 / TAU);
+        let fl = u.floor();
+        let j0 = (fl as i64).rem_euclid(p.phi as i64) as usize;
+        (band, (j0, (j0 + 1) % p.phi, u - fl))
+    }
+
     /// The BSDF `f(wi, wo)`, 1/sr, at each of `wavelengths_nm` into `out` (without the
-    /// cosine factor; 0 for grazing directions).
+    /// cosine factor; 0 for grazing directions): bilinear in the exit direction between
+    /// patch centres (polar angle, azimuth), linear in incidence and wavelength.
     pub fn eval(&self, wi: Vec3, wo: Vec3, wavelengths_nm: &[f64], out: &mut [f64]) {
-        let Some((s, (k, fk), h, idx)) = self.locate(wi, wo) else {
+        let Some((s, (k, fk), h, _)) = self.locate(wi, wo) else {
             out.iter_mut().for_each(|o| *o = 0.0);
             return;
         };
-        let (nw, ni, np) = (
+        let ((i0, i1, fi), (j0, j1, fj)) = self.centres(wi.normalized(), wo.normalized());
+        let (nw, ni, np, phi) = (
             self.wavelengths_nm.len(),
             self.incidence_deg.len(),
             self.patches.len(),
+            self.patches.phi,
         );
         let bdf = if h == 0 { &self.brdf } else { &self.btdf };
         let k1 = (k + 1).min(ni - 1);
-        let row0 = &bdf[((s * ni + k) * np + idx) * nw..][..nw];
-        let row1 = &bdf[((s * ni + k1) * np + idx) * nw..][..nw];
+        // (incidence, patch, weight) of the 8 table rows that mix.
+        let mut rows = [(0usize, 0.0f64); 8];
+        let mut n = 0;
+        for (kk, wk) in [(k, 1.0 - fk), (k1, fk)] {
+            for (ii, wi_) in [(i0, 1.0 - fi), (i1, fi)] {
+                for (jj, wj) in [(j0, 1.0 - fj), (j1, fj)] {
+                    rows[n] = (((s * ni + kk) * np + ii * phi + jj) * nw, wk * wi_ * wj);
+                    n += 1;
+                }
+            }
+        }
         for (o, &l) in out.iter_mut().zip(wavelengths_nm) {
             let (w, fw) = Self::bracket(&self.wavelengths_nm, l);
             let w1 = (w + 1).min(nw - 1);
-            let at = |r: &[f64]| r[w] * (1.0 - fw) + r[w1] * fw;
-            *o = at(row0) * (1.0 - fk) + at(row1) * fk;
+            *o = rows
+                .iter()
+                .map(|&(r, wt)| wt * (bdf[r + w] * (1.0 - fw) + bdf[r + w1] * fw))
+                .sum();
         }
     }
 

@@ -7,7 +7,7 @@
 //! Statistical comparisons pass within 4 standard errors (combined with the exact
 //! solver's own error estimate where it is the reference).
 
-use phyllo_core::bsdf::{BsdfTable, LeafBsdf, DEFAULT_PATCHES};
+use phyllo_core::bsdf::{integration_weights_sr, BsdfTable, LeafBsdf, DEFAULT_PATCHES};
 use phyllo_core::rng::stream;
 use phyllo_core::vec3::Vec3;
 use phyllo_core::{presets, Control, Estimator, Leaf, Request, Side, Source, Spectrophotometer};
@@ -212,6 +212,12 @@ fn table_pdf_integrates_to_one_and_bdfs_to_the_exact_r_and_t() {
     let p = t.patches;
     let (ni, np, nw) = (t.incidence_deg.len(), p.len(), t.wavelengths_nm.len());
     let leaf = presets::preset("soybean-1997").unwrap();
+    let weights = integration_weights_sr(&p);
+    let total: f64 = weights.iter().sum::<f64>() * p.phi as f64;
+    assert!(
+        (total - std::f64::consts::PI).abs() < 1e-13,
+        "weights sum to {total}"
+    );
     for s in 0..2 {
         for k in 0..ni {
             let total: f64 = (0..np)
@@ -225,10 +231,7 @@ fn table_pdf_integrates_to_one_and_bdfs_to_the_exact_r_and_t() {
             for w in 0..nw {
                 let int = |f: &[f64]| -> f64 {
                     (0..np)
-                        .map(|idx| {
-                            f[((s * ni + k) * np + idx) * nw + w]
-                                * p.projected_solid_angle_sr(idx / p.phi)
-                        })
+                        .map(|idx| f[((s * ni + k) * np + idx) * nw + w] * weights[idx / p.phi])
                         .sum()
                 };
                 let (r, tr) = (ex.sides[s].reflectance[w], ex.sides[s].transmittance[w]);
@@ -408,4 +411,41 @@ fn bad_queries_are_one_line_errors_naming_the_field() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("incidence_deg"), "{e}");
+}
+
+#[test]
+fn eval_is_continuous_across_patch_edges() {
+    // Bilinear between patch centres: no steps at the 10-degree edges of the patches,
+    // so none in a render; at a centre it is the tabulated value.
+    let t = soybean_table();
+    let w = wi(Side::Adaxial, 30.0, 0.0);
+    let at = |theta_deg: f64, phi_deg: f64| {
+        let (s, c) = theta_deg.to_radians().sin_cos();
+        // Forward azimuth is that of -wi, i.e. 180 degrees here.
+        let (sp, cp) = (phi_deg + 180.0).to_radians().sin_cos();
+        let mut f = [0.0];
+        t.eval(w, Vec3::new(s * cp, s * sp, c), &[550.0], &mut f);
+        f[0]
+    };
+    for edge in [10.0, 20.0, 50.0, 80.0] {
+        let (lo, hi) = (at(edge - 1e-7, 3.0), at(edge + 1e-7, 3.0));
+        assert!((lo - hi).abs() < 1e-6 * lo.max(hi), "{edge}: {lo} vs {hi}");
+    }
+    for edge in [5.0, 15.0, 175.0] {
+        let (lo, hi) = (at(35.0, edge - 1e-7), at(35.0, edge + 1e-7));
+        assert!(
+            (lo - hi).abs() < 1e-6 * lo.max(hi),
+            "phi {edge}: {lo} vs {hi}"
+        );
+    }
+    // At the centre of band 3 (35 degrees), bin 0 (forward): the table's value.
+    let (np, nw) = (t.patches.len(), t.wavelengths_nm.len());
+    // Side 0, incidence 1 (30 degrees), band 3, bin 0, wavelength 1 (550 nm):
+    // index ((side * I + incidence) * np + patch) * nw + wavelength.
+    let want = t.brdf[(np + 3 * t.patches.phi) * nw + 1];
+    assert!(
+        (at(35.0, 0.0) - want).abs() < 1e-12 * want,
+        "{} vs {want}",
+        at(35.0, 0.0)
+    );
 }

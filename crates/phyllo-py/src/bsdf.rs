@@ -200,6 +200,20 @@ impl PyBsdfTable {
         Ok(PyBsdfTable { inner })
     }
 
+    /// The interpolation weights of a band (see `phyllo_core::bsdf::integration_weights_sr`), sr.
+    #[staticmethod]
+    fn integration_weights_sr(
+        py: Python<'_>,
+        theta_bands: usize,
+        phi_bins: usize,
+    ) -> PyResult<Bound<'_, PyArray1<f64>>> {
+        let p = Patches::new(2 * theta_bands, phi_bins).map_err(to_py)?;
+        Ok(PyArray1::from_vec(
+            py,
+            phyllo_core::bsdf::integration_weights_sr(&p),
+        ))
+    }
+
     /// The arrays (flat) and sizes, as a dict.
     fn arrays<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let t = &self.inner;
