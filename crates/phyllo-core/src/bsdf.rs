@@ -319,6 +319,7 @@ impl LeafBsdf {
     /// `wavelengths_nm[i * k..(i + 1) * k]` (or the same `k` for all when
     /// `wavelengths_nm.len() == k`), on the stream keyed by `(seed, keys[i])` (`i`
     /// without keys): the same result for any thread count.
+    #[allow(clippy::too_many_arguments)] // the batch call's parameters, as Python's
     pub fn sample_batch(
         &self,
         wi: &[[f64; 3]],
@@ -454,6 +455,10 @@ pub struct BsdfTable {
     /// The seed of the table's walks.
     pub seed: u64,
 }
+
+/// Counts per patch and weight sums per patch and wavelength of one (side, incidence,
+/// wavelength) task.
+type PatchSums = (Vec<u64>, Vec<f64>);
 
 /// Counts and weight sums of one block of table walks.
 struct BlockSums {
@@ -637,7 +642,7 @@ impl BsdfTable {
             check_range("incidence_deg", a, 0.0, true, 90.0, false)?;
         }
         Patches::new(patches.theta, patches.phi)?;
-        if patches.phi % 2 != 0 {
+        if !patches.phi.is_multiple_of(2) {
             return Err(Error::invalid(
                 "patches",
                 format!("{}x{}", patches.theta, patches.phi),
@@ -680,34 +685,33 @@ impl BsdfTable {
                 let d0 = beam(side, inc);
                 let keys = |w: u64| [side as u64, inc.to_bits(), w, 0];
                 // The density of exits: walks without absorption.
-                let (geo_counts, per_wavelength): (Vec<u64>, Vec<(Vec<u64>, Vec<f64>)>) =
-                    match &geometry_a {
-                        Some((geometry, a)) => {
-                            let b = table_task(control, rays, keys(u64::MAX), seed, |n, rng| {
-                                table_block(geometry, side, d0, n, rng, Some(a), &patches)
-                            })?;
-                            (b.counts, vec![(Vec::new(), b.sums)])
+                let (geo_counts, per_wavelength): (Vec<u64>, Vec<PatchSums>) = match &geometry_a {
+                    Some((geometry, a)) => {
+                        let b = table_task(control, rays, keys(u64::MAX), seed, |n, rng| {
+                            table_block(geometry, side, d0, n, rng, Some(a), &patches)
+                        })?;
+                        (b.counts, vec![(Vec::new(), b.sums)])
+                    }
+                    None => {
+                        let mid = &stacks[nw / 2];
+                        let geometry = mid.with_absorption(|_, _| 0.0)?;
+                        let g = table_task(control, rays, keys(u64::MAX), seed, |n, rng| {
+                            table_block(&geometry, side, d0, n, rng, None, &patches)
+                        })?;
+                        let mut per = Vec::with_capacity(nw);
+                        for (w, stack) in stacks.iter().enumerate() {
+                            let b = table_task(
+                                control,
+                                rays,
+                                keys(wavelengths_nm[w].to_bits()),
+                                seed,
+                                |n, rng| table_block(stack, side, d0, n, rng, None, &patches),
+                            )?;
+                            per.push((b.counts, Vec::new()));
                         }
-                        None => {
-                            let mid = &stacks[nw / 2];
-                            let geometry = mid.with_absorption(|_, _| 0.0)?;
-                            let g = table_task(control, rays, keys(u64::MAX), seed, |n, rng| {
-                                table_block(&geometry, side, d0, n, rng, None, &patches)
-                            })?;
-                            let mut per = Vec::with_capacity(nw);
-                            for (w, stack) in stacks.iter().enumerate() {
-                                let b = table_task(
-                                    control,
-                                    rays,
-                                    keys(wavelengths_nm[w].to_bits()),
-                                    seed,
-                                    |n, rng| table_block(stack, side, d0, n, rng, None, &patches),
-                                )?;
-                                per.push((b.counts, Vec::new()));
-                            }
-                            (g.counts, per)
-                        }
-                    };
+                        (g.counts, per)
+                    }
+                };
                 t.fill(s, k, &geo_counts, &per_wavelength, white);
             }
         }
