@@ -108,9 +108,110 @@ pub fn exp_neg(x: f64) -> f64 {
     }
 }
 
+/// `2 atanh(s) / (2 s) = sum s^(2n) / (2n + 1)`, n = 11..0, for [`ln_unit`].
+const ATANH_SERIES: [f64; 12] = [
+    1.0 / 23.0,
+    1.0 / 21.0,
+    1.0 / 19.0,
+    1.0 / 17.0,
+    1.0 / 15.0,
+    1.0 / 13.0,
+    1.0 / 11.0,
+    1.0 / 9.0,
+    1.0 / 7.0,
+    1.0 / 5.0,
+    1.0 / 3.0,
+    1.0,
+];
+
+/// `ln(u)` for a normal `u > 0` (the walk's `1 - xi` in `(0, 1]`): relative error below
+/// 1e-15, absolute error below 2e-16 for `u` in `[1/2, 1]`.
+///
+/// `u = m 2^e` with `m` in `[sqrt(1/2), sqrt(2))` from the bits, then
+/// `ln m = 2 atanh(s)`, `s = (m - 1)/(m + 1)`, `|s| <= 0.172`, by its series to
+/// `s^23` (remainder below 1e-19), and `e ln 2` in two parts.
+#[inline(always)]
+pub fn ln_unit(u: f64) -> f64 {
+    const LN2_HI: f64 = 0.693_147_180_369_123_8;
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+    let bits = u.to_bits();
+    let e0 = ((bits >> 52) & 0x7ff) as i64 - 1023;
+    let m0 = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000);
+    let big = m0 > std::f64::consts::SQRT_2;
+    let m = if big { 0.5 * m0 } else { m0 };
+    let e = (e0 + i64::from(big)) as f64;
+    let s = (m - 1.0) / (m + 1.0);
+    let s2 = s * s;
+    let mut p = ATANH_SERIES[0];
+    for c in &ATANH_SERIES[1..] {
+        p = p * s2 + c;
+    }
+    e * LN2_HI + (2.0 * s * p + e * LN2_LO)
+}
+
+/// `cos(x)` for `|x| <= 1` (the sieve effect's `cos(mu)`, spec 2.2), within one unit
+/// in the last place: Taylor to `x^18` (remainder below 1e-18).
+#[inline(always)]
+pub fn cos_unit(x: f64) -> f64 {
+    const C: [f64; 8] = [
+        1.0 / 6_402_373_705_728_000.0, // 1/18!
+        -1.0 / 20_922_789_888_000.0,   // 1/16!
+        1.0 / 87_178_291_200.0,        // 1/14!
+        -1.0 / 479_001_600.0,          // 1/12!
+        1.0 / 3_628_800.0,             // 1/10!
+        -1.0 / 40_320.0,               // 1/8!
+        1.0 / 720.0,                   // 1/6!
+        -1.0 / 24.0,                   // 1/4!
+    ];
+    let x2 = x * x;
+    let mut p = C[0];
+    for c in &C[1..] {
+        p = p * x2 + c;
+    }
+    // p(x^2) = -(1/4! - x^2/6! + ...), so cos = 1 - (x^2/2 + x^4 p): one rounding at
+    // the end.
+    1.0 - x2 * (0.5 + x2 * p)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn fast_ln_matches_libm() {
+        let mut worst_rel: f64 = 0.0;
+        let mut worst_abs: f64 = 0.0;
+        for i in 1..=400_000u64 {
+            // Uniform grid of (0, 1] and a log-spaced one down to 2^-53.
+            for u in [i as f64 / 400_000.0, (-(i as f64) * 36.7 / 400_000.0).exp()] {
+                let (a, b) = (ln_unit(u), u.ln());
+                if u >= 0.5 {
+                    // Near 1, where ln u is small: an absolute bound.
+                    worst_abs = worst_abs.max((a - b).abs());
+                }
+                if b != 0.0 {
+                    worst_rel = worst_rel.max(((a - b) / b).abs());
+                }
+            }
+        }
+        assert!(worst_abs < 2e-16, "worst absolute error {worst_abs}");
+        assert!(worst_rel < 1e-15, "worst relative error {worst_rel}");
+        assert_eq!(ln_unit(1.0), 0.0);
+        let tiny = 2f64.powi(-53);
+        assert!(((ln_unit(tiny) - tiny.ln()) / tiny.ln()).abs() < 1e-15);
+        assert!(((ln_unit(2.5) - 2.5f64.ln()) / 2.5f64.ln()).abs() < 1e-15);
+    }
+
+    #[test]
+    fn fast_cos_matches_libm() {
+        for i in 0..=100_000 {
+            let x = i as f64 / 100_000.0;
+            let (a, b) = (cos_unit(x), x.cos());
+            // One unit in the last place of values in [0.54, 1] is at most 2.2e-16.
+            assert!((a - b).abs() <= 2.3e-16, "x={x}: {a} vs {b}");
+            assert_eq!(cos_unit(-x), a);
+        }
+    }
 
     #[test]
     fn fast_sincos_matches_libm() {

@@ -24,7 +24,7 @@ enum Root {
     Sqrt,
     /// `e = 3`: `sqrt(sqrt(u))`.
     Sqrt2,
-    /// Any other exponent: `u.powf(1/(e+1))`.
+    /// Any other exponent: `u^(1/(e+1)) = exp(ln(u) / (e+1))` ([`crate::fastmath`]).
     Pow(f64),
 }
 
@@ -60,7 +60,8 @@ impl Lobe {
             Root::One => u,
             Root::Sqrt => u.sqrt(),
             Root::Sqrt2 => u.sqrt().sqrt(),
-            Root::Pow(k) => (u.ln() * k).exp(),
+            // u in (0, 1], so k ln u <= 0: the fast, accurate kernels apply.
+            Root::Pow(k) => crate::fastmath::exp_neg(crate::fastmath::ln_unit(u) * k),
         }
     }
 

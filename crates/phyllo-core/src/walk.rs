@@ -70,7 +70,7 @@ impl Absorption for AnalogAbsorption {
     fn cross(&mut self, rng: &mut WalkRng, _layer: usize, a_per_cm: f64, path_cm: f64) -> bool {
         // P(survive) = exp(-a t / mu); a draw xi < exp(-a t/mu) is the paper's free
         // path -(1/a) ln(xi) mu > t.
-        a_per_cm == 0.0 || uniform(rng) < (-a_per_cm * path_cm).exp()
+        a_per_cm == 0.0 || uniform(rng) < crate::fastmath::exp_neg(-a_per_cm * path_cm)
     }
 }
 
@@ -177,7 +177,11 @@ pub fn walk<A: Absorption>(
                 Split::Lower => a.thickness_cm * (1.0 - p),
             };
             let mu = d.z.abs();
-            let m = if a.sieve { mu.cos() } else { mu };
+            let m = if a.sieve {
+                crate::fastmath::cos_unit(mu)
+            } else {
+                mu
+            };
             if !absorption.cross(rng, layer, a.absorption_per_cm, t / m) {
                 return Outcome {
                     exit: Exit::Absorbed,
