@@ -20,7 +20,7 @@ use pyo3::types::PyDict;
 const SMALL: usize = 4096;
 
 fn vectors(name: &str, a: &[f64]) -> PyResult<Vec<[f64; 3]>> {
-    if a.len() % 3 != 0 {
+    if !a.len().is_multiple_of(3) {
         return Err(to_py(Error::invalid(
             name,
             format!("{} values", a.len()),
