@@ -52,7 +52,7 @@ fn furnace(leaf: &Leaf, incidence_deg: f64, wavelengths_nm: &[f64], n: usize) {
         let b = bsdf
             .sample_batch(&dirs, wavelengths_nm, k, 5, None, true, &Control::default())
             .unwrap();
-        for j in 0..k {
+        for (j, &lambda) in wavelengths_nm.iter().enumerate() {
             let pick = |t: bool| -> Vec<f64> {
                 (0..n)
                     .map(|i| {
@@ -76,7 +76,7 @@ fn furnace(leaf: &Leaf, incidence_deg: f64, wavelengths_nm: &[f64], n: usize) {
                     "{} {:?} {} nm {what}: sampled {m:.5} +- {se:.5}, exact {target:.5} (z = {z:.2})",
                     leaf.model(),
                     side,
-                    wavelengths_nm[j]
+                    lambda
                 );
             }
         }
@@ -253,8 +253,8 @@ fn eval_times_cosine_integrates_to_r_and_t_over_random_directions() {
     let lam = [450.0, 600.0];
     for (inc, side) in [(30.0, Side::Adaxial), (45.0, Side::Abaxial)] {
         let w = wi(side, inc, 123.0);
-        let mut r = vec![Vec::with_capacity(n); 2];
-        let mut tr = vec![Vec::with_capacity(n); 2];
+        let mut r: Vec<Vec<f64>> = (0..2).map(|_| Vec::with_capacity(n)).collect();
+        let mut tr: Vec<Vec<f64>> = (0..2).map(|_| Vec::with_capacity(n)).collect();
         let mut pdf = Vec::with_capacity(n);
         let mut f = [0.0; 2];
         for _ in 0..n {
