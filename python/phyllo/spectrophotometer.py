@@ -409,13 +409,13 @@ def spectrum(
         Russian roulette in the white estimator (unbiased; off, walks run until they
         leave the leaf).
     grid
-        Cells of the exact solver's grid in ``mu = |cos theta|`` (even, 4 to 256;
-        default 64 for ``abm97`` and ``abm97-reduced``, 32 for ``abmb`` and ``abmu``).
-        Every value is solved on ``grid`` and ``grid / 2`` cells and
-        Richardson-extrapolated; the ``*_se`` arrays then hold the discretisation
-        error estimate (the larger change of R and T between the two grids,
-        conservative: typically ten times the actual error), and ``rays`` is 0. Only
-        with ``estimator="exact"``.
+        Cells of the exact solver's grid in ``mu = |cos theta|`` (a multiple of 4
+        from 8 to 256; default 16 for ``abmb``, 32 for ``abmu``, 24 for ``abm97`` and
+        ``abm97-reduced``). Every value is solved on three nested grids of ``grid``,
+        ``grid / 2`` and ``grid / 4`` cells and extrapolated; the ``*_se`` arrays
+        then hold the discretisation error estimate (the larger change of R and T
+        between ``grid`` and ``grid / 2``, conservative: typically fifty to a hundred
+        times the actual error), and ``rays`` is 0. Only with ``estimator="exact"``.
 
     Returns
     -------

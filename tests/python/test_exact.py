@@ -39,12 +39,12 @@ def test_exact_reports_its_grid_and_no_rays(soybean):
     side = s["adaxial"]
     assert np.all(side.rays == 0)
     assert np.all((side.reflectance_se > 0) & (side.reflectance_se < 1e-3))
-    # The default grid for abm97 is 64, for abmb 32.
+    # The default grid for abm97 is 24, for abmb 16, for abmu 32.
     assert (
         phyllo.spectrum(soybean, wavelengths_nm=550.0, estimator="exact").instrument[
             "grid"
         ]
-        == 64
+        == 24
     )
     corn = phyllo.Leaf.preset("corn-0141")
     c = phyllo.spectrum(corn, wavelengths_nm=[800.0, 1450.0], estimator="exact")
@@ -89,7 +89,7 @@ def test_cli_and_python_give_the_same_exact_numbers(soybean):
     py = phyllo.spectrum(
         soybean, side="both", wavelengths_nm=[450, 600], estimator="exact"
     )
-    assert cli.instrument["grid"] == py.instrument["grid"] == 64
+    assert cli.instrument["grid"] == py.instrument["grid"] == 24
     for side in ("adaxial", "abaxial"):
         np.testing.assert_array_equal(cli[side].reflectance, py[side].reflectance)
         np.testing.assert_array_equal(

@@ -1,8 +1,8 @@
 //! The exact solver's benchmark (issue 6): the soybean-0219 ABM-B spectrum 400-2500 nm
 //! every 5 nm (421 wavelengths) and the soybean abm97 spectrum 400-700 nm every 1 nm
 //! (301 wavelengths), each timed cold (the first call in the process, building the
-//! lobe kernel tables) and warm, with the actual error against a much finer grid and
-//! the error estimate the solver reports.
+//! lobe tables) and warm, with the actual error against a much finer grid and the
+//! error estimate the solver reports.
 
 use crate::Failure;
 use phyllo_core::exact::default_grid;
@@ -55,11 +55,12 @@ pub fn section(quick: bool) -> Result<String, Failure> {
     let mut md = format!(
         "\n## Exact solver (issue 6)\n\n\
          `phyllo spectrum --estimator exact` on {cores} threads, disk emitter at 8 degrees \
-         (the default) unless stated. Cold: the first call in the process (it builds the \
-         lobe kernel tables, cached for the process after); warm: the median of 5 later \
+         (the default) unless stated; every value extrapolated from three nested grids of \
+         N, N/2 and N/4 cells (N = grid). Cold: the first call in the process (it builds \
+         the lobe tables, cached for the process after); warm: the median of 5 later \
          calls. Actual error: the largest |difference| of any R or T from the same solver \
-         on a much finer grid; reported: the largest standard error it reports (the \
-         discretisation error estimate, conservative by design). Goal: each spectrum under \
+         on a much finer grid; reported: the largest standard error it reports (the change \
+         between N and N/2, conservative by design). Goal: each soybean spectrum under \
          {:.0} ms on 2 cores at an accuracy better than 1e-4.\n\n\
          | spectrum | grid | cold ms | warm ms | actual error | reported error | reference grid |\n\
          |---|---|---|---|---|---|---|\n",

@@ -180,12 +180,12 @@ struct SpectrumArgs {
     /// not apply). Default: white where it applies (abm97), else analog.
     #[arg(long, value_enum)]
     estimator: Option<EstimatorArg>,
-    /// Cells of the exact solver's grid in mu = |cos theta| (even, 4 to 256; default 64
-    /// for abm97 and abm97-reduced, 32 for abmb and abmu). Each value is solved on N
-    /// and N/2 cells and Richardson-extrapolated; the *_se columns then hold the
-    /// discretisation error estimate, the larger change of R and T between the two
-    /// grids (conservative: typically ten times the actual error). Only with
-    /// --estimator exact.
+    /// Cells of the exact solver's grid in mu = |cos theta| (a multiple of 4 from 8 to
+    /// 256; default 16 for abmb, 32 for abmu, 24 for abm97 and abm97-reduced). Each
+    /// value is solved on three nested grids of N, N/2 and N/4 cells and extrapolated;
+    /// the *_se columns then hold the discretisation error estimate, the larger change
+    /// of R and T between N and N/2 (conservative: typically fifty to a hundred times
+    /// the actual error). Only with --estimator exact.
     #[arg(long, value_name = "N", value_parser = parse_grid, allow_hyphen_values = true)]
     grid: Option<usize>,
     /// Turn off Russian roulette in the white estimator (it changes no result beyond

@@ -1,7 +1,7 @@
 //! The exact solver (`--estimator exact`): agreement with the Monte Carlo engine on
 //! every model, both sides, several angles and the disk emitter; convergence under
-//! grid refinement; and the limits with closed forms (one interface, no perturbation,
-//! no absorption).
+//! grid refinement and the accuracy of the default grids (issue 6); and the limits
+//! with closed forms (one interface, no perturbation, no absorption).
 //!
 //! Statistical comparisons pass within 4 combined standard errors (the Monte Carlo
 //! standard error and the exact solver's error estimate). `abm97` is compared with the
@@ -185,6 +185,61 @@ fn doubling_the_grid_changes_results_by_less_than_the_reported_error() {
                 }
             }
         }
+    }
+}
+
+/// The largest |difference| of R or T between two spectra, and whether every one is
+/// within the first's reported error.
+fn difference(a: &Spectrum, b: &Spectrum) -> (f64, bool) {
+    let mut worst: f64 = 0.0;
+    let mut covered = true;
+    for (x, y) in a.sides.iter().zip(&b.sides) {
+        for i in 0..x.wavelength_nm.len() {
+            for (u, v, e) in [
+                (x.reflectance[i], y.reflectance[i], x.reflectance_se[i]),
+                (
+                    x.transmittance[i],
+                    y.transmittance[i],
+                    x.transmittance_se[i],
+                ),
+            ] {
+                worst = worst.max((u - v).abs());
+                covered &= (u - v).abs() < e;
+            }
+        }
+    }
+    (worst, covered)
+}
+
+#[test]
+fn default_grids_are_within_issue_6_accuracy_of_fine_grids() {
+    // Issue 6: better than 1e-4 on the soybean ABM-B spectrum (here the green, the red
+    // edge, the near-infrared plateau and the water bands), and abm97 no worse than
+    // before (4.8e-6 on the adaxial spectrum at its old default grid of 64).
+    for (name, wl, fine, bound) in [
+        (
+            "soybean-0219",
+            vec![550.0, 710.0, 1000.0, 1450.0, 1840.0, 1910.0, 2500.0],
+            128,
+            1e-4,
+        ),
+        ("soybean-1997", vec![450.0, 550.0, 680.0], 256, 1e-5),
+    ] {
+        let leaf = presets::preset(name).unwrap();
+        let a = measure(&leaf, Source::Disk, 8.0, &wl, Estimator::Exact, 1, None);
+        let b = measure(
+            &leaf,
+            Source::Disk,
+            8.0,
+            &wl,
+            Estimator::Exact,
+            1,
+            Some(fine),
+        );
+        let (worst, covered) = difference(&a, &b);
+        println!("{name}: largest difference from grid {fine}: {worst:.2e}");
+        assert!(worst < bound, "{name}: {worst:e} from grid {fine}");
+        assert!(covered, "{name}: an error estimate below the actual error");
     }
 }
 

@@ -192,7 +192,7 @@ pub fn measure_spectrum<'py>(
                 to_py(Error::invalid(
                     "grid",
                     g,
-                    &format!("an even integer from 4 to {}", phyllo_core::exact::MAX_GRID),
+                    &format!("a multiple of 4 from 8 to {}", phyllo_core::exact::MAX_GRID),
                 ))
             })?,
         ),

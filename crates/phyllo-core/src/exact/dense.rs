@@ -268,6 +268,26 @@ mod avx2 {
                 _mm256_storeu_pd(pc.add((i + 3) * n + j + 4), c31);
                 j += 8;
             }
+            if j + 4 <= n {
+                // A 4 x 4 tile for four columns left.
+                let mut c0 = _mm256_setzero_pd();
+                let mut c1 = _mm256_setzero_pd();
+                let mut c2 = _mm256_setzero_pd();
+                let mut c3 = _mm256_setzero_pd();
+                for k in 0..kk {
+                    // SAFETY: k < kk, j + 4 <= n, i + 4 <= m: all in bounds.
+                    let b0 = _mm256_loadu_pd(pb.add(k * n + j));
+                    c0 = _mm256_fmadd_pd(_mm256_broadcast_sd(&*pa.add(i * kk + k)), b0, c0);
+                    c1 = _mm256_fmadd_pd(_mm256_broadcast_sd(&*pa.add((i + 1) * kk + k)), b0, c1);
+                    c2 = _mm256_fmadd_pd(_mm256_broadcast_sd(&*pa.add((i + 2) * kk + k)), b0, c2);
+                    c3 = _mm256_fmadd_pd(_mm256_broadcast_sd(&*pa.add((i + 3) * kk + k)), b0, c3);
+                }
+                _mm256_storeu_pd(pc.add(i * n + j), c0);
+                _mm256_storeu_pd(pc.add((i + 1) * n + j), c1);
+                _mm256_storeu_pd(pc.add((i + 2) * n + j), c2);
+                _mm256_storeu_pd(pc.add((i + 3) * n + j), c3);
+                j += 4;
+            }
             if j < n {
                 for r in i..i + 4 {
                     let ci = &mut c.a[r * n + j..(r + 1) * n];
@@ -312,11 +332,38 @@ fn lu_kernel(h: &mut Mat, piv: &mut [usize]) {
         if d == 0.0 {
             continue;
         }
+        let inv = 1.0 / d;
         let (top, rest) = h.a.split_at_mut((k + 1) * n);
         let pivot_row = &top[k * n + k + 1..(k + 1) * n];
-        for i in 0..n - k - 1 {
+        let below = n - k - 1;
+        // Four rows at a time against one pass over the pivot row.
+        let mut i = 0;
+        while i + 4 <= below {
+            let (r0, tail) = rest[i * n..(i + 4) * n].split_at_mut(n);
+            let (r1, tail) = tail.split_at_mut(n);
+            let (r2, r3) = tail.split_at_mut(n);
+            let l = [r0[k] * inv, r1[k] * inv, r2[k] * inv, r3[k] * inv];
+            r0[k] = l[0];
+            r1[k] = l[1];
+            r2[k] = l[2];
+            r3[k] = l[3];
+            let (r0, r1, r2, r3) = (
+                &mut r0[k + 1..],
+                &mut r1[k + 1..],
+                &mut r2[k + 1..],
+                &mut r3[k + 1..],
+            );
+            for (j, &u) in pivot_row.iter().enumerate() {
+                r0[j] -= l[0] * u;
+                r1[j] -= l[1] * u;
+                r2[j] -= l[2] * u;
+                r3[j] -= l[3] * u;
+            }
+            i += 4;
+        }
+        for i in i..below {
             let row = &mut rest[i * n..(i + 1) * n];
-            let l = row[k] / d;
+            let l = row[k] * inv;
             row[k] = l;
             if l != 0.0 {
                 axpy(&mut row[k + 1..], -l, pivot_row);
@@ -502,7 +549,7 @@ mod tests {
 
     #[test]
     fn product_and_solves_agree_with_the_definitions() {
-        for n in [1, 2, 7, 33] {
+        for n in [1, 2, 7, 12, 20, 33] {
             let a = test_matrix(n, 1);
             let b = test_matrix(n, 2);
             let c = a.mul(&b);

@@ -18,6 +18,8 @@ use crate::spectrophotometer::{
     Source, Spectrophotometer, DISK_DISTANCE_MM, DISK_RADIUS_MM, SPECIMEN_AREA_MM2,
 };
 use crate::vec3::Vec3;
+use std::collections::HashMap;
+use std::sync::{Mutex, OnceLock};
 
 /// Nodes of the disk's incidence rule (values move by at most 7e-8 from 6 to 12
 /// nodes, at incidences 0-89 degrees).
@@ -32,12 +34,29 @@ pub fn rule(instrument: &Spectrophotometer) -> Vec<(f64, f64)> {
     match instrument.source {
         Source::Collimated => vec![(instrument.incidence_deg.to_radians().cos(), 1.0)],
         Source::Disk => {
+            // Cached per incidence angle: the measure takes about a millisecond.
+            type Cache = Mutex<HashMap<u64, Vec<(f64, f64)>>>;
+            static CACHE: OnceLock<Cache> = OnceLock::new();
+            let key = instrument.incidence_deg.to_bits();
+            let cache = CACHE.get_or_init(Default::default);
+            if let Some(r) = cache.lock().expect("incidence cache").get(&key) {
+                return r.clone();
+            }
             let (x, w) = disk_measure(instrument.incidence_deg);
             let (nodes, weights) = discrete_gauss(&x, &w, DISK_NODES);
-            nodes.into_iter().zip(weights).collect()
+            let r: Vec<(f64, f64)> = nodes.into_iter().zip(weights).collect();
+            let mut cache = cache.lock().expect("incidence cache");
+            if cache.len() >= RULE_CACHE_ENTRIES {
+                cache.clear();
+            }
+            cache.insert(key, r.clone());
+            r
         }
     }
 }
+
+/// Incidence angles whose rules are kept.
+const RULE_CACHE_ENTRIES: usize = 64;
 
 /// The disk emitter's incidence cosines as a discrete measure (points, weights
 /// summing to 1), for a nominal incidence of `incidence_deg`.

@@ -7,27 +7,41 @@
 //! problem on a grid of `mu`:
 //!
 //! - [`kernel`]: where a lobe (with its hemisphere rejection) sends an ideal cosine,
-//!   per grid cell, by quadrature in the lobe's polar angle with the azimuth in closed
-//!   form;
+//!   by quadrature in the lobe's polar angle with the azimuth in closed form,
+//!   tabulated once per exponent over both polar angles and kept as a low-rank sum,
+//!   so that the kernel on any layer's own grid costs one small product;
 //! - [`transfer`]: each interface met from each side as reflection and refraction
 //!   operators on the grid (Fresnel averaged over cells, Snell's law as a
 //!   conservative remap, the lobe kernel applied about the ideal direction), on
 //!   per-layer grids split at critical angles and, above the edge of light refracted
 //!   unperturbed from a less dense medium, uniform in that medium's cosine;
 //! - [`chain`]: the whole stack as one block-tridiagonal system, solved by block
-//!   elimination ([`dense`]: small hand-written LU and products), with the incident
-//!   beam followed exactly until a lobe spreads it, and clear layers without lobes
-//!   (ABM-B's antidermal wall) collapsed into one junction solved exactly per cosine;
+//!   elimination ([`dense`]: small hand-written LU and products), with the clear
+//!   layers outside the absorbing ones eliminated once per set of refractive indices,
+//!   the incident beam followed exactly until a lobe spreads it, and clear layers
+//!   without lobes (ABM-B's antidermal wall) collapsed into one junction solved
+//!   exactly per cosine;
 //! - [`incidence`]: the disk emitter's incidence cosines as a quadrature rule;
 //!   ABM-U's random split depth `p ~ U(0,1)` by Gauss-Legendre in `p`.
 //!
-//! Every value is computed on `grid` cells (`N`) and on `N / 2`. The scheme is of
-//! second order in the cell size (measured: the error falls by 4 per doubling), so
-//! the reported value is the Richardson extrapolation `R_N + (R_N - R_{N/2}) / 3`, and
-//! the reported standard error of reflectance, transmittance and absorptance alike is
-//! the larger of `|R_N - R_{N/2}|` and `|T_N - T_{N/2}|` (one alone can pass through
-//! zero): about three times the error of `R_N` alone, and in every case measured
-//! larger than the extrapolated values' errors (typically ten times).
+//! Every value is computed on three nested grids: each layer's grid of about `N/4`
+//! cells (its cuts and edges as boundaries) and the same grid with every cell halved
+//! once (`N/2`) and twice (`N`, the `grid` of the request). Nested, the three
+//! discretisations differ only in the cell size `h`, and the error is a smooth
+//! expansion `C h^2 + D h^3 + ...` (measured: the change per halving falls by a
+//! factor approaching 4, the approach itself halving); grids built independently at
+//! each size would not share `C` (a cut falls elsewhere in its cell) and defeat any
+//! extrapolation. The reported value eliminates both terms,
+//!
+//! ```text
+//! R = R_N + (11 (R_N - R_{N/2}) - (R_{N/2} - R_{N/4})) / 21
+//! ```
+//!
+//! and the reported standard error of reflectance, transmittance and absorptance
+//! alike is the larger of `|R_N - R_{N/2}|` and `|T_N - T_{N/2}|` (one alone can pass
+//! through zero): conservative by design, in every case measured larger than the
+//! extrapolated values' errors (typically fifty to a hundred times; the soybean ABM-B
+//! spectrum at the default grid is within 4e-5 of a grid of 128).
 
 pub mod chain;
 pub mod dense;
@@ -42,28 +56,37 @@ use crate::models::Leaf;
 use crate::spectrophotometer::{Request, SideSpectrum, Spectrophotometer, Spectrum};
 use crate::stack::{Layer, Split, Stack};
 use crate::walk::Side;
-use chain::{Loss, Operators, Sources, Suffix};
-use kernel::PointKernel;
+use chain::{Loss, Operators, Reduced, Sources};
+use kernel::{AngleWeights, Kernels, LobeTable};
 use quadrature::gauss_legendre;
 use rayon::prelude::*;
 use std::sync::Arc;
 
-/// The default number of grid cells in `mu` for models whose refractive indices vary
-/// with wavelength (`abmb`, `abmu`): every wavelength has its own operators.
-pub const DEFAULT_GRID: usize = 32;
+/// The default grid of `abmb`: every set of refractive indices (165 over 400-2500 nm)
+/// has its own operators, and the soybean spectrum is within 4e-5 of a grid of 128.
+pub const DEFAULT_GRID_ABMB: usize = 16;
 
-/// The default for models whose indices do not (`abm97`, `abm97-reduced`): the
-/// operators are built once for all wavelengths, so a finer grid costs little.
-pub const DEFAULT_GRID_CONSTANT_INDICES: usize = 64;
+/// The default grid of `abmu`, whose corn leaf converges more slowly (its two
+/// mesophylls around an air gap scatter light back and forth): within 9e-5 of a grid
+/// of 128 at 32, 3e-4 at 16.
+pub const DEFAULT_GRID_ABMU: usize = 32;
+
+/// The default for models whose indices do not vary with wavelength (`abm97`,
+/// `abm97-reduced`): one set of operators for every wavelength; the soybean spectrum
+/// is within 1e-5 of a grid of 256.
+pub const DEFAULT_GRID_CONSTANT_INDICES: usize = 24;
 
 /// The default grid for `leaf`.
 pub fn default_grid(leaf: &Leaf) -> usize {
-    if leaf.indices_constant() {
-        DEFAULT_GRID_CONSTANT_INDICES
-    } else {
-        DEFAULT_GRID
+    match leaf {
+        Leaf::Abmb(_) => DEFAULT_GRID_ABMB,
+        Leaf::Abmu(_) => DEFAULT_GRID_ABMU,
+        Leaf::Abm97(_) | Leaf::Abm97Reduced(_) => DEFAULT_GRID_CONSTANT_INDICES,
     }
 }
+
+/// The smallest grid allowed (the coarsest of the three nested grids has 2 cells).
+pub const MIN_GRID: usize = 8;
 
 /// The largest grid allowed.
 pub const MAX_GRID: usize = 256;
@@ -76,13 +99,14 @@ pub const SPLIT_NODES: usize = 12;
 /// Reflectance and transmittance of each requested side at one wavelength.
 type Values = Vec<(f64, f64)>;
 
-/// Check a grid size: even, from 4 to [`MAX_GRID`].
+/// Check a grid size: a multiple of 4 (the three nested grids halve it twice) from
+/// [`MIN_GRID`] to [`MAX_GRID`].
 pub fn check_grid(n: usize) -> Result<usize> {
-    if !(4..=MAX_GRID).contains(&n) || n & 1 != 0 {
+    if !(MIN_GRID..=MAX_GRID).contains(&n) || n & 3 != 0 {
         return Err(Error::invalid(
             "grid",
             n,
-            &format!("an even integer from 4 to {MAX_GRID}"),
+            &format!("a multiple of 4 from {MIN_GRID} to {MAX_GRID}"),
         ));
     }
     Ok(n)
@@ -92,141 +116,245 @@ pub fn check_grid(n: usize) -> Result<usize> {
 /// grid that every wavelength sharing it reuses.
 struct Geometry {
     ops: Operators,
-    suffix: Option<Arc<Suffix>>,
-    /// The tabulated lobe kernels of the stack's exponents.
-    lobes: Vec<(u64, Arc<PointKernel>)>,
+    reduced: Reduced,
+    /// The lobe tables and boundary weights of the beam's lobes on the grid layers:
+    /// `(exponent, grid layer)`.
+    lobes: Lobes,
+    /// The core sources of each side, when they do not depend on the absorption.
+    sources: Vec<Option<Sources>>,
 }
 
 impl Geometry {
-    fn new(stack: &Stack, n: usize) -> Geometry {
-        let ops = Operators::new(stack, n);
-        let losses = ops.grid_losses(losses(stack, 0.5, &ops));
-        let suffix = chain::suffix(&ops, &losses);
-        let mut lobes: Vec<(u64, Arc<PointKernel>)> = Vec::new();
-        for f in stack.down.iter().chain(&stack.up) {
-            for l in [f.lobe_r, f.lobe_t].into_iter().flatten() {
-                let key = l.exponent.to_bits();
-                if lobes.iter().all(|(k, _)| *k != key) {
-                    lobes.push((key, PointKernel::get(l.exponent, &ops.uniform)));
+    /// The geometries of `stack` on the nested grids of about `base` cells halved
+    /// `bisections` times, then once fewer, down to `base`: finest first. Only the
+    /// finest grids are integrated; each coarser set of operators and beam sources sums
+    /// the finer one's cell by cell.
+    fn nested(
+        stack: &Stack,
+        base: usize,
+        bisections: u32,
+        sides: &[Side],
+        incidence: &[(f64, f64)],
+        kernels: &Kernels,
+    ) -> Vec<Geometry> {
+        let mut ops = Operators::new(stack, base, bisections, kernels);
+        let all = layer_losses(stack, 0.5, &ops, false);
+        let absorbing: Vec<bool> = ops
+            .grid_losses(all.clone())
+            .iter()
+            .map(Option::is_some)
+            .collect();
+        let mut lobes = Lobes::new();
+        let mut beams: Vec<(Sources, bool)> = sides
+            .iter()
+            .map(|&side| beam(&ops, &mut lobes, stack, &all, side, incidence))
+            .collect();
+        let mut out = Vec::with_capacity(bisections as usize + 1);
+        for level in 0..=bisections {
+            let next = (level < bisections).then(|| {
+                let b: Vec<(Sources, bool)> =
+                    beams.iter().map(|(s, d)| (s.coarsened(), *d)).collect();
+                (ops.coarsened(), b)
+            });
+            let reduced = Reduced::new(&mut ops.junctions, &absorbing);
+            // The beam's sources once, for all wavelengths, where they can be.
+            let sources = beams
+                .iter()
+                .map(|(src, depends)| (!depends).then(|| reduced.sources(&ops.junctions, src)))
+                .collect();
+            out.push(Geometry {
+                ops,
+                reduced,
+                lobes: std::mem::take(&mut lobes),
+                sources,
+            });
+            match next {
+                Some((o, b)) => {
+                    ops = o;
+                    beams = b;
                 }
+                None => break,
             }
         }
-        Geometry { ops, suffix, lobes }
+        out
     }
+}
 
-    /// The cell masses of the lobe of exponent `e` about ideal cosine `mu`.
-    fn masses(&self, e: f64, mu: f64, out: &mut [f64]) {
-        let key = e.to_bits();
-        match self.lobes.iter().find(|(k, _)| *k == key) {
-            Some((_, k)) => k.masses(mu, out),
-            None => kernel::cell_masses(e, mu, &self.ops.uniform, out),
-        }
+/// Lobe tables and boundary weights by `(exponent, grid layer)`.
+type Lobes = Vec<((u64, usize), Arc<LobeTable>, AngleWeights)>;
+
+/// The sources on every grid layer of `ops` of the beam entering on `side` by the
+/// `incidence` rule, and whether they depend on `losses`.
+fn beam(
+    ops: &Operators,
+    lobes: &mut Lobes,
+    stack: &Stack,
+    losses: &[Option<Loss>],
+    side: Side,
+    incidence: &[(f64, f64)],
+) -> (Sources, bool) {
+    let from_top = side == Side::Adaxial;
+    let mut src = Sources::new(ops.grids());
+    let mut depends = false;
+    let mut masses = |e: f64, mu: f64, g: usize, out: &mut [f64]| {
+        let key = (e.to_bits(), g);
+        let i = match lobes.iter().position(|(k, _, _)| *k == key) {
+            Some(i) => i,
+            None => {
+                let table = LobeTable::get(e);
+                let w = kernel::boundary_weights(&table, &ops.grids()[g]);
+                lobes.push((key, table, w));
+                lobes.len() - 1
+            }
+        };
+        let (_, table, w) = &lobes[i];
+        table.masses(mu, w, out);
+    };
+    for &(mu0, wq) in incidence {
+        depends |= chain::specular(stack, losses, ops, mu0, from_top, wq, &mut src, &mut masses);
     }
+    (src, depends)
 }
 
 /// The absorbing layers of `stack` for split depth `p` (`None` = clear), every layer,
 /// on its grid (collapsed layers are clear).
 pub fn losses(stack: &Stack, p: f64, ops: &Operators) -> Vec<Option<Loss>> {
-    let uniform = &ops.uniform;
+    layer_losses(stack, p, ops, true)
+}
+
+/// [`losses`], with the cell averages only when `cells`.
+fn layer_losses(stack: &Stack, p: f64, ops: &Operators, cells: bool) -> Vec<Option<Loss>> {
     stack
         .layers()
         .iter()
         .zip(&ops.layer_map)
-        .map(|(l, m)| match l {
-            Layer::Clear => None,
-            Layer::Absorbing(a) => {
+        .map(|(l, m)| match (l, m) {
+            (Layer::Absorbing(a), Some(g)) => {
                 let t = match a.split {
                     Split::None => a.thickness_cm,
                     Split::Upper => a.thickness_cm * p,
                     Split::Lower => a.thickness_cm * (1.0 - p),
                 };
-                let grid = m.map_or(uniform, |g| &ops.grids[g]);
-                Some(Loss::new(a.absorption_per_cm * t, a.sieve, grid))
+                let depth = a.absorption_per_cm * t;
+                Some(if cells {
+                    Loss::new(depth, a.sieve, &ops.grids()[*g])
+                } else {
+                    Loss::point(depth, a.sieve)
+                })
             }
+            _ => None,
         })
         .collect()
 }
 
-/// Reflectance and transmittance of every stack, each side, on one grid.
+/// Reflectance and transmittance of `leaf` at every wavelength, each side, on `levels`
+/// nested grids: the layer grids of about `base` cells halved `levels - 1` times, once
+/// fewer, ..., down to `base` (finest first). The stacks, then the geometries, then
+/// every wavelength on every grid, each in one parallel pass.
 fn solve(
-    stacks: &[Stack],
+    leaf: &Leaf,
+    wavelengths_nm: &[f64],
     sides: &[Side],
     incidence: &[(f64, f64)],
-    n: usize,
+    base: usize,
+    levels: u32,
     control: &Control,
-) -> Result<Vec<Values>> {
-    // Consecutive wavelengths with the same geometry share one.
-    let mut group_of = Vec::with_capacity(stacks.len());
-    let mut reps: Vec<usize> = Vec::new();
-    for (i, s) in stacks.iter().enumerate() {
-        match reps.last() {
-            Some(&r) if stacks[r].same_geometry(s) => {}
-            _ => reps.push(i),
-        }
-        group_of.push(reps.len() - 1);
-    }
+) -> Result<Vec<Vec<Values>>> {
     control.install(|| {
-        let geometries: Vec<Geometry> = reps
+        // In parallel; the first bad wavelength is the one reported.
+        let stacks: Vec<Result<Stack>> =
+            wavelengths_nm.par_iter().map(|&w| leaf.stack(w)).collect();
+        let stacks: Vec<Stack> = stacks.into_iter().collect::<Result<_>>()?;
+        // Consecutive wavelengths with the same geometry share one.
+        let mut group_of = Vec::with_capacity(stacks.len());
+        let mut reps: Vec<usize> = Vec::new();
+        for (i, s) in stacks.iter().enumerate() {
+            match reps.last() {
+                Some(&r) if stacks[r].same_geometry(s) => {}
+                _ => reps.push(i),
+            }
+            group_of.push(reps.len() - 1);
+        }
+        let kernels = Kernels::default();
+        let nested: Vec<Vec<Geometry>> = reps
             .par_iter()
-            .map(|&r| Geometry::new(&stacks[r], n))
+            .map(|&r| Geometry::nested(&stacks[r], base, levels - 1, sides, incidence, &kernels))
             .collect();
-        stacks
+        let per_wavelength: Vec<Vec<Values>> = stacks
             .par_iter()
             .zip(&group_of)
             .map(|(stack, &g)| {
                 control.check_cancel()?;
-                Ok(solve_one(stack, &geometries[g], sides, incidence))
+                Ok(solve_one(stack, &nested[g], sides, incidence))
             })
-            .collect()
+            .collect::<Result<_>>()?;
+        // Level-major.
+        Ok((0..levels as usize)
+            .map(|l| per_wavelength.iter().map(|v| v[l].clone()).collect())
+            .collect())
     })
 }
 
-/// One wavelength: average over the split depth, both sides from one elimination.
-fn solve_one(stack: &Stack, geo: &Geometry, sides: &[Side], incidence: &[(f64, f64)]) -> Values {
-    let grids = &geo.ops.grids;
+/// One wavelength on each of the nested `geos` (finest first): average over the split
+/// depth, both sides from one elimination. The survival's cell averages of each
+/// coarser grid are those of the finer one merged.
+fn solve_one(
+    stack: &Stack,
+    geos: &[Geometry],
+    sides: &[Side],
+    incidence: &[(f64, f64)],
+) -> Vec<Values> {
     let split: Vec<(f64, f64)> = if stack.has_split {
         let (x, w) = gauss_legendre(SPLIT_NODES);
         x.iter().copied().zip(w.iter().copied()).collect()
     } else {
         vec![(0.5, 1.0)]
     };
-    let mut out = vec![(0.0, 0.0); sides.len()];
+    let mut out = vec![vec![(0.0, 0.0); sides.len()]; geos.len()];
+    let mut lobes: Vec<Option<Lobes>> = vec![None; geos.len()];
     for (p, wp) in split {
-        let all = losses(stack, p, &geo.ops);
-        let losses = geo.ops.grid_losses(all.clone());
-        let sweep = chain::sweep(&geo.ops, &losses, geo.suffix.as_ref());
-        for (side, o) in sides.iter().zip(out.iter_mut()) {
-            let from_top = *side == Side::Adaxial;
-            let mut src = Sources::new(grids);
-            let mut masses = |e: f64, mu: f64, buf: &mut [f64]| geo.masses(e, mu, buf);
-            for &(mu0, wq) in incidence {
-                chain::specular(
-                    stack,
-                    &all,
-                    &geo.ops,
-                    mu0,
-                    from_top,
-                    wq,
-                    &mut src,
-                    &mut masses,
-                );
+        let mut grid = geos[0].ops.grid_losses(losses(stack, p, &geos[0].ops));
+        for (l, geo) in geos.iter().enumerate() {
+            if l > 0 {
+                grid = grid
+                    .iter()
+                    .map(|x| x.as_ref().map(Loss::coarsened))
+                    .collect();
             }
-            let (top, bottom) = chain::respond(&geo.ops, &sweep, &losses, &src);
-            let (r, t) = if from_top {
-                (top, bottom)
-            } else {
-                (bottom, top)
-            };
-            o.0 += wp * r;
-            o.1 += wp * t;
+            let core = &geo.reduced.ops;
+            let losses = &grid[geo.reduced.core.clone()];
+            let sweep = chain::sweep(core, losses);
+            for ((side, o), cached) in sides.iter().zip(out[l].iter_mut()).zip(&geo.sources) {
+                let computed;
+                let src = match cached {
+                    Some(s) => s,
+                    None => {
+                        // The beam crosses absorbing layers: its sources at this
+                        // wavelength.
+                        let lobes = lobes[l].get_or_insert_with(|| geo.lobes.clone());
+                        let all = layer_losses(stack, p, &geo.ops, false);
+                        let (full, _) = beam(&geo.ops, lobes, stack, &all, *side, incidence);
+                        computed = geo.reduced.sources(&geo.ops.junctions, &full);
+                        &computed
+                    }
+                };
+                let (top, bottom) = chain::respond(core, &sweep, losses, src);
+                let (r, t) = if *side == Side::Adaxial {
+                    (top, bottom)
+                } else {
+                    (bottom, top)
+                };
+                o.0 += wp * r;
+                o.1 += wp * t;
+            }
         }
     }
     out
 }
 
-/// Measure `leaf` with the exact solver: `request.grid` cells (default
-/// [`default_grid`]) and half as many, Richardson-extrapolated, with their difference
-/// as the standard errors.
+/// Measure `leaf` with the exact solver on the three nested grids of `request.grid`
+/// cells (default [`default_grid`]), extrapolated, with the change between the two
+/// finer grids as the standard errors (see the module documentation).
 pub fn measure(
     instrument: &Spectrophotometer,
     leaf: &Leaf,
@@ -235,15 +363,18 @@ pub fn measure(
 ) -> Result<Spectrum> {
     request.validate()?;
     let n = check_grid(request.grid.unwrap_or_else(|| default_grid(leaf)))?;
-    let stacks: Vec<Stack> = request
-        .wavelengths_nm
-        .iter()
-        .map(|&w| leaf.stack(w))
-        .collect::<Result<_>>()?;
     let incidence = incidence::rule(instrument);
-    let fine = solve(&stacks, &request.sides, &incidence, n, control)?;
-    let coarse = solve(&stacks, &request.sides, &incidence, n / 2, control)?;
-    let nw = stacks.len();
+    let levels = solve(
+        leaf,
+        &request.wavelengths_nm,
+        &request.sides,
+        &incidence,
+        n / 4,
+        3,
+        control,
+    )?;
+    let (fine, mid, coarse) = (&levels[0], &levels[1], &levels[2]);
+    let nw = request.wavelengths_nm.len();
     let sides = request
         .sides
         .iter()
@@ -262,13 +393,14 @@ pub fn measure(
                 walks: 0,
                 events: 0,
             };
-            for (f, c) in fine.iter().zip(&coarse) {
-                let ((r, t), (rc, tc)) = (f[si], c[si]);
-                // Richardson extrapolation of a second-order scheme; the larger change
-                // between the two grids is the (conservative) error estimate of all
-                // three values (one of R and T alone can pass through zero).
-                let (rx, tx) = (r + (r - rc) / 3.0, t + (t - tc) / 3.0);
-                let e = (r - rc).abs().max((t - tc).abs());
+            for i in 0..nw {
+                let ((r, t), (rm, tm), (rc, tc)) = (fine[i][si], mid[i][si], coarse[i][si]);
+                // Richardson extrapolation of the h^2 and h^3 terms; the larger change
+                // between the two finer grids is the (conservative) error estimate of
+                // all three values (one of R and T alone can pass through zero).
+                let rx = r + (11.0 * (r - rm) - (rm - rc)) / 21.0;
+                let tx = t + (11.0 * (t - tm) - (tm - tc)) / 21.0;
+                let e = (r - rm).abs().max((t - tm).abs());
                 s.reflectance.push(rx);
                 s.reflectance_se.push(e);
                 s.transmittance.push(tx);
@@ -283,8 +415,59 @@ pub fn measure(
 }
 
 /// Reflectance and transmittance of one stack for light entering with cosine `mu0`
-/// on `side`, on a grid of `n` cells (no error estimate): for tests and studies.
+/// on `side`, on a grid of about `n` cells (the layer grids of `n / 2` cells halved,
+/// for even `n`; no error estimate, no extrapolation): for tests and studies.
 pub fn collimated(stack: &Stack, side: Side, mu0: f64, n: usize) -> (f64, f64) {
-    let geo = Geometry::new(stack, n);
-    solve_one(stack, &geo, &[side], &[(mu0, 1.0)])[0]
+    let incidence = [(mu0, 1.0)];
+    let (base, bisections) = if n & 1 == 0 { (n / 2, 1) } else { (n, 0) };
+    let geo = Geometry::nested(
+        stack,
+        base,
+        bisections,
+        &[side],
+        &incidence,
+        &Kernels::default(),
+    );
+    solve_one(stack, &geo[..1], &[side], &incidence)[0][0]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::presets;
+
+    #[test]
+    fn eliminating_the_clear_layers_once_changes_nothing() {
+        // ABM-B: clear layers above and below one mesophyll; ABM-U: around two
+        // mesophylls and the air gap between them.
+        for (name, w, p) in [("soybean-0219", 1450.0, 0.5), ("corn-0141", 800.0, 0.3)] {
+            let stack = presets::preset(name).unwrap().stack(w).unwrap();
+            let ops = Operators::new(&stack, 8, 1, &Kernels::default());
+            let all = losses(&stack, p, &ops);
+            let grid = ops.grid_losses(all.clone());
+            let absorbing: Vec<bool> = grid.iter().map(Option::is_some).collect();
+            let mut full = ops.junctions.clone();
+            let reduced = Reduced::new(&mut full, &absorbing);
+            let whole = Reduced::new(&mut ops.junctions.clone(), &vec![true; absorbing.len()]);
+            assert!(reduced.core.len() < whole.core.len(), "{name}");
+            for side in [Side::Adaxial, Side::Abaxial] {
+                let incidence = [(0.95, 0.6), (0.5, 0.4)];
+                let (src, depends) = beam(&ops, &mut Lobes::new(), &stack, &all, side, &incidence);
+                assert!(
+                    !depends,
+                    "{name}: the beam meets a lobe before the mesophyll"
+                );
+                let [a, b] = [&reduced, &whole].map(|r| {
+                    let l = grid[r.core.clone()].to_vec();
+                    let sweep = chain::sweep(&r.ops, &l);
+                    chain::respond(&r.ops, &sweep, &l, &r.sources(&full, &src))
+                });
+                assert!(
+                    (a.0 - b.0).abs() < 1e-13 && (a.1 - b.1).abs() < 1e-13,
+                    "{name} {side:?}: {a:?} vs {b:?}"
+                );
+                assert!(a.0 > 0.01 && a.1 > 0.01, "{name} {side:?}: {a:?}");
+            }
+        }
+    }
 }

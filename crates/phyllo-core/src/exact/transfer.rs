@@ -2,9 +2,9 @@
 //!
 //! The state of a ray between two interfaces is the cell of its `mu` in the grid of
 //! the layer it is in: the mass of a distribution over `mu`, modelled within each cell
-//! as uniform in a variable `v` of the cell. Lobe kernels are tabulated once on the
-//! *uniform* grid (`N` equal cells in `mu`, density uniform in `mu`); each layer's grid
-//! covers `[0, 1]` with about as many cells, placed where the layer's light changes:
+//! as uniform in a variable `v` of the cell. Each layer's grid covers `[0, 1]` with
+//! about `N` cells (`N` equal cells in `mu` where nothing else shapes it), placed
+//! where the layer's light changes:
 //!
 //! - light refracted without a lobe from a less dense medium (index ratio `eta < 1`)
 //!   fills `mu >= sqrt(1 - eta^2)` with a density that grows like
@@ -18,6 +18,10 @@
 //!   layer's rays meet, and the images of the edges and cuts of layers whose light
 //!   reaches this one unperturbed.
 //!
+//! The finer grids of the solver's nested sequence ([`Grid::bisected`]) halve every
+//! cell in its own variable, keeping every boundary, so that all of them resolve the
+//! same edges and cuts alike (see the module documentation of `exact`).
+//!
 //! An interface met from one side sends the mass of arrival cell `j` to
 //!
 //! - reflection: `F_j` (Fresnel averaged over the cell) stays in cell `j` (no lobe),
@@ -26,9 +30,10 @@
 //!   (1 - F(mu)) rho_j(mu) dmu` of Snell's law (`rho_j` the cell's density model, unit
 //!   mass), or `K_e P` with a lobe.
 //!
-//! A lobe acts on the uniform grid: a cell's mass is handed to the uniform cells it
-//! overlaps by its own density model, and the mass the kernel puts in a uniform cell is
-//! shared among the layer's cells it overlaps by width. `P` is integrated in the cosine
+//! A lobe acts on the layer's own grid (`kernel::layer_kernel`: each cell's mass by
+//! its density model to the exact cell boundaries; through a coarser common grid, a
+//! cell split by a cut would be smeared with its neighbour, an error that changes
+//! with where the cut falls and defeats extrapolation). `P` is integrated in the cosine
 //! of the less dense medium, where `cos_t` and `1 - F` are smooth, on the intervals
 //! between the images of both grids' boundaries, with a substitution that absorbs the
 //! square roots at their ends. `F_j = 1 - sum_m P[m, j]`, so every column of
@@ -36,11 +41,12 @@
 //! to rounding.
 
 use super::dense::Mat;
-use super::kernel::cell_kernel;
+use super::kernel::Kernels;
 use super::quadrature::gauss_legendre;
 use crate::fresnel::fresnel;
 use crate::stack::{Face, Stack};
 use std::f64::consts::PI;
+use std::sync::Arc;
 
 /// The variable in which a cell's density is modelled as uniform.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -73,18 +79,11 @@ impl Var {
 }
 
 /// A grid of cells on `[0, 1]` in the direction cosine `mu`, each with its density
-/// model, and how it overlaps the uniform grid of `N` cells.
+/// model.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Grid {
     bounds: Vec<f64>,
     var: Vec<Var>,
-    /// For each cell, the uniform cells it overlaps and the share of their mass (uniform
-    /// in `mu`) it holds.
-    share: Vec<Vec<(usize, f64)>>,
-    /// For each cell, the uniform cells it overlaps and the part of its own mass (by
-    /// its density model) in each.
-    parts: Vec<Vec<(usize, f64)>>,
-    uniform: usize,
 }
 
 /// Cells narrower than this are not made.
@@ -93,13 +92,15 @@ const MIN_WIDTH: f64 = 1e-9;
 impl Grid {
     /// `n` cells of equal width in `mu`.
     pub fn uniform(n: usize) -> Grid {
-        let bounds: Vec<f64> = (0..=n).map(|i| i as f64 / n as f64).collect();
-        Grid::finish(n, bounds, vec![Var::Mu; n])
+        Grid {
+            bounds: (0..=n).map(|i| i as f64 / n as f64).collect(),
+            var: vec![Var::Mu; n],
+        }
     }
 
-    /// A layer's grid on the uniform grid of `n` cells: cells uniform in the source
-    /// cosine above each grazing edge `(edge, eta)`, uniform in `mu` below the lowest,
-    /// no wider than about one uniform cell, then split at `cuts`.
+    /// A layer's grid of about `n` cells: cells uniform in the source cosine above each
+    /// grazing edge `(edge, eta)`, uniform in `mu` below the lowest, no wider than about
+    /// `1/n`, then split at `cuts`.
     pub fn layer(n: usize, grazing: &[(f64, f64)], cuts: &[f64]) -> Grid {
         let h = 1.0 / n as f64;
         let mut g: Vec<(f64, f64)> = grazing
@@ -152,40 +153,32 @@ impl Grid {
                 var.insert(i + 1, var[i]);
             }
         }
-        Grid::finish(n, bounds, var)
+        Grid { bounds, var }
     }
 
-    fn finish(n: usize, bounds: Vec<f64>, var: Vec<Var>) -> Grid {
-        let h = 1.0 / n as f64;
-        let mut share = Vec::with_capacity(var.len());
-        let mut parts = Vec::with_capacity(var.len());
-        for (i, &v) in var.iter().enumerate() {
-            let (lo, hi) = (bounds[i], bounds[i + 1]);
-            let first = ((lo * n as f64) as usize).min(n - 1);
-            let (vlo, vhi) = (v.v(lo), v.v(hi));
-            let mut s = Vec::new();
-            let mut p = Vec::new();
-            for q in first..n {
-                let (ql, qh) = (q as f64 * h, (q + 1) as f64 * h);
-                if ql >= hi {
-                    break;
-                }
-                let (a, b) = (lo.max(ql), hi.min(qh));
-                if b <= a {
-                    continue;
-                }
-                s.push((q, (b - a) / h));
-                p.push((q, (v.v(b) - v.v(a)) / (vhi - vlo)));
-            }
-            share.push(s);
-            parts.push(p);
+    /// Every cell halved in its own variable: the finer grid of a nested pair (see the
+    /// module documentation).
+    pub fn bisected(&self) -> Grid {
+        let mut bounds = Vec::with_capacity(2 * self.n() + 1);
+        let mut var = Vec::with_capacity(2 * self.n());
+        for i in 0..self.n() {
+            let v = self.var[i];
+            let (a, b) = (v.v(self.bounds[i]), v.v(self.bounds[i + 1]));
+            bounds.push(self.bounds[i]);
+            bounds.push(v.mu(0.5 * (a + b)));
+            var.push(v);
+            var.push(v);
         }
+        bounds.push(1.0);
+        Grid { bounds, var }
+    }
+
+    /// The grid [`Grid::bisected`] came from: every other boundary (`n` even).
+    pub fn coarsened(&self) -> Grid {
+        debug_assert!(self.n() & 1 == 0, "a bisected grid");
         Grid {
-            bounds,
-            var,
-            share,
-            parts,
-            uniform: n,
+            bounds: self.bounds.iter().copied().step_by(2).collect(),
+            var: self.var.iter().copied().step_by(2).collect(),
         }
     }
 
@@ -195,16 +188,16 @@ impl Grid {
         self.bounds.len() - 1
     }
 
-    /// Number of cells of the uniform grid.
-    #[inline]
-    pub fn uniform_n(&self) -> usize {
-        self.uniform
-    }
-
     /// Lower boundary of cell `i` (`bound(n) = 1`).
     #[inline]
     pub fn bound(&self, i: usize) -> f64 {
         self.bounds[i]
+    }
+
+    /// The boundaries, from 0 to 1.
+    #[inline]
+    pub fn bounds(&self) -> &[f64] {
+        &self.bounds
     }
 
     /// Width of cell `i` in `mu`.
@@ -213,15 +206,22 @@ impl Grid {
         self.bounds[i + 1] - self.bounds[i]
     }
 
+    /// The grid as integers, for hashing: the boundaries' bits, then each cell's model.
+    pub fn key(&self) -> Vec<u64> {
+        self.bounds
+            .iter()
+            .map(|b| b.to_bits())
+            .chain(self.var.iter().map(|v| match v {
+                Var::Mu => 0,
+                Var::Source(eta) => eta.to_bits(),
+            }))
+            .collect()
+    }
+
     /// The density model of cell `i`.
     #[inline]
     pub fn var(&self, i: usize) -> Var {
         self.var[i]
-    }
-
-    /// A key identifying the uniform grid (for the kernel cache).
-    pub fn key(&self) -> u64 {
-        self.uniform as u64
     }
 
     /// The average of `f` over each cell by its density model (Gauss-Legendre in `v`,
@@ -238,26 +238,6 @@ impl Grid {
                     .sum()
             })
             .collect()
-    }
-
-    /// Masses on the uniform grid (uniform in `mu` within its cells) on this grid.
-    pub fn split(&self, uniform: &[f64]) -> Vec<f64> {
-        self.share
-            .iter()
-            .map(|s| s.iter().map(|&(p, f)| f * uniform[p]).sum())
-            .collect()
-    }
-
-    /// `S k`: rows of `k` indexed by uniform cells, shared among this grid's cells.
-    fn split_rows(&self, k: &Mat) -> Mat {
-        let mut out = Mat::new(self.n(), k.cols());
-        for (i, s) in self.share.iter().enumerate() {
-            let row = out.row_mut(i);
-            for &(p, f) in s {
-                row.iter_mut().zip(k.row(p)).for_each(|(o, v)| *o += f * v);
-            }
-        }
-        out
     }
 }
 
@@ -340,6 +320,23 @@ impl Op {
                 c
             }
             Op::Dense(a) => m.mul(a),
+        }
+    }
+
+    /// `m += Op`.
+    pub fn add_to(&self, m: &mut Mat) {
+        match self {
+            Op::Dense(a) => m.add(a),
+            Op::Diag(d) => {
+                for (i, v) in d.iter().enumerate() {
+                    m[(i, i)] += *v;
+                }
+            }
+            Op::Sparse(_, _, t) => {
+                for &(i, j, v) in t {
+                    m[(i, j)] += v;
+                }
+            }
         }
     }
 
@@ -462,30 +459,104 @@ pub struct FaceOps {
     pub r: Option<Op>,
     /// Refraction (arrival grid to the next layer's); `None` when it leaves the leaf.
     pub t: Option<Op>,
+    /// What `r` and `t` are made of (`None` when arrivals come from outside).
+    factors: Option<Factors>,
+}
+
+/// The pieces of a face's operators on one pair of grids, each a sum or an average
+/// over cells: on the coarser grid of a nested pair (every two cells merged, see
+/// [`Grid::coarsened`]) each is the sum of its pieces on the finer one, so the coarser
+/// operators need no integration of their own (their products are formed anew, as a
+/// computation on the coarser grid would).
+#[derive(Debug, Clone)]
+struct Factors {
+    /// The remap `(m, j, P[m, j])` from the arrival grid to the target (the refracted
+    /// grid, or the arrival grid when refracted light leaves the leaf).
+    remap: Vec<(usize, usize, f64)>,
+    /// Cells of the target grid.
+    target_n: usize,
+    /// `F_j`.
+    reflectance: Vec<f64>,
+    /// The direct part of the reflection (reflection lobe only; all of it for one
+    /// interface).
+    direct: Option<Vec<f64>>,
+    /// The reflection lobe's kernel on the arrival grid.
+    kernel_r: Option<Arc<Mat>>,
+    /// The refraction lobe's kernel on the refracted grid.
+    kernel_t: Option<Arc<Mat>>,
+    /// Whether refracted light stays in the leaf.
+    refracts: bool,
+}
+
+/// `v` with every two entries averaged.
+fn pair_means(v: &[f64]) -> Vec<f64> {
+    v.chunks_exact(2).map(|p| 0.5 * (p[0] + p[1])).collect()
+}
+
+/// The kernel of the merged grid: the mass from merged cell `J` (half from each of its
+/// cells) into merged cell `I`.
+fn coarsened_kernel(k: &Mat) -> Mat {
+    let n = k.rows() / 2;
+    let mut c = Mat::zeros(n);
+    for i in 0..k.rows() {
+        let (row, out) = (k.row(i), c.row_mut(i / 2));
+        for (o, p) in out.iter_mut().zip(row.chunks_exact(2)) {
+            *o += 0.5 * (p[0] + p[1]);
+        }
+    }
+    c
+}
+
+impl Factors {
+    fn coarsened(&self, kernels: &mut Vec<(*const Mat, Arc<Mat>)>) -> Factors {
+        let mut merged = |k: &Arc<Mat>| -> Arc<Mat> {
+            let key = Arc::as_ptr(k);
+            if let Some((_, c)) = kernels.iter().find(|(p, _)| *p == key) {
+                return c.clone();
+            }
+            let c = Arc::new(coarsened_kernel(k));
+            kernels.push((key, c.clone()));
+            c
+        };
+        let (tn, an) = (self.target_n / 2, self.reflectance.len() / 2);
+        let mut dense = vec![0.0; tn * an];
+        for &(m, j, v) in &self.remap {
+            dense[(m / 2) * an + j / 2] += 0.5 * v;
+        }
+        let remap = dense
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| **v != 0.0)
+            .map(|(i, v)| (i / an, i % an, *v))
+            .collect();
+        Factors {
+            remap,
+            target_n: tn,
+            reflectance: pair_means(&self.reflectance),
+            direct: self.direct.as_deref().map(pair_means),
+            kernel_r: self.kernel_r.as_ref().map(&mut merged),
+            kernel_t: self.kernel_t.as_ref().map(&mut merged),
+            refracts: self.refracts,
+        }
+    }
 }
 
 impl FaceOps {
     /// The operators of `junction` from layer grid `arrival` (`None`: the light
     /// arrives from outside, and only reaches the grid through the specular chain) to
-    /// `refracted` (`None`: refracted light leaves the leaf).
+    /// `refracted` (`None`: refracted light leaves the leaf), with lobe kernels from
+    /// `kernels`.
     pub(crate) fn new(
         junction: &Junction,
         arrival: Option<&Grid>,
         refracted: Option<&Grid>,
-        uniform: &Grid,
+        kernels: &Kernels,
     ) -> FaceOps {
         let Some(arrival) = arrival else {
-            return FaceOps {
-                reflectance: vec![],
-                r: None,
-                t: None,
-            };
+            return FaceOps::outside();
         };
-        let lobe_t = junction.lobe_t();
-        let target = match (lobe_t, refracted) {
-            (None, Some(g)) => g,
-            _ => uniform,
-        };
+        // Refracted light that leaves the leaf is only counted: any grid will do.
+        let target = refracted.unwrap_or(arrival);
         let kinks = junction.kinks();
         let remap = remap(junction, &kinks, arrival, target);
         let mut escape = vec![0.0; arrival.n()];
@@ -493,46 +564,91 @@ impl FaceOps {
             escape[j] += v;
         }
         let reflectance: Vec<f64> = escape.iter().map(|t| (1.0 - t).max(0.0)).collect();
-        // The direct part of the reflection (all of it for one interface).
-        let direct: Vec<f64> = match junction {
+        let lobe_r = junction.first().lobe_r.map(|l| l.exponent);
+        let direct = lobe_r.map(|_| match junction {
             Junction::Plain(_) => reflectance.clone(),
             Junction::Composite { .. } => cell_averages(arrival, &kinks, |mu| junction.split(mu).0)
                 .iter()
                 .zip(&reflectance)
                 .map(|(d, r)| d.min(*r))
                 .collect(),
-        };
-        let r = match &junction.first().lobe_r {
-            None => Op::Diag(reflectance.clone()),
-            Some(l) => {
-                // S K C diag(F): each cell's mass handed to the uniform cells it overlaps.
-                let k = cell_kernel(l.exponent, uniform);
-                let mut kc = Mat::new(k.rows(), arrival.n());
-                for i in 0..k.rows() {
-                    let (ki, row) = (k.row(i), kc.row_mut(i));
-                    for (j, parts) in arrival.parts.iter().enumerate() {
-                        let v: f64 = parts.iter().map(|&(q, c)| ki[q] * c).sum();
-                        row[j] = v * direct[j];
-                    }
-                }
-                let mut m = arrival.split_rows(&kc);
-                for (j, (r, d)) in reflectance.iter().zip(&direct).enumerate() {
+        });
+        FaceOps::from_factors(Factors {
+            remap,
+            target_n: target.n(),
+            reflectance,
+            direct,
+            kernel_r: lobe_r.map(|e| kernels.get(e, arrival)),
+            kernel_t: refracted.and_then(|g| junction.lobe_t().map(|e| kernels.get(e, g))),
+            refracts: refracted.is_some(),
+        })
+    }
+
+    /// Reflection `K_r diag(F_direct) + diag(F - F_direct)` (the direct part spread by
+    /// the lobe) or `diag(F)`, refraction `K_t P` or `P`.
+    fn from_factors(f: Factors) -> FaceOps {
+        let reflectance = f.reflectance.clone();
+        let r = match (&f.kernel_r, &f.direct) {
+            (Some(k), Some(direct)) => {
+                let mut m = (**k).clone();
+                m.scale_columns(direct);
+                for (j, (r, d)) in reflectance.iter().zip(direct).enumerate() {
                     m[(j, j)] += r - d;
                 }
                 Op::Dense(m)
             }
+            _ => Op::Diag(reflectance.clone()),
         };
-        let t = refracted.map(|g| {
-            let p = Op::Sparse(target.n(), arrival.n(), remap);
-            match lobe_t {
+        let t = f.refracts.then(|| {
+            let p = Op::Sparse(f.target_n, reflectance.len(), f.remap.clone());
+            match &f.kernel_t {
                 None => p,
-                Some(e) => Op::Dense(g.split_rows(&p.mul_left(&cell_kernel(e, uniform)))),
+                Some(k) => Op::Dense(p.mul_left(k)),
             }
         });
         FaceOps {
             reflectance,
             r: Some(r),
             t,
+            factors: Some(f),
+        }
+    }
+
+    /// A face met only from outside the leaf (no operators: the light reaches the grid
+    /// through the specular chain), or a placeholder.
+    pub(crate) fn outside() -> FaceOps {
+        FaceOps {
+            reflectance: vec![],
+            r: None,
+            t: None,
+            factors: None,
+        }
+    }
+
+    /// A face that reflects by `m` and lets the rest leave (the eliminated layers of
+    /// `chain::Reduced`, on one grid only).
+    pub(crate) fn reflection_only(m: Mat) -> FaceOps {
+        let mut reflectance = vec![0.0; m.cols()];
+        for i in 0..m.rows() {
+            reflectance
+                .iter_mut()
+                .zip(m.row(i))
+                .for_each(|(r, v)| *r += v);
+        }
+        FaceOps {
+            reflectance,
+            r: Some(Op::Dense(m)),
+            t: None,
+            factors: None,
+        }
+    }
+
+    /// The operators on the grids with every two cells merged ([`Grid::coarsened`]),
+    /// from this face's factors; `kernels` remembers the merged kernels.
+    pub(crate) fn coarsened(&self, kernels: &mut Vec<(*const Mat, Arc<Mat>)>) -> FaceOps {
+        match &self.factors {
+            None => self.clone(),
+            Some(f) => FaceOps::from_factors(f.coarsened(kernels)),
         }
     }
 }
@@ -814,21 +930,25 @@ mod tests {
     }
 
     #[test]
-    fn layer_grids_share_mass_consistently() {
+    fn layer_grids_refine_by_bisection() {
         let g = Grid::layer(8, &[(0.6, 0.8), (0.3, 0.95)], &[0.1, 0.5, 0.77]);
         assert!(g.n() >= 10);
-        // Every uniform cell's mass is shared out entirely; every cell's own mass is
-        // handed out entirely.
-        let s = g.split(&[1.0; 8]);
-        assert!((s.iter().sum::<f64>() - 8.0).abs() < 1e-12);
-        for p in &g.parts {
-            assert!((p.iter().map(|x| x.1).sum::<f64>() - 1.0).abs() < 1e-12);
-        }
         // Above the top grazing edge the cells are uniform in the source cosine.
         assert_eq!(g.var(g.n() - 1), Var::Source(0.8));
         assert_eq!(g.var(0), Var::Mu);
         for i in 0..g.n() {
             assert!(g.width(i) < 1.3 / 8.0);
         }
+        // The finer grid keeps every boundary and halves every cell in its variable.
+        let f = g.bisected();
+        assert_eq!(f.n(), 2 * g.n());
+        for i in 0..g.n() {
+            let v = g.var(i);
+            assert_eq!(f.bound(2 * i), g.bound(i));
+            assert_eq!((f.var(2 * i), f.var(2 * i + 1)), (v, v));
+            let mid = 0.5 * (v.v(g.bound(i)) + v.v(g.bound(i + 1)));
+            assert!((v.v(f.bound(2 * i + 1)) - mid).abs() < 1e-12);
+        }
+        assert_eq!(f.bound(f.n()), 1.0);
     }
 }
