@@ -331,21 +331,7 @@ impl LeafBsdf {
         control: &Control,
     ) -> Result<SampleBatch> {
         let n = wi.len();
-        if k == 0 {
-            return Err(Error::invalid(
-                "wavelengths_nm",
-                "(none)",
-                "at least one wavelength per sample",
-            ));
-        }
-        let shared = wavelengths_nm.len() == k;
-        if !shared && wavelengths_nm.len() != n * k {
-            return Err(Error::invalid(
-                "wavelengths_nm",
-                format!("{} values", wavelengths_nm.len()),
-                &format!("{k} (shared) or {} ({n} samples x {k})", n * k),
-            ));
-        }
+        let shared = wavelength_layout(wavelengths_nm, n, k)?;
         if let Some(keys) = keys {
             if keys.len() != n {
                 return Err(Error::invalid(
@@ -513,10 +499,10 @@ fn solid_angle_sr(p: &Patches, i: usize) -> f64 {
     2.0 * (0.5 * (t1 + t2)).sin() * (0.5 * (t2 - t1)).sin() * (TAU / p.phi as f64)
 }
 
-/// The patch index of exit `wo` for light from `wi` (both in the leaf frame).
+/// The in-plane components `(x, y)` of exit `wo` in the frame rotated about `z` so that
+/// the forward azimuth (that of `-wi`) is `+x` (any azimuth for normal incidence).
 #[inline]
-fn patch_of(p: &Patches, wi: Vec3, wo: Vec3) -> usize {
-    // Rotate about z so that the forward azimuth (that of -wi) is +x.
+fn forward_frame(wi: Vec3, wo: Vec3) -> (f64, f64) {
     let (fx, fy) = (-wi.x, -wi.y);
     let r = (fx * fx + fy * fy).sqrt();
     let (c, s) = if r > 1e-12 {
@@ -524,8 +510,14 @@ fn patch_of(p: &Patches, wi: Vec3, wo: Vec3) -> usize {
     } else {
         (1.0, 0.0)
     };
-    let x = wo.x * c + wo.y * s;
-    let y = -wo.x * s + wo.y * c;
+    (wo.x * c + wo.y * s, -wo.x * s + wo.y * c)
+}
+
+/// The table's patch index of exit `wo` for light from `wi` (both in the leaf frame):
+/// the patch of [`Patches::index`] in the forward frame.
+#[inline]
+pub fn patch_of(p: &Patches, wi: Vec3, wo: Vec3) -> usize {
+    let (x, y) = forward_frame(wi, wo);
     p.index(wo.z.abs(), x, y)
 }
 
@@ -868,9 +860,10 @@ impl BsdfTable {
         (i, (x - g[i]) / (g[i + 1] - g[i]))
     }
 
-    /// Side, incidence bracket, hemisphere and patch of a query; `None` when grazing.
+    /// Side, incidence bracket, hemisphere and the unit `wi`, `wo` of a query; `None`
+    /// when grazing.
     #[inline]
-    fn locate(&self, wi: Vec3, wo: Vec3) -> Option<(usize, (usize, f64), usize, usize)> {
+    fn locate(&self, wi: Vec3, wo: Vec3) -> Option<Query> {
         let (li, lo) = (wi.length(), wo.length());
         if !(li > 0.0 && lo > 0.0 && li.is_finite() && lo.is_finite()) || wi.z == 0.0 || wo.z == 0.0
         {
@@ -880,12 +873,13 @@ impl BsdfTable {
         let s = usize::from(wi.z < 0.0);
         let inc = wi.z.abs().min(1.0).acos().to_degrees();
         let h = usize::from(wi.z * wo.z < 0.0);
-        Some((
-            s,
-            Self::bracket(&self.incidence_deg, inc),
-            h,
-            patch_of(&self.patches, wi, wo),
-        ))
+        Some(Query {
+            side: s,
+            incidence: Self::bracket(&self.incidence_deg, inc),
+            hemisphere: h,
+            wi,
+            wo,
+        })
     }
 
     /// The exit direction's position among the patch centres: `(i0, i1, fi)` in polar
@@ -905,15 +899,7 @@ impl BsdfTable {
             (i, i + 1, t - i as f64)
         };
         // Azimuth from the forward direction (that of -wi), in bins.
-        let (fx, fy) = (-wi.x, -wi.y);
-        let r = (fx * fx + fy * fy).sqrt();
-        let (c, s) = if r > 1e-12 {
-            (fx / r, fy / r)
-        } else {
-            (1.0, 0.0)
-        };
-        let x = wo.x * c + wo.y * s;
-        let y = -wo.x * s + wo.y * c;
+        let (x, y) = forward_frame(wi, wo);
         let u = y.atan2(x) * (p.phi as f64 / TAU);
         let fl = u.floor();
         let j0 = (fl as i64).rem_euclid(p.phi as i64) as usize;
@@ -924,11 +910,18 @@ impl BsdfTable {
     /// cosine factor; 0 for grazing directions): bilinear in the exit direction between
     /// patch centres (polar angle, azimuth), linear in incidence and wavelength.
     pub fn eval(&self, wi: Vec3, wo: Vec3, wavelengths_nm: &[f64], out: &mut [f64]) {
-        let Some((s, (k, fk), h, _)) = self.locate(wi, wo) else {
+        let Some(Query {
+            side: s,
+            incidence: (k, fk),
+            hemisphere: h,
+            wi,
+            wo,
+        }) = self.locate(wi, wo)
+        else {
             out.iter_mut().for_each(|o| *o = 0.0);
             return;
         };
-        let ((i0, i1, fi), (j0, j1, fj)) = self.centres(wi.normalized(), wo.normalized());
+        let ((i0, i1, fi), (j0, j1, fj)) = self.centres(wi, wo);
         let (nw, ni, np, phi) = (
             self.wavelengths_nm.len(),
             self.incidence_deg.len(),
@@ -960,9 +953,17 @@ impl BsdfTable {
 
     /// The density of sampled exits `pdf(wi, wo)`, 1/sr (0 for grazing directions).
     pub fn pdf(&self, wi: Vec3, wo: Vec3) -> f64 {
-        let Some((s, (k, fk), h, idx)) = self.locate(wi, wo) else {
+        let Some(Query {
+            side: s,
+            incidence: (k, fk),
+            hemisphere: h,
+            wi,
+            wo,
+        }) = self.locate(wi, wo)
+        else {
             return 0.0;
         };
+        let idx = patch_of(&self.patches, wi, wo);
         let (ni, np) = (self.incidence_deg.len(), self.patches.len());
         let pdf = if h == 0 {
             &self.pdf_reflect
@@ -983,21 +984,7 @@ impl BsdfTable {
         k: usize,
     ) -> Result<Vec<f64>> {
         let n = check_pairs(wi, wo)?;
-        if k == 0 {
-            return Err(Error::invalid(
-                "wavelengths_nm",
-                "(none)",
-                "at least one wavelength",
-            ));
-        }
-        let shared = wavelengths_nm.len() == k;
-        if !shared && wavelengths_nm.len() != n * k {
-            return Err(Error::invalid(
-                "wavelengths_nm",
-                format!("{} values", wavelengths_nm.len()),
-                &format!("{k} (shared) or {} ({n} queries x {k})", n * k),
-            ));
-        }
+        let shared = wavelength_layout(wavelengths_nm, n, k)?;
         if let Some(w) = wavelengths_nm.iter().find(|w| !w.is_finite()) {
             return Err(Error::invalid(
                 "wavelengths_nm",
@@ -1033,6 +1020,40 @@ impl BsdfTable {
     pub fn solid_angle_sr(&self, i: usize) -> f64 {
         solid_angle_sr(&self.patches, i)
     }
+}
+
+/// A located table query (see [`BsdfTable::locate`]).
+struct Query {
+    /// Side of the light: 0 adaxial, 1 abaxial.
+    side: usize,
+    /// Incidence bracket `(k, f)`.
+    incidence: (usize, f64),
+    /// Exit hemisphere: 0 reflection, 1 transmission.
+    hemisphere: usize,
+    /// Unit directions.
+    wi: Vec3,
+    wo: Vec3,
+}
+
+/// Check that `wavelengths_nm` holds `k >= 1` wavelengths shared by all `n` queries
+/// or `k` per query; true when shared.
+fn wavelength_layout(wavelengths_nm: &[f64], n: usize, k: usize) -> Result<bool> {
+    if k == 0 {
+        return Err(Error::invalid(
+            "wavelengths_nm",
+            "(none)",
+            "at least one wavelength per query",
+        ));
+    }
+    let shared = wavelengths_nm.len() == k;
+    if !shared && wavelengths_nm.len() != n * k {
+        return Err(Error::invalid(
+            "wavelengths_nm",
+            format!("{} values", wavelengths_nm.len()),
+            &format!("{k} (shared) or {} ({n} queries x {k})", n * k),
+        ));
+    }
+    Ok(shared)
 }
 
 fn check_pairs(wi: &[[f64; 3]], wo: &[[f64; 3]]) -> Result<usize> {

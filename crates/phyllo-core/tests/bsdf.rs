@@ -7,7 +7,7 @@
 //! Statistical comparisons pass within 4 standard errors (combined with the exact
 //! solver's own error estimate where it is the reference).
 
-use phyllo_core::bsdf::{integration_weights_sr, BsdfTable, LeafBsdf, DEFAULT_PATCHES};
+use phyllo_core::bsdf::{integration_weights_sr, patch_of, BsdfTable, LeafBsdf, DEFAULT_PATCHES};
 use phyllo_core::rng::stream;
 use phyllo_core::vec3::Vec3;
 use phyllo_core::{presets, Control, Estimator, Leaf, Request, Side, Source, Spectrophotometer};
@@ -143,7 +143,7 @@ fn sampled_directions_follow_the_tabulated_pdf() {
                 let o = Vec3::new(b.wo[i][0], b.wo[i][1], b.wo[i][2]);
                 // The table's patch of this exit: the one whose pdf eval returns.
                 let h = usize::from(b.is_transmission[i]);
-                let patch = patch_index(&p, w, o);
+                let patch = patch_of(&p, w, o);
                 sampled[fold(h, patch)] += 1.0;
             }
             for h in 0..2 {
@@ -179,18 +179,6 @@ fn sampled_directions_follow_the_tabulated_pdf() {
             );
         }
     }
-}
-
-/// The patch index `BsdfTable` uses for (wi, wo): forward azimuth along `-wi`.
-fn patch_index(p: &phyllo_core::Patches, wi: Vec3, wo: Vec3) -> usize {
-    let (fx, fy) = (-wi.x, -wi.y);
-    let r = (fx * fx + fy * fy).sqrt();
-    let (c, s) = if r > 1e-12 {
-        (fx / r, fy / r)
-    } else {
-        (1.0, 0.0)
-    };
-    p.index(wo.z.abs(), wo.x * c + wo.y * s, -wo.x * s + wo.y * c)
 }
 
 fn soybean_table() -> BsdfTable {
