@@ -39,6 +39,17 @@ impl Tally {
         }
     }
 
+    /// Count one finished ray (its rays were counted when the block began).
+    #[inline]
+    pub fn count(&mut self, exit: Exit, events: u32) {
+        self.events += u64::from(events);
+        match exit {
+            Exit::Top => self.top += 1,
+            Exit::Bottom => self.bottom += 1,
+            Exit::Absorbed => self.absorbed += 1,
+        }
+    }
+
     /// Rays that exited on the illuminated side.
     pub fn reflected(&self, side: Side) -> u64 {
         match side {
@@ -86,8 +97,34 @@ impl Estimate {
 }
 
 /// Shoot `rays` analog rays into `stack` from `side`, each with a direction drawn by
-/// `source` (which returns a direction into the leaf on that side), on one stream.
+/// `source` (which returns a direction into the leaf on that side), from the block's
+/// stream `rng`. The rays run [`crate::lanes::LANES`] at a time ([`crate::lanes`]), the
+/// same walk as [`analog_block_one_ray`] in another order of work.
 pub fn analog_block(
+    stack: &Stack,
+    side: Side,
+    rays: u64,
+    rng: &mut WalkRng,
+    mut source: impl FnMut(&mut WalkRng) -> Vec3,
+) -> Tally {
+    let mut t = Tally {
+        rays,
+        ..Tally::default()
+    };
+    crate::lanes::run(
+        stack,
+        side,
+        rays,
+        rng,
+        &mut source,
+        &mut |exit, _, events| t.count(exit, events),
+    );
+    t
+}
+
+/// [`analog_block`] one ray after another with [`walk`] (the definition the lanes are
+/// tested against).
+pub fn analog_block_one_ray(
     stack: &Stack,
     side: Side,
     rays: u64,
@@ -102,12 +139,7 @@ pub fn analog_block(
     for _ in 0..rays {
         let d = source(rng);
         let o = walk(stack, side, d, rng, &mut absorption);
-        t.events += o.events as u64;
-        match o.exit {
-            Exit::Top => t.top += 1,
-            Exit::Bottom => t.bottom += 1,
-            Exit::Absorbed => t.absorbed += 1,
-        }
+        t.count(o.exit, o.events);
     }
     t
 }

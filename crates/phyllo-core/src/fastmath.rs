@@ -58,16 +58,7 @@ pub fn sincos_2pi(u: f64) -> (f64, f64) {
     let x = 4.0 * u;
     let q = x as i64; // u >= 0: truncation is floor
     let t = (x - q as f64 - 0.5) * FRAC_PI_2; // in [-pi/4, pi/4)
-    let t2 = t * t;
-    let mut s = SIN_TAYLOR[0];
-    for c in &SIN_TAYLOR[1..] {
-        s = s * t2 + c;
-    }
-    let s = s * t;
-    let mut c = COS_TAYLOR[0];
-    for k in &COS_TAYLOR[1..] {
-        c = c * t2 + k;
-    }
+    let (s, c) = sincos_quarter(t);
     // angle = q pi/2 + pi/4 + t
     let s1 = (s + c) * FRAC_1_SQRT_2;
     let c1 = (c - s) * FRAC_1_SQRT_2;
@@ -77,6 +68,22 @@ pub fn sincos_2pi(u: f64) -> (f64, f64) {
         2 => (-s1, -c1),
         _ => (-c1, s1),
     }
+}
+
+/// `(sin t, cos t)` for `t` in `[-pi/4, pi/4]` by their Taylor series to degree 15/14
+/// (error below 2e-14): the kernel of [`sincos_2pi`] and of the lanes' copy of it.
+#[inline(always)]
+pub fn sincos_quarter(t: f64) -> (f64, f64) {
+    let t2 = t * t;
+    let mut s = SIN_TAYLOR[0];
+    for c in &SIN_TAYLOR[1..] {
+        s = s * t2 + c;
+    }
+    let mut c = COS_TAYLOR[0];
+    for k in &COS_TAYLOR[1..] {
+        c = c * t2 + k;
+    }
+    (s * t, c)
 }
 
 /// `exp(x)` for `x <= 0` (any `x < -708` gives 0), relative error below 1e-15.
@@ -141,12 +148,19 @@ pub fn ln_unit(u: f64) -> f64 {
     let m = if big { 0.5 * m0 } else { m0 };
     let e = (e0 + i64::from(big)) as f64;
     let s = (m - 1.0) / (m + 1.0);
+    ln_from_atanh(e, s, LN2_HI, LN2_LO)
+}
+
+/// `e ln 2 + 2 atanh(s)` with `ln 2 = ln2_hi + ln2_lo`, `|s| <= 0.172`: the last step of
+/// [`ln_unit`] (shared with the lanes' copy of it).
+#[inline(always)]
+pub fn ln_from_atanh(e: f64, s: f64, ln2_hi: f64, ln2_lo: f64) -> f64 {
     let s2 = s * s;
     let mut p = ATANH_SERIES[0];
     for c in &ATANH_SERIES[1..] {
         p = p * s2 + c;
     }
-    e * LN2_HI + (2.0 * s * p + e * LN2_LO)
+    e * ln2_hi + (2.0 * s * p + e * ln2_lo)
 }
 
 /// `cos(x)` for `|x| <= 1` (the sieve effect's `cos(mu)`, spec 2.2), within one unit

@@ -17,6 +17,7 @@ pub mod fastmath;
 pub mod fresnel;
 pub mod goniophotometer;
 pub mod interactions;
+pub mod lanes;
 pub mod lobe;
 pub mod measured;
 pub mod models;

@@ -31,6 +31,21 @@ pub fn stream(seed: u64, keys: &[u64]) -> WalkRng {
     WalkRng::seed_from_u64(h)
 }
 
+/// Four words of generator state from one 64-bit seed by SplitMix64, as
+/// `seed_from_u64` fills xoshiro256++ (never all zero).
+pub(crate) fn splitmix_state(seed: u64) -> [u64; 4] {
+    let mut z = seed;
+    let mut w = [0u64; 4];
+    for x in &mut w {
+        *x = mix64(z);
+        z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    }
+    if w == [0; 4] {
+        w[0] = 1;
+    }
+    w
+}
+
 /// A uniform number in `[0, 1)` with 53 random bits.
 #[inline(always)]
 pub fn uniform<R: Rng + ?Sized>(rng: &mut R) -> f64 {

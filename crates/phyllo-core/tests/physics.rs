@@ -1,7 +1,7 @@
 //! Physical facts the engine must satisfy (spec 5 and closed forms), each test named
 //! for the fact it checks. Statistical checks are within 4 standard errors.
 
-use phyllo_core::estimator::{analog_block, Estimate, Tally};
+use phyllo_core::estimator::{analog_block, analog_block_one_ray, Estimate, Tally};
 use phyllo_core::fresnel::fresnel;
 use phyllo_core::rng::stream;
 use phyllo_core::stack::{Absorbing, Interface, Layer, Split, Stack};
@@ -197,8 +197,10 @@ fn a_wavelengths_value_does_not_depend_on_the_grid_around_it() {
 
 #[test]
 fn value_stability_for_a_fixed_seed() {
-    // Pins the exact counts for one seed: a change here means the random streams or
-    // the walk changed, which must be deliberate (update the numbers and say why).
+    // Pins the exact counts for one seed, for the lanes (what the instruments run) and
+    // for the one-ray walk: a change here means the random streams or the walk changed,
+    // which must be deliberate (update the numbers and say why). The lanes' numbers
+    // changed when the lanes came (the same walk, another use of the random numbers).
     let leaf = presets::preset("soybean-1997").unwrap();
     let stack = leaf.stack(550.0).unwrap();
     let sp = Spectrophotometer::new(Source::Disk, 8.0).unwrap();
@@ -207,8 +209,16 @@ fn value_stability_for_a_fixed_seed() {
         sp.sample(Side::Adaxial, r)
     });
     let got = (t.top, t.bottom, t.absorbed, t.events);
-    println!("{got:?}");
-    assert_eq!(got, PINNED);
+    println!("lanes {got:?}");
+    let mut rng = stream(2026, &[0]);
+    let t: Tally = analog_block_one_ray(&stack, Side::Adaxial, 10_000, &mut rng, |r| {
+        sp.sample(Side::Adaxial, r)
+    });
+    let one = (t.top, t.bottom, t.absorbed, t.events);
+    println!("one ray {one:?}");
+    assert_eq!(one, PINNED);
+    assert_eq!(got, PINNED_LANES);
 }
 
+const PINNED_LANES: (u64, u64, u64, u64) = (987, 1465, 7548, 29414);
 const PINNED: (u64, u64, u64, u64) = (976, 1448, 7576, 28909);

@@ -1,0 +1,461 @@
+//! The analog walk of [`crate::walk::walk`] run on [`LANES`] rays at once.
+//!
+//! Same physics, step for step (spec 1.1; paper eqs. 2-8): at every interface visit a
+//! ray meets Fresnel (eq. 2), reflects (eq. 3) or refracts (eq. 4), is perturbed by the
+//! face's exponentiated-cosine lobe (eqs. 5-6, redrawn until it travels the required
+//! way) and, when it crosses an absorbing layer, survives with probability
+//! `exp(-a t / mu)` (eqs. 7-8; `t / cos(mu)` with the sieve effect, `p t` and
+//! `(1 - p) t` for ABM-U's split mesophyll). Only the order of work changes: the
+//! lanes hold independent rays, every step advances each of them by one interface
+//! visit with the same arithmetic and no branches, and a lane whose ray has ended is
+//! refilled with the next ray of the block. The per-lane loops compile to SIMD
+//! instructions (AVX-512 or AVX2 where the processor has them, chosen at run time;
+//! SSE2 otherwise); Rust never fuses a multiply and an add on its own, so every
+//! instruction set gives bit-identical results.
+//!
+//! What differs from the one-ray walk is only which random number serves which
+//! decision: each lane has its own xoshiro256++ stream, seeded from the block's
+//! stream, and draws a number for every decision of every step (also where the
+//! one-ray walk would not need one). Every number is used at most once, so the walks
+//! are the same random process; `tests/lanes.rs` checks the two against each other
+//! and against the exact solver. The block's own stream draws the incident directions
+//! (the instrument's source) and ABM-U's split depths, in the order rays start.
+//!
+//! Stacks of more than [`MAX_INTERFACES`] interfaces fall back to the one-ray walk.
+
+// Lanes are indexed in step across several arrays: the loops that vectorise.
+#![allow(clippy::needless_range_loop)]
+
+use crate::rng::{splitmix_state, uniform, WalkRng};
+use crate::stack::{Layer, Split, Stack};
+use crate::vec3::Vec3;
+use crate::walk::{Exit, Side, MAX_EVENTS};
+use rand_core::Rng;
+use std::f64::consts::{FRAC_1_SQRT_2, FRAC_PI_2};
+
+/// Rays in flight per block: enough independent work to hide the latency of one step's
+/// divisions and square roots.
+pub const LANES: usize = 16;
+
+/// The largest stack the lanes hold (its faces live in fixed tables).
+pub const MAX_INTERFACES: usize = 16;
+
+const FACES: usize = 2 * MAX_INTERFACES;
+
+/// The stack as flat tables indexed by face `2 k + down` and by layer `k`.
+struct Tables {
+    n1: [f64; FACES],
+    n2: [f64; FACES],
+    eta: [f64; FACES],
+    eta2: [f64; FACES],
+    /// `1/(e+1)` of the reflection lobe, and whether there is one (1.0) or not (0.0).
+    kr: [f64; FACES],
+    hr: [f64; FACES],
+    kt: [f64; FACES],
+    ht: [f64; FACES],
+    /// Absorbing layer `k`: coefficient (0 for a clear layer), thickness, the split
+    /// as `t (s0 + s1 p)`, and the sieve (1.0) or not (0.0).
+    a: [f64; MAX_INTERFACES],
+    t: [f64; MAX_INTERFACES],
+    s0: [f64; MAX_INTERFACES],
+    s1: [f64; MAX_INTERFACES],
+    sieve: [f64; MAX_INTERFACES],
+    last: u64,
+}
+
+impl Tables {
+    fn new(stack: &Stack) -> Option<Tables> {
+        let n = stack.len();
+        if n > MAX_INTERFACES {
+            return None;
+        }
+        let mut t = Tables {
+            n1: [1.0; FACES],
+            n2: [1.0; FACES],
+            eta: [1.0; FACES],
+            eta2: [1.0; FACES],
+            kr: [1.0; FACES],
+            hr: [0.0; FACES],
+            kt: [1.0; FACES],
+            ht: [0.0; FACES],
+            a: [0.0; MAX_INTERFACES],
+            t: [0.0; MAX_INTERFACES],
+            s0: [1.0; MAX_INTERFACES],
+            s1: [0.0; MAX_INTERFACES],
+            sieve: [0.0; MAX_INTERFACES],
+            last: (n - 1) as u64,
+        };
+        for k in 0..n {
+            for (down, face) in [(0usize, &stack.up[k]), (1, &stack.down[k])] {
+                let f = 2 * k + down;
+                t.n1[f] = face.n1;
+                t.n2[f] = face.n2;
+                t.eta[f] = face.n1 / face.n2;
+                t.eta2[f] = t.eta[f] * t.eta[f];
+                if let Some(l) = face.lobe_r {
+                    t.kr[f] = 1.0 / (l.exponent + 1.0);
+                    t.hr[f] = 1.0;
+                }
+                if let Some(l) = face.lobe_t {
+                    t.kt[f] = 1.0 / (l.exponent + 1.0);
+                    t.ht[f] = 1.0;
+                }
+            }
+        }
+        for (k, layer) in stack.layers().iter().enumerate() {
+            if let Layer::Absorbing(a) = layer {
+                t.a[k] = a.absorption_per_cm;
+                t.t[k] = a.thickness_cm;
+                (t.s0[k], t.s1[k]) = match a.split {
+                    Split::None => (1.0, 0.0),
+                    Split::Upper => (0.0, 1.0),
+                    Split::Lower => (1.0, -1.0),
+                };
+                t.sieve[k] = if a.sieve { 1.0 } else { 0.0 };
+            }
+        }
+        Some(t)
+    }
+}
+
+/// xoshiro256++ on every lane at once (the generator of [`WalkRng`]).
+struct LaneRng {
+    s: [[u64; LANES]; 4],
+}
+
+impl LaneRng {
+    fn new(block: &mut WalkRng) -> LaneRng {
+        let mut s = [[0u64; LANES]; 4];
+        for i in 0..LANES {
+            let w = splitmix_state(block.next_u64());
+            for j in 0..4 {
+                s[j][i] = w[j];
+            }
+        }
+        LaneRng { s }
+    }
+
+    /// One uniform in `[0, 1)` per lane, on a grid of `2^-52`.
+    #[inline(always)]
+    fn uniform(&mut self) -> [f64; LANES] {
+        let mut out = [0.0; LANES];
+        let [s0, s1, s2, s3] = &mut self.s;
+        for i in 0..LANES {
+            let r = s0[i]
+                .wrapping_add(s3[i])
+                .rotate_left(23)
+                .wrapping_add(s0[i]);
+            let t = s1[i] << 17;
+            s2[i] ^= s0[i];
+            s3[i] ^= s1[i];
+            s1[i] ^= s2[i];
+            s0[i] ^= s3[i];
+            s2[i] ^= t;
+            s3[i] = s3[i].rotate_left(45);
+            out[i] = f64::from_bits((r >> 12) | 0x3ff0_0000_0000_0000) - 1.0;
+        }
+        out
+    }
+}
+
+/// `(sin, cos)` of `2 pi u`, `u` in `[0, 1)`: [`crate::fastmath::sincos_2pi`] with its
+/// quadrant taken by selects instead of a branch.
+#[inline(always)]
+fn sincos_2pi_lane(u: f64) -> (f64, f64) {
+    const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52
+    let x = 4.0 * u;
+    // q = x - 0.5 rounded to an integer (0..=3); the remainder lies in [-1/2, 1/2].
+    let y = (x - 0.5) + MAGIC;
+    let q = y.to_bits();
+    let t = (x - (y - MAGIC) - 0.5) * FRAC_PI_2;
+    let (s, c) = crate::fastmath::sincos_quarter(t);
+    let s1 = (s + c) * FRAC_1_SQRT_2;
+    let c1 = (c - s) * FRAC_1_SQRT_2;
+    // angle = q pi/2 + pi/4 + t: q = 0: (s1, c1), 1: (c1, -s1), 2: (-s1, -c1), 3: (-c1, s1)
+    let odd = q & 1 != 0;
+    let (a, b) = if odd { (c1, s1) } else { (s1, c1) };
+    let neg_s = q & 2 != 0;
+    let neg_c = (q ^ (q >> 1)) & 1 != 0;
+    (if neg_s { -a } else { a }, if neg_c { -b } else { b })
+}
+
+/// `ln(u)` for `u` in `(0, 1]` normal: [`crate::fastmath::ln_unit`] with the exponent
+/// converted to a float by bits (no integer-to-float instruction needed).
+#[inline(always)]
+fn ln_unit_lane(u: f64) -> f64 {
+    const LN2_HI: f64 = 0.693_147_180_369_123_8;
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+    const TWO52: f64 = 4_503_599_627_370_496.0;
+    let bits = u.to_bits();
+    let ebits = (bits >> 52) & 0x7ff;
+    let e0 = f64::from_bits(0x4330_0000_0000_0000 | ebits) - TWO52 - 1023.0;
+    let m0 = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000);
+    let big = m0 > std::f64::consts::SQRT_2;
+    let m = if big { 0.5 * m0 } else { m0 };
+    let e = if big { e0 + 1.0 } else { e0 };
+    let s = (m - 1.0) / (m + 1.0);
+    crate::fastmath::ln_from_atanh(e, s, LN2_HI, LN2_LO)
+}
+
+/// The rays in flight.
+struct State {
+    dx: [f64; LANES],
+    dy: [f64; LANES],
+    dz: [f64; LANES],
+    /// Interface index and direction of travel (1 = down).
+    k: [u64; LANES],
+    down: [u64; LANES],
+    /// ABM-U's split depth.
+    p: [f64; LANES],
+    events: [u32; LANES],
+}
+
+/// What [`run`] reports for every finished ray: where it ended, its last direction and
+/// its interface visits (as [`crate::walk::Outcome`]).
+pub type Finished<'a> = dyn FnMut(Exit, Vec3, u32) + 'a;
+
+/// Walk `rays` analog rays into `stack` from `side`, [`LANES`] at a time. `rng` is the
+/// block's stream: it seeds the lanes, then draws each ray's incident direction through
+/// `source` (a direction into the leaf on `side`) and, for split stacks, its depth `p`.
+/// `finished` is called once per ray, in the order rays finish. Stacks too deep for the
+/// lanes run the one-ray walk on `rng` instead.
+pub fn run(
+    stack: &Stack,
+    side: Side,
+    rays: u64,
+    rng: &mut WalkRng,
+    source: &mut dyn FnMut(&mut WalkRng) -> Vec3,
+    finished: &mut Finished,
+) {
+    let Some(tables) = Tables::new(stack) else {
+        let mut absorption = crate::walk::AnalogAbsorption;
+        for _ in 0..rays {
+            let d = source(rng);
+            let o = crate::walk::walk(stack, side, d, rng, &mut absorption);
+            finished(o.exit, o.direction, o.events);
+        }
+        return;
+    };
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512dq")
+            && std::arch::is_x86_feature_detected!("avx512vl")
+        {
+            // SAFETY: the features the function is compiled for are present.
+            return unsafe {
+                run_avx512(&tables, stack.has_split, side, rays, rng, source, finished)
+            };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: as above.
+            return unsafe {
+                run_avx2(&tables, stack.has_split, side, rays, rng, source, finished)
+            };
+        }
+    }
+    run_lanes(&tables, stack.has_split, side, rays, rng, source, finished)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2")]
+unsafe fn run_avx512(
+    t: &Tables,
+    split: bool,
+    side: Side,
+    rays: u64,
+    rng: &mut WalkRng,
+    source: &mut dyn FnMut(&mut WalkRng) -> Vec3,
+    finished: &mut Finished,
+) {
+    run_lanes(t, split, side, rays, rng, source, finished)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn run_avx2(
+    t: &Tables,
+    split: bool,
+    side: Side,
+    rays: u64,
+    rng: &mut WalkRng,
+    source: &mut dyn FnMut(&mut WalkRng) -> Vec3,
+    finished: &mut Finished,
+) {
+    run_lanes(t, split, side, rays, rng, source, finished)
+}
+
+/// The instruction-set-independent kernel (inlined into each variant above).
+#[inline(always)]
+fn run_lanes(
+    t: &Tables,
+    split: bool,
+    side: Side,
+    rays: u64,
+    rng: &mut WalkRng,
+    source: &mut dyn FnMut(&mut WalkRng) -> Vec3,
+    finished: &mut Finished,
+) {
+    let (k0, down0) = match side {
+        Side::Adaxial => (0u64, 1u64),
+        Side::Abaxial => (t.last, 0u64),
+    };
+    let mut lanes = LaneRng::new(rng);
+    let mut s = State {
+        dx: [0.0; LANES],
+        dy: [0.0; LANES],
+        dz: [1.0; LANES],
+        k: [k0; LANES],
+        down: [down0; LANES],
+        p: [0.0; LANES],
+        events: [0; LANES],
+    };
+    // Lanes holding a ray (bit i); the rays not yet started.
+    let mut live: u32 = 0;
+    let mut left = rays;
+    let start = |s: &mut State,
+                 i: usize,
+                 rng: &mut WalkRng,
+                 source: &mut dyn FnMut(&mut WalkRng) -> Vec3| {
+        let d = source(rng);
+        s.dx[i] = d.x;
+        s.dy[i] = d.y;
+        s.dz[i] = d.z;
+        s.k[i] = k0;
+        s.down[i] = down0;
+        s.p[i] = if split { uniform(rng) } else { 0.0 };
+        s.events[i] = 0;
+    };
+    for i in 0..LANES {
+        if left == 0 {
+            break;
+        }
+        start(&mut s, i, rng, source);
+        live |= 1 << i;
+        left -= 1;
+    }
+    // Per-step temporaries: the ideal direction, the lobe, and whether to perturb.
+    let mut wx = [0.0; LANES];
+    let mut wy = [0.0; LANES];
+    let mut wz = [0.0; LANES];
+    let mut kexp = [1.0; LANES];
+    let mut pending = [false; LANES];
+    let mut done = [0u8; LANES];
+    while live != 0 {
+        // Fresnel, reflect or refract (spec 1.1 step 2; eqs. 2-4).
+        let u = lanes.uniform();
+        let mut any_lobe = false;
+        for i in 0..LANES {
+            let f = ((2 * s.k[i] + s.down[i]) as usize) % FACES;
+            let (n1, n2) = (t.n1[f], t.n2[f]);
+            let mu = s.dz[i].abs();
+            let sin2_t = t.eta2[f] * (1.0 - mu * mu);
+            let cos_t = (1.0 - sin2_t).max(0.0).sqrt();
+            let (a, b, c, d) = (n1 * mu, n2 * cos_t, n1 * cos_t, n2 * mu);
+            let r_s = (a - b) / (a + b);
+            let r_p = (c - d) / (c + d);
+            let reflectance = if sin2_t >= 1.0 {
+                1.0
+            } else {
+                0.5 * (r_s * r_s + r_p * r_p)
+            };
+            let refl = u[i] <= reflectance;
+            let eta = t.eta[f];
+            wx[i] = if refl { s.dx[i] } else { s.dx[i] * eta };
+            wy[i] = if refl { s.dy[i] } else { s.dy[i] * eta };
+            wz[i] = if refl {
+                -s.dz[i]
+            } else {
+                cos_t.copysign(s.dz[i])
+            };
+            s.down[i] ^= u64::from(refl);
+            kexp[i] = if refl { t.kr[f] } else { t.kt[f] };
+            let has = if refl { t.hr[f] } else { t.ht[f] };
+            pending[i] = has != 0.0 && (live >> i) & 1 != 0;
+            any_lobe |= pending[i];
+            s.events[i] += 1;
+        }
+        (s.dx, s.dy, s.dz) = (wx, wy, wz);
+        // The lobe around the ideal direction, redrawn until it travels the required
+        // way (spec 1.1 step 3; eqs. 5-6).
+        while any_lobe {
+            let u1 = lanes.uniform();
+            let u2 = lanes.uniform();
+            any_lobe = false;
+            for i in 0..LANES {
+                let cos_a = crate::fastmath::exp_neg(ln_unit_lane(1.0 - u1[i]) * kexp[i]);
+                let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
+                let (sb, cb) = sincos_2pi_lane(u2[i]);
+                let w = Vec3::new(wx[i], wy[i], wz[i]);
+                let (t1, t2) = w.frame();
+                let d = t1 * (sin_a * cb) + t2 * (sin_a * sb) + w * cos_a;
+                let ok = if s.down[i] != 0 { d.z < 0.0 } else { d.z > 0.0 };
+                let take = pending[i] && ok;
+                s.dx[i] = if take { d.x } else { s.dx[i] };
+                s.dy[i] = if take { d.y } else { s.dy[i] };
+                s.dz[i] = if take { d.z } else { s.dz[i] };
+                pending[i] = pending[i] && !ok;
+                any_lobe |= pending[i];
+            }
+        }
+        // Leave, or cross the next layer (spec 1.1 step 1; eqs. 7-8).
+        let u = lanes.uniform();
+        for i in 0..LANES {
+            let down = s.down[i] != 0;
+            let k = s.k[i];
+            let bottom = down && k == t.last;
+            let top = !down && k == 0;
+            let layer = (if down { k } else { k.wrapping_sub(1) } as usize) % MAX_INTERFACES;
+            let leaving = bottom || top;
+            s.k[i] = if leaving {
+                k
+            } else if down {
+                k + 1
+            } else {
+                k - 1
+            };
+            let a = t.a[layer];
+            let mu = s.dz[i].abs();
+            let m = if t.sieve[layer] != 0.0 {
+                crate::fastmath::cos_unit(mu)
+            } else {
+                mu
+            };
+            let path = t.t[layer] * (t.s0[layer] + t.s1[layer] * s.p[i]) / m;
+            let survive = a == 0.0 || u[i] < crate::fastmath::exp_neg(-a * path);
+            let stuck = s.events[i] >= MAX_EVENTS;
+            // 1 = top, 2 = bottom, 3 = absorbed, 0 = going on.
+            done[i] = if top {
+                1
+            } else if bottom {
+                2
+            } else if !survive || stuck {
+                3
+            } else {
+                0
+            };
+        }
+        // Report the ended rays and refill their lanes.
+        let mut ended = 0u32;
+        for (i, &d) in done.iter().enumerate() {
+            ended |= u32::from(d != 0) << i;
+        }
+        ended &= live;
+        while ended != 0 {
+            let i = ended.trailing_zeros() as usize;
+            ended &= ended - 1;
+            let exit = match done[i] {
+                1 => Exit::Top,
+                2 => Exit::Bottom,
+                _ => Exit::Absorbed,
+            };
+            finished(exit, Vec3::new(s.dx[i], s.dy[i], s.dz[i]), s.events[i]);
+            if left > 0 {
+                start(&mut s, i, rng, source);
+                left -= 1;
+            } else {
+                live &= !(1 << i);
+            }
+        }
+    }
+}

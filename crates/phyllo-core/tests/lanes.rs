@@ -1,0 +1,245 @@
+//! The lanes ([`phyllo_core::lanes`]) against the one-ray walk, the definition: the
+//! same leaf, side and source give the same reflectance, transmittance, absorptance
+//! and mean interface visits within 4 standard errors of their difference; and the
+//! lanes are reproducible and the same for any thread count.
+
+use phyllo_core::estimator::{analog_block, analog_block_one_ray, Estimate, Tally};
+use phyllo_core::lanes::{self, MAX_INTERFACES};
+use phyllo_core::rng::stream;
+use phyllo_core::stack::{Absorbing, Interface, Layer, Split, Stack};
+use phyllo_core::vec3::Vec3;
+use phyllo_core::walk::{Exit, Side};
+use phyllo_core::{presets, Control, Request, Source, Spectrophotometer};
+
+/// z of the difference of two fractions from independent runs.
+fn z_fraction(a: u64, b: u64, n: u64) -> f64 {
+    let (ea, eb) = (Estimate::fraction(a, n), Estimate::fraction(b, n));
+    let se = (ea.se * ea.se + eb.se * eb.se).sqrt();
+    if se == 0.0 {
+        assert_eq!(a, b);
+        0.0
+    } else {
+        (ea.value - eb.value) / se
+    }
+}
+
+/// Mean visits per ray with its standard error, from every ray's count.
+fn visits(stack: &Stack, side: Side, sp: &Spectrophotometer, n: u64, seed: u64) -> (Tally, f64) {
+    let mut rng = stream(seed, &[1]);
+    let mut t = Tally {
+        rays: n,
+        ..Tally::default()
+    };
+    let mut s2 = 0.0;
+    lanes::run(
+        stack,
+        side,
+        n,
+        &mut rng,
+        &mut |r| sp.sample(side, r),
+        &mut |exit, _, e| {
+            t.count(exit, e);
+            s2 += f64::from(e) * f64::from(e);
+        },
+    );
+    (t, s2)
+}
+
+/// Compare the lanes with the one-ray walk on `stack`, both sides, `n` rays each.
+fn agree(stack: &Stack, sp: &Spectrophotometer, n: u64, what: &str) {
+    for side in [Side::Adaxial, Side::Abaxial] {
+        let (a, a2) = visits(stack, side, sp, n, 11);
+        let mut rng = stream(12, &[2]);
+        // The one-ray walk's visits: sum and sum of squares through its own walk.
+        let b = analog_block_one_ray(stack, side, n, &mut rng, |r| sp.sample(side, r));
+        let mut rng = stream(12, &[2]);
+        let mut b2 = 0.0;
+        {
+            use phyllo_core::walk::{walk, AnalogAbsorption};
+            for _ in 0..n {
+                let d = sp.sample(side, &mut rng);
+                let o = walk(stack, side, d, &mut rng, &mut AnalogAbsorption);
+                b2 += f64::from(o.events) * f64::from(o.events);
+            }
+        }
+        for (x, y, name) in [
+            (a.top, b.top, "top"),
+            (a.bottom, b.bottom, "bottom"),
+            (a.absorbed, b.absorbed, "absorbed"),
+        ] {
+            let z = z_fraction(x, y, n);
+            assert!(
+                z.abs() < 4.0,
+                "{what} {side:?} {name}: {x} vs {y} of {n}, z = {z:.2}"
+            );
+        }
+        let nf = n as f64;
+        let (ma, mb) = (a.events as f64 / nf, b.events as f64 / nf);
+        let va = (a2 / nf - ma * ma) / nf;
+        let vb = (b2 / nf - mb * mb) / nf;
+        if va + vb == 0.0 {
+            assert_eq!(ma, mb, "{what} {side:?} visits");
+            continue;
+        }
+        let z = (ma - mb) / (va + vb).sqrt();
+        assert!(
+            z.abs() < 4.0,
+            "{what} {side:?} visits: {ma} vs {mb}, z = {z:.2}"
+        );
+    }
+}
+
+#[test]
+fn lanes_agree_with_the_one_ray_walk_on_every_model() {
+    // abm97 (one absorbing layer, lobes everywhere), ABM-B (sieve, clear layers, a face
+    // without lobes) and ABM-U (the split mesophyll), weakly and strongly absorbing.
+    let disk = Spectrophotometer::new(Source::Disk, 8.0).unwrap();
+    let grazing = Spectrophotometer::new(Source::Collimated, 80.0).unwrap();
+    for (preset, nm) in [
+        ("soybean-1997", 550.0),
+        ("soybean-1997", 680.0),
+        ("soybean-0219", 550.0),
+        ("soybean-0219", 1200.0),
+        ("soybean-0219", 1940.0),
+        ("corn-0141", 860.0),
+        ("corn-0141", 1450.0),
+    ] {
+        let stack = presets::preset(preset).unwrap().stack(nm).unwrap();
+        agree(&stack, &disk, 200_000, &format!("{preset} {nm} nm disk"));
+        agree(
+            &stack,
+            &grazing,
+            100_000,
+            &format!("{preset} {nm} nm 80 deg"),
+        );
+    }
+}
+
+fn plain(n_above: f64, n_below: f64, lobe: Option<f64>) -> Interface {
+    Interface {
+        n_above,
+        n_below,
+        down_r: lobe,
+        down_t: lobe,
+        up_r: lobe,
+        up_t: lobe,
+    }
+}
+
+#[test]
+fn lanes_agree_on_hand_built_stacks() {
+    // A wide lobe (e = 0: half its draws rejected near the horizon), total internal
+    // reflection, a split layer without the sieve and a one-interface stack.
+    let sp = Spectrophotometer::new(Source::Disk, 60.0).unwrap();
+    let slab = |split: Split, sieve: bool, lobe: Option<f64>| {
+        Stack::new(
+            vec![plain(1.0, 1.6, lobe), plain(1.6, 1.0, lobe)],
+            vec![Layer::Absorbing(Absorbing {
+                thickness_cm: 0.02,
+                absorption_per_cm: 25.0,
+                split,
+                sieve,
+            })],
+        )
+        .unwrap()
+    };
+    agree(
+        &slab(Split::None, false, Some(0.0)),
+        &sp,
+        200_000,
+        "e=0 slab",
+    );
+    agree(
+        &slab(Split::Upper, false, Some(4.0)),
+        &sp,
+        200_000,
+        "upper split",
+    );
+    agree(
+        &slab(Split::Lower, true, None),
+        &sp,
+        200_000,
+        "lower split, sieve",
+    );
+    let one = Stack::new(vec![plain(1.0, 1.33, Some(2.0))], vec![]).unwrap();
+    agree(&one, &sp, 200_000, "one interface");
+}
+
+#[test]
+fn too_deep_stacks_run_the_one_ray_walk() {
+    // More interfaces than the lanes hold: the lanes hand the block to the one-ray
+    // walk, on the same stream, so the counts are exactly those of the one-ray walk.
+    let n = MAX_INTERFACES + 1;
+    let interfaces = (0..n)
+        .map(|k| {
+            let above = if k == 0 { 1.0 } else { 1.4 };
+            let below = if k == n - 1 { 1.0 } else { 1.4 };
+            plain(above, below, Some(3.0))
+        })
+        .collect();
+    let stack = Stack::new(interfaces, vec![Layer::Clear; n - 1]).unwrap();
+    let d = Vec3::new(0.0, 0.0, -1.0);
+    let a = analog_block(&stack, Side::Adaxial, 5_000, &mut stream(3, &[]), |_| d);
+    let b = analog_block_one_ray(&stack, Side::Adaxial, 5_000, &mut stream(3, &[]), |_| d);
+    assert_eq!(a, b);
+    assert_eq!(a.absorbed, 0);
+}
+
+#[test]
+fn every_ray_is_reported_once() {
+    let stack = presets::preset("soybean-0219")
+        .unwrap()
+        .stack(900.0)
+        .unwrap();
+    let d = Vec3::new(0.0, 0.0, -1.0);
+    for rays in [0u64, 1, 7, 16, 17, 1000] {
+        let mut seen = 0u64;
+        let mut exits = [0u64; 3];
+        lanes::run(
+            &stack,
+            Side::Adaxial,
+            rays,
+            &mut stream(4, &[]),
+            &mut |_| d,
+            &mut |exit, dir, e| {
+                seen += 1;
+                assert!(e >= 1);
+                assert!((dir.length() - 1.0).abs() < 1e-9);
+                match exit {
+                    Exit::Top => {
+                        assert!(dir.z > 0.0);
+                        exits[0] += 1
+                    }
+                    Exit::Bottom => {
+                        assert!(dir.z < 0.0);
+                        exits[1] += 1
+                    }
+                    Exit::Absorbed => exits[2] += 1,
+                }
+            },
+        );
+        assert_eq!(seen, rays);
+        assert_eq!(exits.iter().sum::<u64>(), rays);
+    }
+}
+
+#[test]
+fn the_spectrum_is_the_same_for_any_thread_count() {
+    let leaf = presets::preset("corn-0141").unwrap();
+    let sp = Spectrophotometer::new(Source::Disk, 8.0).unwrap();
+    let req = Request::new(
+        vec![Side::Adaxial, Side::Abaxial],
+        vec![500.0, 1450.0],
+        40_000,
+        9,
+    );
+    let run = |threads| {
+        let control = Control {
+            threads: Some(threads),
+            ..Default::default()
+        };
+        sp.measure(&leaf, &req, &control).unwrap()
+    };
+    assert_eq!(run(1), run(2));
+    assert_eq!(run(2), run(3));
+}
