@@ -58,7 +58,7 @@ pub fn sincos_2pi(u: f64) -> (f64, f64) {
     let x = 4.0 * u;
     let q = x as i64; // u >= 0: truncation is floor
     let t = (x - q as f64 - 0.5) * FRAC_PI_2; // in [-pi/4, pi/4)
-    let (s, c) = sincos_quarter(t);
+    let (s, c) = sincos_quarter::<false>(t);
     // angle = q pi/2 + pi/4 + t
     let s1 = (s + c) * FRAC_1_SQRT_2;
     let c1 = (c - s) * FRAC_1_SQRT_2;
@@ -73,17 +73,34 @@ pub fn sincos_2pi(u: f64) -> (f64, f64) {
 /// `(sin t, cos t)` for `t` in `[-pi/4, pi/4]` by their Taylor series to degree 15/14
 /// (error below 2e-14): the kernel of [`sincos_2pi`] and of the lanes' copy of it.
 #[inline(always)]
-pub fn sincos_quarter(t: f64) -> (f64, f64) {
+pub fn sincos_quarter<const FUSED: bool>(t: f64) -> (f64, f64) {
     let t2 = t * t;
-    let mut s = SIN_TAYLOR[0];
-    for c in &SIN_TAYLOR[1..] {
-        s = s * t2 + c;
+    (
+        horner::<FUSED>(t2, &SIN_TAYLOR) * t,
+        horner::<FUSED>(t2, &COS_TAYLOR),
+    )
+}
+
+/// `a b + c`, with one rounding (a fused multiply-add) when `FUSED`, else two. Rust
+/// never fuses on its own, so each choice gives the same bits on every processor; the
+/// SIMD lanes ([`crate::lanes`]) fuse where the processor has the instruction.
+#[inline(always)]
+pub fn madd<const FUSED: bool>(a: f64, b: f64, c: f64) -> f64 {
+    if FUSED {
+        a.mul_add(b, c)
+    } else {
+        a * b + c
     }
-    let mut c = COS_TAYLOR[0];
-    for k in &COS_TAYLOR[1..] {
-        c = c * t2 + k;
+}
+
+/// The polynomial with coefficients `c` (highest degree first) at `x`, by Horner's rule.
+#[inline(always)]
+fn horner<const FUSED: bool>(x: f64, c: &[f64]) -> f64 {
+    let mut p = c[0];
+    for &k in &c[1..] {
+        p = madd::<FUSED>(p, x, k);
     }
-    (s * t, c)
+    p
 }
 
 /// `exp(x)` for `x <= 0` (any `x < -708` gives 0), relative error below 1e-15.
@@ -94,6 +111,12 @@ pub fn sincos_quarter(t: f64) -> (f64, f64) {
 /// No branches: a loop over wavelengths that calls it vectorises.
 #[inline(always)]
 pub fn exp_neg(x: f64) -> f64 {
+    exp_neg_with::<false>(x)
+}
+
+/// [`exp_neg`], its polynomial evaluated with fused multiply-adds when `FUSED`.
+#[inline(always)]
+pub fn exp_neg_with<const FUSED: bool>(x: f64) -> f64 {
     const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52
     const LN2_HI: f64 = 0.693_147_180_369_123_8; // fdlibm's ln2_hi (0x3fe62e42fee00000)
     const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
@@ -102,10 +125,7 @@ pub fn exp_neg(x: f64) -> f64 {
     let kf = t - MAGIC;
     let r = (xc - kf * LN2_HI) - kf * LN2_LO;
     // Horner over 1/n!, n = 12..0 (unrolled by the compiler).
-    let mut p = EXP_TAYLOR[0];
-    for c in &EXP_TAYLOR[1..] {
-        p = p * r + c;
-    }
+    let p = horner::<FUSED>(r, &EXP_TAYLOR);
     let k = (t.to_bits() as i64).wrapping_sub(MAGIC.to_bits() as i64);
     let scale = f64::from_bits(((k + 1023) as u64) << 52);
     if x < -708.0 {
@@ -139,34 +159,39 @@ const ATANH_SERIES: [f64; 12] = [
 /// `s^23` (remainder below 1e-19), and `e ln 2` in two parts.
 #[inline(always)]
 pub fn ln_unit(u: f64) -> f64 {
+    ln_unit_with::<false>(u)
+}
+
+/// [`ln_unit`], its polynomial evaluated with fused multiply-adds when `FUSED`. The
+/// exponent becomes a float through its bits (exact; no integer-to-float instruction,
+/// which SIMD units lack for 64-bit integers before AVX-512).
+#[inline(always)]
+pub fn ln_unit_with<const FUSED: bool>(u: f64) -> f64 {
     const LN2_HI: f64 = 0.693_147_180_369_123_8;
     const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+    const TWO52: f64 = 4_503_599_627_370_496.0;
     let bits = u.to_bits();
-    let e0 = ((bits >> 52) & 0x7ff) as i64 - 1023;
+    let ebits = (bits >> 52) & 0x7ff;
+    let e0 = (f64::from_bits(0x4330_0000_0000_0000 | ebits) - TWO52) - 1023.0;
     let m0 = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000);
     let big = m0 > std::f64::consts::SQRT_2;
     let m = if big { 0.5 * m0 } else { m0 };
-    let e = (e0 + i64::from(big)) as f64;
+    let e = if big { e0 + 1.0 } else { e0 };
     let s = (m - 1.0) / (m + 1.0);
-    ln_from_atanh(e, s, LN2_HI, LN2_LO)
-}
-
-/// `e ln 2 + 2 atanh(s)` with `ln 2 = ln2_hi + ln2_lo`, `|s| <= 0.172`: the last step of
-/// [`ln_unit`] (shared with the lanes' copy of it).
-#[inline(always)]
-pub fn ln_from_atanh(e: f64, s: f64, ln2_hi: f64, ln2_lo: f64) -> f64 {
-    let s2 = s * s;
-    let mut p = ATANH_SERIES[0];
-    for c in &ATANH_SERIES[1..] {
-        p = p * s2 + c;
-    }
-    e * ln2_hi + (2.0 * s * p + e * ln2_lo)
+    let p = horner::<FUSED>(s * s, &ATANH_SERIES);
+    e * LN2_HI + (2.0 * s * p + e * LN2_LO)
 }
 
 /// `cos(x)` for `|x| <= 1` (the sieve effect's `cos(mu)`, spec 2.2), within one unit
 /// in the last place: Taylor to `x^18` (remainder below 1e-18).
 #[inline(always)]
 pub fn cos_unit(x: f64) -> f64 {
+    cos_unit_with::<false>(x)
+}
+
+/// [`cos_unit`], its polynomial evaluated with fused multiply-adds when `FUSED`.
+#[inline(always)]
+pub fn cos_unit_with<const FUSED: bool>(x: f64) -> f64 {
     const C: [f64; 8] = [
         1.0 / 6_402_373_705_728_000.0, // 1/18!
         -1.0 / 20_922_789_888_000.0,   // 1/16!
@@ -178,10 +203,7 @@ pub fn cos_unit(x: f64) -> f64 {
         -1.0 / 24.0,                   // 1/4!
     ];
     let x2 = x * x;
-    let mut p = C[0];
-    for c in &C[1..] {
-        p = p * x2 + c;
-    }
+    let p = horner::<FUSED>(x2, &C);
     // p(x^2) = -(1/4! - x^2/6! + ...), so cos = 1 - (x^2/2 + x^4 p): one rounding at
     // the end.
     1.0 - x2 * (0.5 + x2 * p)

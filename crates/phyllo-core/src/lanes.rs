@@ -26,6 +26,7 @@
 // Lanes are indexed in step across several arrays: the loops that vectorise.
 #![allow(clippy::needless_range_loop)]
 
+use crate::fastmath::{cos_unit_with, exp_neg_with, ln_unit_with};
 use crate::rng::{splitmix_state, uniform, WalkRng};
 use crate::stack::{Layer, Split, Stack};
 use crate::vec3::Vec3;
@@ -161,14 +162,14 @@ impl LaneRng {
 /// `(sin, cos)` of `2 pi u`, `u` in `[0, 1)`: [`crate::fastmath::sincos_2pi`] with its
 /// quadrant taken by selects instead of a branch.
 #[inline(always)]
-fn sincos_2pi_lane(u: f64) -> (f64, f64) {
+fn sincos_2pi_lane<const FUSED: bool>(u: f64) -> (f64, f64) {
     const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52
     let x = 4.0 * u;
     // q = x - 0.5 rounded to an integer (0..=3); the remainder lies in [-1/2, 1/2].
     let y = (x - 0.5) + MAGIC;
     let q = y.to_bits();
     let t = (x - (y - MAGIC) - 0.5) * FRAC_PI_2;
-    let (s, c) = crate::fastmath::sincos_quarter(t);
+    let (s, c) = crate::fastmath::sincos_quarter::<FUSED>(t);
     let s1 = (s + c) * FRAC_1_SQRT_2;
     let c1 = (c - s) * FRAC_1_SQRT_2;
     // angle = q pi/2 + pi/4 + t: q = 0: (s1, c1), 1: (c1, -s1), 2: (-s1, -c1), 3: (-c1, s1)
@@ -179,22 +180,17 @@ fn sincos_2pi_lane(u: f64) -> (f64, f64) {
     (if neg_s { -a } else { a }, if neg_c { -b } else { b })
 }
 
-/// `ln(u)` for `u` in `(0, 1]` normal: [`crate::fastmath::ln_unit`] with the exponent
-/// converted to a float by bits (no integer-to-float instruction needed).
-#[inline(always)]
-fn ln_unit_lane(u: f64) -> f64 {
-    const LN2_HI: f64 = 0.693_147_180_369_123_8;
-    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
-    const TWO52: f64 = 4_503_599_627_370_496.0;
-    let bits = u.to_bits();
-    let ebits = (bits >> 52) & 0x7ff;
-    let e0 = f64::from_bits(0x4330_0000_0000_0000 | ebits) - TWO52 - 1023.0;
-    let m0 = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000);
-    let big = m0 > std::f64::consts::SQRT_2;
-    let m = if big { 0.5 * m0 } else { m0 };
-    let e = if big { e0 + 1.0 } else { e0 };
-    let s = (m - 1.0) / (m + 1.0);
-    crate::fastmath::ln_from_atanh(e, s, LN2_HI, LN2_LO)
+/// One step's face parameters per lane.
+#[derive(Default)]
+struct Gathered {
+    n1: [f64; LANES],
+    n2: [f64; LANES],
+    eta: [f64; LANES],
+    eta2: [f64; LANES],
+    kr: [f64; LANES],
+    hr: [f64; LANES],
+    kt: [f64; LANES],
+    ht: [f64; LANES],
 }
 
 /// The rays in flight.
@@ -241,24 +237,26 @@ pub fn run(
         if std::arch::is_x86_feature_detected!("avx512f")
             && std::arch::is_x86_feature_detected!("avx512dq")
             && std::arch::is_x86_feature_detected!("avx512vl")
+            && std::arch::is_x86_feature_detected!("fma")
         {
             // SAFETY: the features the function is compiled for are present.
             return unsafe {
                 run_avx512(&tables, stack.has_split, side, rays, rng, source, finished)
             };
         }
-        if std::arch::is_x86_feature_detected!("avx2") {
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
             // SAFETY: as above.
             return unsafe {
                 run_avx2(&tables, stack.has_split, side, rays, rng, source, finished)
             };
         }
     }
-    run_lanes(&tables, stack.has_split, side, rays, rng, source, finished)
+    run_lanes::<false>(&tables, stack.has_split, side, rays, rng, source, finished)
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
 unsafe fn run_avx512(
     t: &Tables,
     split: bool,
@@ -268,11 +266,11 @@ unsafe fn run_avx512(
     source: &mut dyn FnMut(&mut WalkRng) -> Vec3,
     finished: &mut Finished,
 ) {
-    run_lanes(t, split, side, rays, rng, source, finished)
+    run_lanes::<true>(t, split, side, rays, rng, source, finished)
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 unsafe fn run_avx2(
     t: &Tables,
     split: bool,
@@ -282,12 +280,12 @@ unsafe fn run_avx2(
     source: &mut dyn FnMut(&mut WalkRng) -> Vec3,
     finished: &mut Finished,
 ) {
-    run_lanes(t, split, side, rays, rng, source, finished)
+    run_lanes::<true>(t, split, side, rays, rng, source, finished)
 }
 
 /// The instruction-set-independent kernel (inlined into each variant above).
 #[inline(always)]
-fn run_lanes(
+fn run_lanes<const FUSED: bool>(
     t: &Tables,
     split: bool,
     side: Side,
@@ -311,7 +309,7 @@ fn run_lanes(
         events: [0; LANES],
     };
     // Lanes holding a ray (bit i); the rays not yet started.
-    let mut live: u32 = 0;
+    let mut live: u64 = 0;
     let mut left = rays;
     let start = |s: &mut State,
                  i: usize,
@@ -334,71 +332,87 @@ fn run_lanes(
         live |= 1 << i;
         left -= 1;
     }
-    // Per-step temporaries: the ideal direction, the lobe, and whether to perturb.
+    // The ideal direction and lobe of a lane whose perturbation is still to be drawn
+    // (`pending`): a draw that travels the wrong way is redrawn at the next step, while
+    // the other lanes go on, so no step repeats for one lane's rejection.
     let mut wx = [0.0; LANES];
     let mut wy = [0.0; LANES];
     let mut wz = [0.0; LANES];
     let mut kexp = [1.0; LANES];
-    let mut pending = [false; LANES];
+    let mut pending = [0u64; LANES];
     let mut done = [0u8; LANES];
     while live != 0 {
-        // Fresnel, reflect or refract (spec 1.1 step 2; eqs. 2-4).
-        let u = lanes.uniform();
-        let mut any_lobe = false;
+        // The faces the lanes meet, gathered from the tables.
+        let mut g = Gathered::default();
         for i in 0..LANES {
             let f = ((2 * s.k[i] + s.down[i]) as usize) % FACES;
-            let (n1, n2) = (t.n1[f], t.n2[f]);
+            g.n1[i] = t.n1[f];
+            g.n2[i] = t.n2[f];
+            g.eta[i] = t.eta[f];
+            g.eta2[i] = t.eta2[f];
+            g.kr[i] = t.kr[f];
+            g.hr[i] = t.hr[f];
+            g.kt[i] = t.kt[f];
+            g.ht[i] = t.ht[f];
+        }
+        // Fresnel, reflect or refract (spec 1.1 step 2; eqs. 2-4), for the lanes not
+        // waiting for a perturbation.
+        let u = lanes.uniform();
+        let mut any_lobe = 0u64;
+        for i in 0..LANES {
+            let (n1, n2) = (g.n1[i], g.n2[i]);
             let mu = s.dz[i].abs();
-            let sin2_t = t.eta2[f] * (1.0 - mu * mu);
+            let sin2_t = g.eta2[i] * (1.0 - mu * mu);
             let cos_t = (1.0 - sin2_t).max(0.0).sqrt();
             let (a, b, c, d) = (n1 * mu, n2 * cos_t, n1 * cos_t, n2 * mu);
             let r_s = (a - b) / (a + b);
             let r_p = (c - d) / (c + d);
-            let reflectance = if sin2_t >= 1.0 {
-                1.0
-            } else {
-                0.5 * (r_s * r_s + r_p * r_p)
-            };
+            let fr = 0.5 * (r_s * r_s + r_p * r_p);
+            let reflectance = if sin2_t >= 1.0 { 1.0 } else { fr };
             let refl = u[i] <= reflectance;
-            let eta = t.eta[f];
-            wx[i] = if refl { s.dx[i] } else { s.dx[i] * eta };
-            wy[i] = if refl { s.dy[i] } else { s.dy[i] * eta };
-            wz[i] = if refl {
-                -s.dz[i]
-            } else {
-                cos_t.copysign(s.dz[i])
-            };
-            s.down[i] ^= u64::from(refl);
-            kexp[i] = if refl { t.kr[f] } else { t.kt[f] };
-            let has = if refl { t.hr[f] } else { t.ht[f] };
-            pending[i] = has != 0.0 && (live >> i) & 1 != 0;
+            let eta = g.eta[i];
+            let fresh = pending[i] == 0;
+            let (x, y, z) = (s.dx[i], s.dy[i], s.dz[i]);
+            let nx = if refl { x } else { x * eta };
+            let ny = if refl { y } else { y * eta };
+            let nz = if refl { -z } else { cos_t.copysign(z) };
+            wx[i] = if fresh { nx } else { wx[i] };
+            wy[i] = if fresh { ny } else { wy[i] };
+            wz[i] = if fresh { nz } else { wz[i] };
+            s.dx[i] = if fresh { nx } else { x };
+            s.dy[i] = if fresh { ny } else { y };
+            s.dz[i] = if fresh { nz } else { z };
+            s.down[i] ^= u64::from(refl && fresh);
+            let kl = if refl { g.kr[i] } else { g.kt[i] };
+            let has = if refl { g.hr[i] } else { g.ht[i] };
+            kexp[i] = if fresh { kl } else { kexp[i] };
+            let alive = (live >> i) & 1;
+            pending[i] = (pending[i] | u64::from(fresh && has != 0.0)) & alive;
             any_lobe |= pending[i];
-            s.events[i] += 1;
+            s.events[i] += u32::from(fresh);
         }
-        (s.dx, s.dy, s.dz) = (wx, wy, wz);
-        // The lobe around the ideal direction, redrawn until it travels the required
-        // way (spec 1.1 step 3; eqs. 5-6).
-        while any_lobe {
+        // The lobe around the ideal direction (spec 1.1 step 3; eqs. 5-6); a draw that
+        // travels the wrong way stays pending.
+        if any_lobe != 0 {
             let u1 = lanes.uniform();
             let u2 = lanes.uniform();
-            any_lobe = false;
             for i in 0..LANES {
-                let cos_a = crate::fastmath::exp_neg(ln_unit_lane(1.0 - u1[i]) * kexp[i]);
+                let cos_a = exp_neg_with::<FUSED>(ln_unit_with::<FUSED>(1.0 - u1[i]) * kexp[i]);
                 let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
-                let (sb, cb) = sincos_2pi_lane(u2[i]);
+                let (sb, cb) = sincos_2pi_lane::<FUSED>(u2[i]);
                 let w = Vec3::new(wx[i], wy[i], wz[i]);
                 let (t1, t2) = w.frame();
                 let d = t1 * (sin_a * cb) + t2 * (sin_a * sb) + w * cos_a;
                 let ok = if s.down[i] != 0 { d.z < 0.0 } else { d.z > 0.0 };
-                let take = pending[i] && ok;
+                let take = pending[i] != 0 && ok;
                 s.dx[i] = if take { d.x } else { s.dx[i] };
                 s.dy[i] = if take { d.y } else { s.dy[i] };
                 s.dz[i] = if take { d.z } else { s.dz[i] };
-                pending[i] = pending[i] && !ok;
-                any_lobe |= pending[i];
+                pending[i] &= u64::from(!ok);
             }
         }
-        // Leave, or cross the next layer (spec 1.1 step 1; eqs. 7-8).
+        // Leave, or cross the next layer (spec 1.1 step 1; eqs. 7-8), for the lanes
+        // whose direction is settled.
         let u = lanes.uniform();
         for i in 0..LANES {
             let down = s.down[i] != 0;
@@ -406,8 +420,8 @@ fn run_lanes(
             let bottom = down && k == t.last;
             let top = !down && k == 0;
             let layer = (if down { k } else { k.wrapping_sub(1) } as usize) % MAX_INTERFACES;
-            let leaving = bottom || top;
-            s.k[i] = if leaving {
+            let moving = !(bottom || top || pending[i] != 0);
+            s.k[i] = if !moving {
                 k
             } else if down {
                 k + 1
@@ -417,15 +431,17 @@ fn run_lanes(
             let a = t.a[layer];
             let mu = s.dz[i].abs();
             let m = if t.sieve[layer] != 0.0 {
-                crate::fastmath::cos_unit(mu)
+                cos_unit_with::<FUSED>(mu)
             } else {
                 mu
             };
             let path = t.t[layer] * (t.s0[layer] + t.s1[layer] * s.p[i]) / m;
-            let survive = a == 0.0 || u[i] < crate::fastmath::exp_neg(-a * path);
+            let survive = a == 0.0 || u[i] < exp_neg_with::<FUSED>(-a * path);
             let stuck = s.events[i] >= MAX_EVENTS;
             // 1 = top, 2 = bottom, 3 = absorbed, 0 = going on.
-            done[i] = if top {
+            done[i] = if pending[i] != 0 {
+                0
+            } else if top {
                 1
             } else if bottom {
                 2
@@ -436,9 +452,9 @@ fn run_lanes(
             };
         }
         // Report the ended rays and refill their lanes.
-        let mut ended = 0u32;
+        let mut ended = 0u64;
         for (i, &d) in done.iter().enumerate() {
-            ended |= u32::from(d != 0) << i;
+            ended |= u64::from(d != 0) << i;
         }
         ended &= live;
         while ended != 0 {

@@ -220,5 +220,5 @@ fn value_stability_for_a_fixed_seed() {
     assert_eq!(got, PINNED_LANES);
 }
 
-const PINNED_LANES: (u64, u64, u64, u64) = (987, 1465, 7548, 29414);
+const PINNED_LANES: (u64, u64, u64, u64) = (967, 1467, 7566, 29429);
 const PINNED: (u64, u64, u64, u64) = (976, 1448, 7576, 28909);
