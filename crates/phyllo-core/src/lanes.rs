@@ -43,24 +43,20 @@ pub const MAX_INTERFACES: usize = 16;
 
 const FACES: usize = 2 * MAX_INTERFACES;
 
-/// The stack as flat tables indexed by face `2 k + down` and by layer `k`.
+/// The stack as flat tables indexed by face `2 k + down` and by layer `k`, packed so
+/// that a step gathers five numbers per lane.
 struct Tables {
-    n1: [f64; FACES],
-    n2: [f64; FACES],
+    /// `n1 / n2`, the relative index of the face (Fresnel and Snell need no other).
     eta: [f64; FACES],
-    eta2: [f64; FACES],
-    /// `1/(e+1)` of the reflection lobe, and whether there is one (1.0) or not (0.0).
+    /// `1/(e+1)` of the reflection and transmission lobes; `-1` where there is none.
     kr: [f64; FACES],
-    hr: [f64; FACES],
     kt: [f64; FACES],
-    ht: [f64; FACES],
-    /// Absorbing layer `k`: coefficient (0 for a clear layer), thickness, the split
-    /// as `t (s0 + s1 p)`, and the sieve (1.0) or not (0.0).
-    a: [f64; MAX_INTERFACES],
-    t: [f64; MAX_INTERFACES],
-    s0: [f64; MAX_INTERFACES],
+    /// Layer `k`: `a t` (coefficient times thickness; 0 for a clear layer), negative
+    /// (`-a t`, also `-0.0`) with the sieve effect.
+    at: [f64; MAX_INTERFACES],
+    /// The split of layer `k` as `t (s0 + s1 p)`: `s1` = 0 (whole), 1 (upper part, `p t`)
+    /// or -1 (lower part, `(1 - p) t`); `s0 = 1` unless `s1 = 1`.
     s1: [f64; MAX_INTERFACES],
-    sieve: [f64; MAX_INTERFACES],
     last: u64,
 }
 
@@ -71,48 +67,31 @@ impl Tables {
             return None;
         }
         let mut t = Tables {
-            n1: [1.0; FACES],
-            n2: [1.0; FACES],
             eta: [1.0; FACES],
-            eta2: [1.0; FACES],
-            kr: [1.0; FACES],
-            hr: [0.0; FACES],
-            kt: [1.0; FACES],
-            ht: [0.0; FACES],
-            a: [0.0; MAX_INTERFACES],
-            t: [0.0; MAX_INTERFACES],
-            s0: [1.0; MAX_INTERFACES],
+            kr: [-1.0; FACES],
+            kt: [-1.0; FACES],
+            at: [0.0; MAX_INTERFACES],
             s1: [0.0; MAX_INTERFACES],
-            sieve: [0.0; MAX_INTERFACES],
             last: (n - 1) as u64,
         };
+        let k_of = |l: Option<crate::lobe::Lobe>| l.map_or(-1.0, |l| 1.0 / (l.exponent + 1.0));
         for k in 0..n {
             for (down, face) in [(0usize, &stack.up[k]), (1, &stack.down[k])] {
                 let f = 2 * k + down;
-                t.n1[f] = face.n1;
-                t.n2[f] = face.n2;
                 t.eta[f] = face.n1 / face.n2;
-                t.eta2[f] = t.eta[f] * t.eta[f];
-                if let Some(l) = face.lobe_r {
-                    t.kr[f] = 1.0 / (l.exponent + 1.0);
-                    t.hr[f] = 1.0;
-                }
-                if let Some(l) = face.lobe_t {
-                    t.kt[f] = 1.0 / (l.exponent + 1.0);
-                    t.ht[f] = 1.0;
-                }
+                t.kr[f] = k_of(face.lobe_r);
+                t.kt[f] = k_of(face.lobe_t);
             }
         }
         for (k, layer) in stack.layers().iter().enumerate() {
             if let Layer::Absorbing(a) = layer {
-                t.a[k] = a.absorption_per_cm;
-                t.t[k] = a.thickness_cm;
-                (t.s0[k], t.s1[k]) = match a.split {
-                    Split::None => (1.0, 0.0),
-                    Split::Upper => (0.0, 1.0),
-                    Split::Lower => (1.0, -1.0),
+                let at = a.absorption_per_cm * a.thickness_cm;
+                t.at[k] = if a.sieve { -at } else { at };
+                t.s1[k] = match a.split {
+                    Split::None => 0.0,
+                    Split::Upper => 1.0,
+                    Split::Lower => -1.0,
                 };
-                t.sieve[k] = if a.sieve { 1.0 } else { 0.0 };
             }
         }
         Some(t)
@@ -183,14 +162,9 @@ fn sincos_2pi_lane<const FUSED: bool>(u: f64) -> (f64, f64) {
 /// One step's face parameters per lane.
 #[derive(Default)]
 struct Gathered {
-    n1: [f64; LANES],
-    n2: [f64; LANES],
     eta: [f64; LANES],
-    eta2: [f64; LANES],
     kr: [f64; LANES],
-    hr: [f64; LANES],
     kt: [f64; LANES],
-    ht: [f64; LANES],
 }
 
 /// The rays in flight.
@@ -346,31 +320,28 @@ fn run_lanes<const FUSED: bool>(
         let mut g = Gathered::default();
         for i in 0..LANES {
             let f = ((2 * s.k[i] + s.down[i]) as usize) % FACES;
-            g.n1[i] = t.n1[f];
-            g.n2[i] = t.n2[f];
             g.eta[i] = t.eta[f];
-            g.eta2[i] = t.eta2[f];
             g.kr[i] = t.kr[f];
-            g.hr[i] = t.hr[f];
             g.kt[i] = t.kt[f];
-            g.ht[i] = t.ht[f];
         }
         // Fresnel, reflect or refract (spec 1.1 step 2; eqs. 2-4), for the lanes not
         // waiting for a perturbation.
         let u = lanes.uniform();
         let mut any_lobe = 0u64;
         for i in 0..LANES {
-            let (n1, n2) = (g.n1[i], g.n2[i]);
+            // eq. 2 with both amplitudes divided by n2: r_s = (eta mu - cos_t) /
+            // (eta mu + cos_t), r_p = (eta cos_t - mu) / (eta cos_t + mu), over one
+            // common denominator.
+            let eta = g.eta[i];
             let mu = s.dz[i].abs();
-            let sin2_t = g.eta2[i] * (1.0 - mu * mu);
+            let sin2_t = eta * eta * (1.0 - mu * mu);
             let cos_t = (1.0 - sin2_t).max(0.0).sqrt();
-            let (a, b, c, d) = (n1 * mu, n2 * cos_t, n1 * cos_t, n2 * mu);
-            let r_s = (a - b) / (a + b);
-            let r_p = (c - d) / (c + d);
-            let fr = 0.5 * (r_s * r_s + r_p * r_p);
+            let (ns, ds) = (eta * mu - cos_t, eta * mu + cos_t);
+            let (np, dp) = (eta * cos_t - mu, eta * cos_t + mu);
+            let (ns2, ds2, np2, dp2) = (ns * ns, ds * ds, np * np, dp * dp);
+            let fr = 0.5 * (ns2 * dp2 + np2 * ds2) / (ds2 * dp2);
             let reflectance = if sin2_t >= 1.0 { 1.0 } else { fr };
             let refl = u[i] <= reflectance;
-            let eta = g.eta[i];
             let fresh = pending[i] == 0;
             let (x, y, z) = (s.dx[i], s.dy[i], s.dz[i]);
             let nx = if refl { x } else { x * eta };
@@ -384,10 +355,9 @@ fn run_lanes<const FUSED: bool>(
             s.dz[i] = if fresh { nz } else { z };
             s.down[i] ^= u64::from(refl && fresh);
             let kl = if refl { g.kr[i] } else { g.kt[i] };
-            let has = if refl { g.hr[i] } else { g.ht[i] };
             kexp[i] = if fresh { kl } else { kexp[i] };
             let alive = (live >> i) & 1;
-            pending[i] = (pending[i] | u64::from(fresh && has != 0.0)) & alive;
+            pending[i] = (pending[i] | u64::from(fresh && kl > 0.0)) & alive;
             any_lobe |= pending[i];
             s.events[i] += u32::from(fresh);
         }
@@ -428,15 +398,17 @@ fn run_lanes<const FUSED: bool>(
             } else {
                 k - 1
             };
-            let a = t.a[layer];
+            let at = t.at[layer];
+            let s1 = t.s1[layer];
             let mu = s.dz[i].abs();
-            let m = if t.sieve[layer] != 0.0 {
+            let m = if at.is_sign_negative() {
                 cos_unit_with::<FUSED>(mu)
             } else {
                 mu
             };
-            let path = t.t[layer] * (t.s0[layer] + t.s1[layer] * s.p[i]) / m;
-            let survive = a == 0.0 || u[i] < exp_neg_with::<FUSED>(-a * path);
+            let s0 = if s1 > 0.0 { 0.0 } else { 1.0 };
+            let depth = at.abs() * (s0 + s1 * s.p[i]) / m;
+            let survive = at == 0.0 || u[i] < exp_neg_with::<FUSED>(-depth);
             let stuck = s.events[i] >= MAX_EVENTS;
             // 1 = top, 2 = bottom, 3 = absorbed, 0 = going on.
             done[i] = if pending[i] != 0 {
