@@ -97,28 +97,24 @@ impl Estimate {
 }
 
 /// Shoot `rays` analog rays into `stack` from `side`, each with a direction drawn by
-/// `source` (which returns a direction into the leaf on that side), from the block's
-/// stream `rng`. The rays run [`crate::lanes::LANES`] at a time ([`crate::lanes`]), the
+/// `source` (the direction into the leaf on that side from five uniforms, or `None` to
+/// draw again, as [`crate::spectrophotometer::Spectrophotometer::direction_into`]),
+/// from the block's stream `rng`. The rays run [`crate::lanes::LANES`] at a time ([`crate::lanes`]), the
 /// same walk as [`analog_block_one_ray`] in another order of work.
 pub fn analog_block(
     stack: &Stack,
     side: Side,
     rays: u64,
     rng: &mut WalkRng,
-    mut source: impl FnMut(&mut WalkRng) -> Vec3,
+    source: impl crate::lanes::RaySource,
 ) -> Tally {
     let mut t = Tally {
         rays,
         ..Tally::default()
     };
-    crate::lanes::run(
-        stack,
-        side,
-        rays,
-        rng,
-        &mut source,
-        &mut |exit, _, events| t.count(exit, events),
-    );
+    crate::lanes::run(stack, side, rays, rng, &source, &mut |exit, _, events| {
+        t.count(exit, events)
+    });
     t
 }
 
@@ -129,7 +125,7 @@ pub fn analog_block_one_ray(
     side: Side,
     rays: u64,
     rng: &mut WalkRng,
-    mut source: impl FnMut(&mut WalkRng) -> Vec3,
+    source: impl crate::lanes::RaySource,
 ) -> Tally {
     let mut t = Tally {
         rays,
@@ -137,7 +133,7 @@ pub fn analog_block_one_ray(
     };
     let mut absorption = AnalogAbsorption;
     for _ in 0..rays {
-        let d = source(rng);
+        let d = crate::lanes::draw(&source, rng);
         let o = walk(stack, side, d, rng, &mut absorption);
         t.count(o.exit, o.events);
     }

@@ -55,19 +55,27 @@ const EXP_TAYLOR: [f64; 13] = [
 /// result is rotated by `pi/4` and the quadrant.
 #[inline(always)]
 pub fn sincos_2pi(u: f64) -> (f64, f64) {
+    sincos_2pi_with::<false>(u)
+}
+
+/// [`sincos_2pi`], its polynomials evaluated with fused multiply-adds when `FUSED`.
+/// The quadrant is applied by selects, not a branch, so that loops over lanes
+/// vectorise; the 32-bit quadrant converts in SIMD registers on every x86-64.
+#[inline(always)]
+pub fn sincos_2pi_with<const FUSED: bool>(u: f64) -> (f64, f64) {
     let x = 4.0 * u;
-    let q = x as i64; // u >= 0: truncation is floor
-    let t = (x - q as f64 - 0.5) * FRAC_PI_2; // in [-pi/4, pi/4)
-    let (s, c) = sincos_quarter::<false>(t);
-    // angle = q pi/2 + pi/4 + t
+    let q = x as i32; // u in [0, 1): truncation is floor
+    let t = (x - f64::from(q) - 0.5) * FRAC_PI_2; // in [-pi/4, pi/4)
+    let (s, c) = sincos_quarter::<FUSED>(t);
+    // angle = q pi/2 + pi/4 + t: q = 0: (s1, c1), 1: (c1, -s1), 2: (-s1, -c1),
+    // 3: (-c1, s1).
     let s1 = (s + c) * FRAC_1_SQRT_2;
     let c1 = (c - s) * FRAC_1_SQRT_2;
-    match q & 3 {
-        0 => (s1, c1),
-        1 => (c1, -s1),
-        2 => (-s1, -c1),
-        _ => (-c1, s1),
-    }
+    let odd = q & 1 != 0;
+    let (a, b) = if odd { (c1, s1) } else { (s1, c1) };
+    let neg_sin = q & 2 != 0;
+    let neg_cos = (q ^ (q >> 1)) & 1 != 0;
+    (if neg_sin { -a } else { a }, if neg_cos { -b } else { b })
 }
 
 /// `(sin t, cos t)` for `t` in `[-pi/4, pi/4]` by their Taylor series to degree 15/14

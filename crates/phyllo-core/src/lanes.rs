@@ -26,13 +26,12 @@
 // Lanes are indexed in step across several arrays: the loops that vectorise.
 #![allow(clippy::needless_range_loop)]
 
-use crate::fastmath::{cos_unit_with, exp_neg_with, ln_unit_with};
+use crate::fastmath::{cos_unit_with, exp_neg_with, ln_unit_with, sincos_2pi_with};
 use crate::rng::{splitmix_state, uniform, WalkRng};
 use crate::stack::{Layer, Split, Stack};
 use crate::vec3::Vec3;
 use crate::walk::{Exit, Side, MAX_EVENTS};
 use rand_core::Rng;
-use std::f64::consts::{FRAC_1_SQRT_2, FRAC_PI_2};
 
 /// Rays in flight per block: enough independent work to hide the latency of one step's
 /// divisions and square roots.
@@ -101,6 +100,9 @@ impl Tables {
 /// xoshiro256++ on every lane at once (the generator of [`WalkRng`]).
 struct LaneRng {
     s: [[u64; LANES]; 4],
+    /// A drawn row for [`LaneRng::one`] and how much of it is used.
+    row: [f64; LANES],
+    spare: usize,
 }
 
 impl LaneRng {
@@ -112,7 +114,22 @@ impl LaneRng {
                 s[j][i] = w[j];
             }
         }
-        LaneRng { s }
+        LaneRng {
+            s,
+            row: [0.0; LANES],
+            spare: LANES,
+        }
+    }
+
+    /// One uniform from the lanes' streams, taken in turn from a drawn row.
+    #[inline(always)]
+    fn one(&mut self) -> f64 {
+        if self.spare == LANES {
+            self.row = self.uniform();
+            self.spare = 0;
+        }
+        self.spare += 1;
+        self.row[self.spare - 1]
     }
 
     /// One uniform in `[0, 1)` per lane, on a grid of `2^-52`.
@@ -138,25 +155,113 @@ impl LaneRng {
     }
 }
 
-/// `(sin, cos)` of `2 pi u`, `u` in `[0, 1)`: [`crate::fastmath::sincos_2pi`] with its
-/// quadrant taken by selects instead of a branch.
-#[inline(always)]
-fn sincos_2pi_lane<const FUSED: bool>(u: f64) -> (f64, f64) {
-    const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52
-    let x = 4.0 * u;
-    // q = x - 0.5 rounded to an integer (0..=3); the remainder lies in [-1/2, 1/2].
-    let y = (x - 0.5) + MAGIC;
-    let q = y.to_bits();
-    let t = (x - (y - MAGIC) - 0.5) * FRAC_PI_2;
-    let (s, c) = crate::fastmath::sincos_quarter::<FUSED>(t);
-    let s1 = (s + c) * FRAC_1_SQRT_2;
-    let c1 = (c - s) * FRAC_1_SQRT_2;
-    // angle = q pi/2 + pi/4 + t: q = 0: (s1, c1), 1: (c1, -s1), 2: (-s1, -c1), 3: (-c1, s1)
-    let odd = q & 1 != 0;
-    let (a, b) = if odd { (c1, s1) } else { (s1, c1) };
-    let neg_s = q & 2 != 0;
-    let neg_c = (q ^ (q >> 1)) & 1 != 0;
-    (if neg_s { -a } else { a }, if neg_c { -b } else { b })
+/// Where rays come from: the instrument's source, as a direction into the leaf from
+/// five uniforms (`None`: draw again). Any `Fn([f64; 5]) -> Option<Vec3>` is one.
+pub trait RaySource {
+    /// The direction of one ray from five uniforms in `[0, 1)`, or `None` to draw again.
+    fn direction(&self, u: [f64; 5]) -> Option<Vec3>;
+
+    /// `Some(d)` when every ray has direction `d` (then no uniforms are drawn).
+    fn fixed(&self) -> Option<Vec3> {
+        None
+    }
+}
+
+impl<F: Fn([f64; 5]) -> Option<Vec3>> RaySource for F {
+    #[inline(always)]
+    fn direction(&self, u: [f64; 5]) -> Option<Vec3> {
+        self(u)
+    }
+}
+
+/// A direction from `source`, drawing five uniforms from `rng` until it gives one.
+#[inline]
+pub fn draw<S: RaySource>(source: &S, rng: &mut WalkRng) -> Vec3 {
+    if let Some(d) = source.fixed() {
+        return d;
+    }
+    loop {
+        let u = [
+            uniform(rng),
+            uniform(rng),
+            uniform(rng),
+            uniform(rng),
+            uniform(rng),
+        ];
+        if let Some(d) = source.direction(u) {
+            return d;
+        }
+    }
+}
+
+/// The incident directions (and split depths) of the next rays, drawn [`LANES`] at a
+/// time from the lanes' streams.
+struct Queue {
+    dx: [f64; LANES],
+    dy: [f64; LANES],
+    dz: [f64; LANES],
+    p: [f64; LANES],
+    /// The next one to hand out, and how many were drawn.
+    head: usize,
+    len: usize,
+}
+
+impl Queue {
+    fn new() -> Queue {
+        Queue {
+            dx: [0.0; LANES],
+            dy: [0.0; LANES],
+            dz: [0.0; LANES],
+            p: [0.0; LANES],
+            head: 0,
+            len: 0,
+        }
+    }
+
+    /// The next ray's direction and split depth (0 without a split).
+    #[inline(always)]
+    fn pop<S: RaySource>(&mut self, lanes: &mut LaneRng, source: &S, split: bool) -> (Vec3, f64) {
+        if let Some(d) = source.fixed() {
+            return (d, if split { lanes.one() } else { 0.0 });
+        }
+        while self.head == self.len {
+            self.refill(lanes, source, split);
+        }
+        let i = self.head;
+        self.head += 1;
+        (Vec3::new(self.dx[i], self.dy[i], self.dz[i]), self.p[i])
+    }
+
+    /// Draw [`LANES`] candidates and keep those the source accepts, in lane order.
+    #[inline(always)]
+    fn refill<S: RaySource>(&mut self, lanes: &mut LaneRng, source: &S, split: bool) {
+        let u = [
+            lanes.uniform(),
+            lanes.uniform(),
+            lanes.uniform(),
+            lanes.uniform(),
+            lanes.uniform(),
+        ];
+        let p = if split { lanes.uniform() } else { [0.0; LANES] };
+        let mut d = [[0.0; 3]; LANES];
+        let mut ok = [false; LANES];
+        for i in 0..LANES {
+            let v = source.direction([u[0][i], u[1][i], u[2][i], u[3][i], u[4][i]]);
+            ok[i] = v.is_some();
+            let v = v.unwrap_or_default();
+            d[i] = [v.x, v.y, v.z];
+        }
+        self.len = 0;
+        self.head = 0;
+        for i in 0..LANES {
+            if ok[i] {
+                let j = self.len;
+                (self.dx[j], self.dy[j], self.dz[j]) = (d[i][0], d[i][1], d[i][2]);
+                self.p[j] = p[i];
+                self.len += 1;
+            }
+        }
+    }
 }
 
 /// One step's face parameters per lane.
@@ -180,27 +285,44 @@ struct State {
     events: [u32; LANES],
 }
 
+impl State {
+    /// Put a new ray with direction and split depth `(d, p)` into lane `i`.
+    #[inline(always)]
+    fn start(&mut self, i: usize, (d, p): (Vec3, f64), k0: u64, down0: u64) {
+        self.dx[i] = d.x;
+        self.dy[i] = d.y;
+        self.dz[i] = d.z;
+        self.k[i] = k0;
+        self.down[i] = down0;
+        self.p[i] = p;
+        self.events[i] = 0;
+    }
+}
+
 /// What [`run`] reports for every finished ray: where it ended, its last direction and
 /// its interface visits (as [`crate::walk::Outcome`]).
 pub type Finished<'a> = dyn FnMut(Exit, Vec3, u32) + 'a;
 
 /// Walk `rays` analog rays into `stack` from `side`, [`LANES`] at a time. `rng` is the
-/// block's stream: it seeds the lanes, then draws each ray's incident direction through
-/// `source` (a direction into the leaf on `side`) and, for split stacks, its depth `p`.
+/// block's stream; it seeds the lanes. `source` is the instrument's source: the
+/// direction of a ray into the leaf on `side` from five uniforms, or `None` to draw
+/// again (as [`crate::spectrophotometer::Spectrophotometer::direction_into`]). The
+/// lanes draw those uniforms, and ABM-U's split depth `p`, [`LANES`] rays at a time.
 /// `finished` is called once per ray, in the order rays finish. Stacks too deep for the
-/// lanes run the one-ray walk on `rng` instead.
-pub fn run(
+/// lanes run the one-ray walk on `rng` instead, which draws the same way
+/// ([`draw`]).
+pub fn run<S: RaySource>(
     stack: &Stack,
     side: Side,
     rays: u64,
     rng: &mut WalkRng,
-    source: &mut dyn FnMut(&mut WalkRng) -> Vec3,
+    source: &S,
     finished: &mut Finished,
 ) {
     let Some(tables) = Tables::new(stack) else {
         let mut absorption = crate::walk::AnalogAbsorption;
         for _ in 0..rays {
-            let d = source(rng);
+            let d = draw(source, rng);
             let o = crate::walk::walk(stack, side, d, rng, &mut absorption);
             finished(o.exit, o.direction, o.events);
         }
@@ -226,46 +348,46 @@ pub fn run(
             };
         }
     }
-    run_lanes::<false>(&tables, stack.has_split, side, rays, rng, source, finished)
+    run_lanes::<false, S>(&tables, stack.has_split, side, rays, rng, source, finished)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
-unsafe fn run_avx512(
+unsafe fn run_avx512<S: RaySource>(
     t: &Tables,
     split: bool,
     side: Side,
     rays: u64,
     rng: &mut WalkRng,
-    source: &mut dyn FnMut(&mut WalkRng) -> Vec3,
+    source: &S,
     finished: &mut Finished,
 ) {
-    run_lanes::<true>(t, split, side, rays, rng, source, finished)
+    run_lanes::<true, S>(t, split, side, rays, rng, source, finished)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn run_avx2(
+unsafe fn run_avx2<S: RaySource>(
     t: &Tables,
     split: bool,
     side: Side,
     rays: u64,
     rng: &mut WalkRng,
-    source: &mut dyn FnMut(&mut WalkRng) -> Vec3,
+    source: &S,
     finished: &mut Finished,
 ) {
-    run_lanes::<true>(t, split, side, rays, rng, source, finished)
+    run_lanes::<true, S>(t, split, side, rays, rng, source, finished)
 }
 
 /// The instruction-set-independent kernel (inlined into each variant above).
 #[inline(always)]
-fn run_lanes<const FUSED: bool>(
+fn run_lanes<const FUSED: bool, S: RaySource>(
     t: &Tables,
     split: bool,
     side: Side,
     rays: u64,
     rng: &mut WalkRng,
-    source: &mut dyn FnMut(&mut WalkRng) -> Vec3,
+    source: &S,
     finished: &mut Finished,
 ) {
     let (k0, down0) = match side {
@@ -285,24 +407,12 @@ fn run_lanes<const FUSED: bool>(
     // Lanes holding a ray (bit i); the rays not yet started.
     let mut live: u64 = 0;
     let mut left = rays;
-    let start = |s: &mut State,
-                 i: usize,
-                 rng: &mut WalkRng,
-                 source: &mut dyn FnMut(&mut WalkRng) -> Vec3| {
-        let d = source(rng);
-        s.dx[i] = d.x;
-        s.dy[i] = d.y;
-        s.dz[i] = d.z;
-        s.k[i] = k0;
-        s.down[i] = down0;
-        s.p[i] = if split { uniform(rng) } else { 0.0 };
-        s.events[i] = 0;
-    };
+    let mut queue = Queue::new();
     for i in 0..LANES {
         if left == 0 {
             break;
         }
-        start(&mut s, i, rng, source);
+        s.start(i, queue.pop(&mut lanes, source, split), k0, down0);
         live |= 1 << i;
         left -= 1;
     }
@@ -369,7 +479,7 @@ fn run_lanes<const FUSED: bool>(
             for i in 0..LANES {
                 let cos_a = exp_neg_with::<FUSED>(ln_unit_with::<FUSED>(1.0 - u1[i]) * kexp[i]);
                 let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
-                let (sb, cb) = sincos_2pi_lane::<FUSED>(u2[i]);
+                let (sb, cb) = sincos_2pi_with::<FUSED>(u2[i]);
                 let w = Vec3::new(wx[i], wy[i], wz[i]);
                 let (t1, t2) = w.frame();
                 let d = t1 * (sin_a * cb) + t2 * (sin_a * sb) + w * cos_a;
@@ -439,7 +549,7 @@ fn run_lanes<const FUSED: bool>(
             };
             finished(exit, Vec3::new(s.dx[i], s.dy[i], s.dz[i]), s.events[i]);
             if left > 0 {
-                start(&mut s, i, rng, source);
+                s.start(i, queue.pop(&mut lanes, source, split), k0, down0);
                 left -= 1;
             } else {
                 live &= !(1 << i);

@@ -104,7 +104,7 @@ impl Spectrophotometer {
     /// the drawn ray would not arrive from above (only possible for the disk beyond
     /// about 75 degrees, where part of the disk lies below the specimen plane; the
     /// caller draws again).
-    #[inline]
+    #[inline(always)]
     pub fn direction(&self, u: [f64; 5]) -> Option<Vec3> {
         match self.source {
             Source::Collimated => Some(self.frame.nominal),
@@ -138,10 +138,26 @@ impl Spectrophotometer {
         }
     }
 
+    /// [`Self::direction`] into the leaf on `side` (z mirrored for the abaxial side).
+    #[inline(always)]
+    pub fn direction_into(&self, side: Side, u: [f64; 5]) -> Option<Vec3> {
+        self.direction(u).map(|d| match side {
+            Side::Adaxial => d,
+            Side::Abaxial => Vec3::new(d.x, d.y, -d.z),
+        })
+    }
+
+    /// The source as the walk's lanes draw from it, for rays into the leaf on `side`.
+    pub fn rays_into(&self, side: Side) -> Incident<'_> {
+        Incident { sp: self, side }
+    }
+
     /// Draw an incident direction into the leaf on `side` (z mirrored for the abaxial
     /// side).
     #[inline]
     pub fn sample(&self, side: Side, rng: &mut WalkRng) -> Vec3 {
+        // Five uniforms per try for either source (the streams of the estimators that
+        // call this stay as they were before the lanes came).
         loop {
             let u = [
                 uniform(rng),
@@ -150,11 +166,8 @@ impl Spectrophotometer {
                 uniform(rng),
                 uniform(rng),
             ];
-            if let Some(d) = self.direction(u) {
-                return match side {
-                    Side::Adaxial => d,
-                    Side::Abaxial => Vec3::new(d.x, d.y, -d.z),
-                };
+            if let Some(d) = self.direction_into(side, u) {
+                return d;
             }
         }
     }
@@ -196,7 +209,7 @@ impl Spectrophotometer {
                 let keys = [side as u64, request.wavelengths_nm[wi].to_bits(), b];
                 let mut rng = stream(request.seed, &keys);
                 control.report(n);
-                analog_block(&stacks[wi], side, n, &mut rng, |r| self.sample(side, r))
+                analog_block(&stacks[wi], side, n, &mut rng, self.rays_into(side))
             },
             |acc, t| *acc = acc.merge(*t),
             |task, t, tol| {
@@ -215,6 +228,29 @@ impl Spectrophotometer {
             sides.push(s);
         }
         Ok(Spectrum { sides })
+    }
+}
+
+/// The rays of a [`Spectrophotometer`] into the leaf on one side: the source the
+/// walk's lanes draw from ([`crate::lanes::RaySource`]).
+#[derive(Debug, Clone, Copy)]
+pub struct Incident<'a> {
+    sp: &'a Spectrophotometer,
+    side: Side,
+}
+
+impl crate::lanes::RaySource for Incident<'_> {
+    #[inline(always)]
+    fn direction(&self, u: [f64; 5]) -> Option<Vec3> {
+        self.sp.direction_into(self.side, u)
+    }
+
+    #[inline(always)]
+    fn fixed(&self) -> Option<Vec3> {
+        match self.sp.source {
+            Source::Collimated => self.sp.direction_into(self.side, [0.0; 5]),
+            Source::Disk => None,
+        }
     }
 }
 

@@ -259,7 +259,7 @@ fn lossless_stacks_conserve_energy() {
             let stack = leaf.stack(w).unwrap().with_absorption(|_, _| 0.0).unwrap();
             for side in [Side::Adaxial, Side::Abaxial] {
                 let mut rng = stream(11, &[w.to_bits(), side as u64]);
-                let t = analog_block(&stack, side, 4000, &mut rng, |r| sp.sample(side, r));
+                let t = analog_block(&stack, side, 4000, &mut rng, sp.rays_into(side));
                 assert_eq!(t.absorbed, 0, "{name} {w} {side:?}");
                 assert_eq!(t.top + t.bottom, 4000);
             }

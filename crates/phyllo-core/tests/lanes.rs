@@ -8,7 +8,7 @@ use phyllo_core::lanes::{self, MAX_INTERFACES};
 use phyllo_core::rng::stream;
 use phyllo_core::stack::{Absorbing, Interface, Layer, Split, Stack};
 use phyllo_core::vec3::Vec3;
-use phyllo_core::walk::{Exit, Side};
+use phyllo_core::walk::{walk, AnalogAbsorption, Exit, Side};
 use phyllo_core::{presets, Control, Request, Source, Spectrophotometer};
 
 /// z of the difference of two fractions from independent runs.
@@ -23,8 +23,8 @@ fn z_fraction(a: u64, b: u64, n: u64) -> f64 {
     }
 }
 
-/// Mean visits per ray with its standard error, from every ray's count.
-fn visits(stack: &Stack, side: Side, sp: &Spectrophotometer, n: u64, seed: u64) -> (Tally, f64) {
+/// The lanes' counts and the sum of squared visits.
+fn lanes_run(stack: &Stack, side: Side, sp: &Spectrophotometer, n: u64, seed: u64) -> (Tally, f64) {
     let mut rng = stream(seed, &[1]);
     let mut t = Tally {
         rays: n,
@@ -36,7 +36,7 @@ fn visits(stack: &Stack, side: Side, sp: &Spectrophotometer, n: u64, seed: u64) 
         side,
         n,
         &mut rng,
-        &mut |r| sp.sample(side, r),
+        &sp.rays_into(side),
         &mut |exit, _, e| {
             t.count(exit, e);
             s2 += f64::from(e) * f64::from(e);
@@ -45,23 +45,34 @@ fn visits(stack: &Stack, side: Side, sp: &Spectrophotometer, n: u64, seed: u64) 
     (t, s2)
 }
 
+/// The one-ray walk's counts (as `analog_block_one_ray`) and the sum of squared visits.
+fn one_ray_run(
+    stack: &Stack,
+    side: Side,
+    sp: &Spectrophotometer,
+    n: u64,
+    seed: u64,
+) -> (Tally, f64) {
+    let mut rng = stream(seed, &[2]);
+    let mut t = Tally {
+        rays: n,
+        ..Tally::default()
+    };
+    let mut s2 = 0.0;
+    for _ in 0..n {
+        let d = lanes::draw(&sp.rays_into(side), &mut rng);
+        let o = walk(stack, side, d, &mut rng, &mut AnalogAbsorption);
+        t.count(o.exit, o.events);
+        s2 += f64::from(o.events) * f64::from(o.events);
+    }
+    (t, s2)
+}
+
 /// Compare the lanes with the one-ray walk on `stack`, both sides, `n` rays each.
 fn agree(stack: &Stack, sp: &Spectrophotometer, n: u64, what: &str) {
     for side in [Side::Adaxial, Side::Abaxial] {
-        let (a, a2) = visits(stack, side, sp, n, 11);
-        let mut rng = stream(12, &[2]);
-        // The one-ray walk's visits: sum and sum of squares through its own walk.
-        let b = analog_block_one_ray(stack, side, n, &mut rng, |r| sp.sample(side, r));
-        let mut rng = stream(12, &[2]);
-        let mut b2 = 0.0;
-        {
-            use phyllo_core::walk::{walk, AnalogAbsorption};
-            for _ in 0..n {
-                let d = sp.sample(side, &mut rng);
-                let o = walk(stack, side, d, &mut rng, &mut AnalogAbsorption);
-                b2 += f64::from(o.events) * f64::from(o.events);
-            }
-        }
+        let (a, a2) = lanes_run(stack, side, sp, n, 11);
+        let (b, b2) = one_ray_run(stack, side, sp, n, 12);
         for (x, y, name) in [
             (a.top, b.top, "top"),
             (a.bottom, b.bottom, "bottom"),
@@ -179,8 +190,12 @@ fn too_deep_stacks_run_the_one_ray_walk() {
         .collect();
     let stack = Stack::new(interfaces, vec![Layer::Clear; n - 1]).unwrap();
     let d = Vec3::new(0.0, 0.0, -1.0);
-    let a = analog_block(&stack, Side::Adaxial, 5_000, &mut stream(3, &[]), |_| d);
-    let b = analog_block_one_ray(&stack, Side::Adaxial, 5_000, &mut stream(3, &[]), |_| d);
+    let a = analog_block(&stack, Side::Adaxial, 5_000, &mut stream(3, &[]), |_| {
+        Some(d)
+    });
+    let b = analog_block_one_ray(&stack, Side::Adaxial, 5_000, &mut stream(3, &[]), |_| {
+        Some(d)
+    });
     assert_eq!(a, b);
     assert_eq!(a.absorbed, 0);
 }
@@ -200,7 +215,7 @@ fn every_ray_is_reported_once() {
             Side::Adaxial,
             rays,
             &mut stream(4, &[]),
-            &mut |_| d,
+            &|_| Some(d),
             &mut |exit, dir, e| {
                 seen += 1;
                 assert!(e >= 1);

@@ -71,7 +71,7 @@ fn unperturbed_slab_matches_the_incoherent_series() {
         let t_exact = (1.0 - r1) * (1.0 - r2) * tau / denom;
         let rays = 400_000;
         let mut rng = stream(5, &[theta.to_bits()]);
-        let t = analog_block(&stack, Side::Adaxial, rays, &mut rng, |_| d0);
+        let t = analog_block(&stack, Side::Adaxial, rays, &mut rng, |_| Some(d0));
         let r = Estimate::fraction(t.top, rays);
         let tr = Estimate::fraction(t.bottom, rays);
         within(r.value, r_exact, r.se, &format!("R at {theta} deg"));
@@ -91,7 +91,7 @@ fn lossless_stack_conserves_energy_for_every_ray() {
     let sp = Spectrophotometer::new(Source::Disk, 8.0).unwrap();
     for side in [Side::Adaxial, Side::Abaxial] {
         let mut rng = stream(6, &[side as u64]);
-        let t = analog_block(&stack, side, 200_000, &mut rng, |r| sp.sample(side, r));
+        let t = analog_block(&stack, side, 200_000, &mut rng, sp.rays_into(side));
         assert_eq!(t.absorbed, 0);
         assert_eq!(t.top + t.bottom, t.rays);
         // and directly, with no absorption policy at all
@@ -137,7 +137,7 @@ fn single_interface_reflects_fresnel() {
         let d0 = collimated(theta);
         let rays = 400_000;
         let mut rng = stream(8, &[theta.to_bits()]);
-        let t = analog_block(&stack, Side::Adaxial, rays, &mut rng, |_| d0);
+        let t = analog_block(&stack, Side::Adaxial, rays, &mut rng, |_| Some(d0));
         let r = Estimate::fraction(t.top, rays);
         let expect = fresnel(-d0.z, 1.0, 1.5).reflectance;
         within(r.value, expect, r.se.max(1e-6), &format!("F at {theta}"));
@@ -205,20 +205,28 @@ fn value_stability_for_a_fixed_seed() {
     let stack = leaf.stack(550.0).unwrap();
     let sp = Spectrophotometer::new(Source::Disk, 8.0).unwrap();
     let mut rng = stream(2026, &[0]);
-    let t: Tally = analog_block(&stack, Side::Adaxial, 10_000, &mut rng, |r| {
-        sp.sample(Side::Adaxial, r)
-    });
+    let t: Tally = analog_block(
+        &stack,
+        Side::Adaxial,
+        10_000,
+        &mut rng,
+        sp.rays_into(Side::Adaxial),
+    );
     let got = (t.top, t.bottom, t.absorbed, t.events);
     println!("lanes {got:?}");
     let mut rng = stream(2026, &[0]);
-    let t: Tally = analog_block_one_ray(&stack, Side::Adaxial, 10_000, &mut rng, |r| {
-        sp.sample(Side::Adaxial, r)
-    });
+    let t: Tally = analog_block_one_ray(
+        &stack,
+        Side::Adaxial,
+        10_000,
+        &mut rng,
+        sp.rays_into(Side::Adaxial),
+    );
     let one = (t.top, t.bottom, t.absorbed, t.events);
     println!("one ray {one:?}");
     assert_eq!(one, PINNED);
     assert_eq!(got, PINNED_LANES);
 }
 
-const PINNED_LANES: (u64, u64, u64, u64) = (967, 1467, 7566, 29429);
+const PINNED_LANES: (u64, u64, u64, u64) = (956, 1527, 7517, 29278);
 const PINNED: (u64, u64, u64, u64) = (976, 1448, 7576, 28909);
