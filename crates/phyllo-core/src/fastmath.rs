@@ -63,8 +63,12 @@ pub fn sincos_2pi(u: f64) -> (f64, f64) {
 /// vectorise; the 32-bit quadrant converts in SIMD registers on every x86-64.
 #[inline(always)]
 pub fn sincos_2pi_with<const FUSED: bool>(u: f64) -> (f64, f64) {
-    let x = 4.0 * u;
-    let q = x as i32; // u in [0, 1): truncation is floor
+    // For u in [0, 1) the clamp changes nothing; it keeps any other input (NaN
+    // included) in the range where the unchecked conversion is defined.
+    let x = (4.0 * u).max(0.0).min(3.999_999_999_999_999_6);
+    // SAFETY: x is finite and in [0, 4), so it fits an i32. The unchecked conversion
+    // is one SIMD instruction; `as i32` saturates, which compiles to scalar code.
+    let q: i32 = unsafe { x.to_int_unchecked() }; // truncation is floor here
     let t = (x - f64::from(q) - 0.5) * FRAC_PI_2; // in [-pi/4, pi/4)
     let (s, c) = sincos_quarter::<FUSED>(t);
     // angle = q pi/2 + pi/4 + t: q = 0: (s1, c1), 1: (c1, -s1), 2: (-s1, -c1),

@@ -35,7 +35,7 @@ use rand_core::Rng;
 
 /// Rays in flight per block: enough independent work to hide the latency of one step's
 /// divisions and square roots.
-pub const LANES: usize = 16;
+pub const LANES: usize = 32;
 
 /// The largest stack the lanes hold (its faces live in fixed tables).
 pub const MAX_INTERFACES: usize = 16;
