@@ -65,6 +65,7 @@ pub fn sincos_2pi(u: f64) -> (f64, f64) {
 pub fn sincos_2pi_with<const FUSED: bool>(u: f64) -> (f64, f64) {
     // For u in [0, 1) the clamp changes nothing; it keeps any other input (NaN
     // included) in the range where the unchecked conversion is defined.
+    #[allow(clippy::manual_clamp)] // clamp keeps NaN; max(NaN, 0) is 0
     let x = (4.0 * u).max(0.0).min(3.999_999_999_999_999_6);
     // SAFETY: x is finite and in [0, 4), so it fits an i32. The unchecked conversion
     // is one SIMD instruction; `as i32` saturates, which compiles to scalar code.
