@@ -100,9 +100,6 @@ impl Tables {
 /// xoshiro256++ on every lane at once (the generator of [`WalkRng`]).
 struct LaneRng {
     s: [[u64; LANES]; 4],
-    /// A drawn row for [`LaneRng::one`] and how much of it is used.
-    row: [f64; LANES],
-    spare: usize,
 }
 
 impl LaneRng {
@@ -114,22 +111,7 @@ impl LaneRng {
                 s[j][i] = w[j];
             }
         }
-        LaneRng {
-            s,
-            row: [0.0; LANES],
-            spare: LANES,
-        }
-    }
-
-    /// One uniform from the lanes' streams, taken in turn from a drawn row.
-    #[inline(always)]
-    fn one(&mut self) -> f64 {
-        if self.spare == LANES {
-            self.row = self.uniform();
-            self.spare = 0;
-        }
-        self.spare += 1;
-        self.row[self.spare - 1]
+        LaneRng { s }
     }
 
     /// One uniform in `[0, 1)` per lane, on a grid of `2^-52`.
@@ -156,10 +138,12 @@ impl LaneRng {
 }
 
 /// Where rays come from: the instrument's source, as a direction into the leaf from
-/// five uniforms (`None`: draw again). Any `Fn([f64; 5]) -> Option<Vec3>` is one.
+/// five uniforms and whether to keep it (`false`: draw again). Any
+/// `Fn([f64; 5]) -> Option<Vec3>` is one.
 pub trait RaySource {
-    /// The direction of one ray from five uniforms in `[0, 1)`, or `None` to draw again.
-    fn direction(&self, u: [f64; 5]) -> Option<Vec3>;
+    /// The direction of one ray from five uniforms in `[0, 1)`, and whether it counts
+    /// (without branches where it can, so that the lanes draw many at once).
+    fn direction(&self, u: [f64; 5]) -> (Vec3, bool);
 
     /// `Some(d)` when every ray has direction `d` (then no uniforms are drawn).
     fn fixed(&self) -> Option<Vec3> {
@@ -169,8 +153,9 @@ pub trait RaySource {
 
 impl<F: Fn([f64; 5]) -> Option<Vec3>> RaySource for F {
     #[inline(always)]
-    fn direction(&self, u: [f64; 5]) -> Option<Vec3> {
-        self(u)
+    fn direction(&self, u: [f64; 5]) -> (Vec3, bool) {
+        let d = self(u);
+        (d.unwrap_or_default(), d.is_some())
     }
 }
 
@@ -188,23 +173,27 @@ pub fn draw<S: RaySource>(source: &S, rng: &mut WalkRng) -> Vec3 {
             uniform(rng),
             uniform(rng),
         ];
-        if let Some(d) = source.direction(u) {
+        if let (d, true) = source.direction(u) {
             return d;
         }
     }
 }
 
-/// The incident directions (and split depths) of the next rays, drawn [`LANES`] at a
-/// time from the lanes' streams.
+/// The next rays' incident directions, split depths and absorption budgets, drawn
+/// [`LANES`] at a time from the lanes' streams.
 struct Queue {
     dx: [f64; LANES],
     dy: [f64; LANES],
     dz: [f64; LANES],
     p: [f64; LANES],
+    tau: [f64; LANES],
     /// The next one to hand out, and how many were drawn.
     head: usize,
     len: usize,
 }
+
+/// A new ray: direction, split depth (0 without a split) and absorption budget.
+type Fresh = (Vec3, f64, f64);
 
 impl Queue {
     fn new() -> Queue {
@@ -213,43 +202,65 @@ impl Queue {
             dy: [0.0; LANES],
             dz: [0.0; LANES],
             p: [0.0; LANES],
+            tau: [0.0; LANES],
             head: 0,
             len: 0,
         }
     }
 
-    /// The next ray's direction and split depth (0 without a split).
+    /// The next ray.
     #[inline(always)]
-    fn pop<S: RaySource>(&mut self, lanes: &mut LaneRng, source: &S, split: bool) -> (Vec3, f64) {
-        if let Some(d) = source.fixed() {
-            return (d, if split { lanes.one() } else { 0.0 });
-        }
+    fn pop<const FUSED: bool, S: RaySource>(
+        &mut self,
+        lanes: &mut LaneRng,
+        source: &S,
+        split: bool,
+    ) -> Fresh {
         while self.head == self.len {
-            self.refill(lanes, source, split);
+            self.refill::<FUSED, S>(lanes, source, split);
         }
         let i = self.head;
         self.head += 1;
-        (Vec3::new(self.dx[i], self.dy[i], self.dz[i]), self.p[i])
+        (
+            Vec3::new(self.dx[i], self.dy[i], self.dz[i]),
+            self.p[i],
+            self.tau[i],
+        )
     }
 
     /// Draw [`LANES`] candidates and keep those the source accepts, in lane order.
     #[inline(always)]
-    fn refill<S: RaySource>(&mut self, lanes: &mut LaneRng, source: &S, split: bool) {
-        let u = [
-            lanes.uniform(),
-            lanes.uniform(),
-            lanes.uniform(),
-            lanes.uniform(),
-            lanes.uniform(),
-        ];
-        let p = if split { lanes.uniform() } else { [0.0; LANES] };
+    fn refill<const FUSED: bool, S: RaySource>(
+        &mut self,
+        lanes: &mut LaneRng,
+        source: &S,
+        split: bool,
+    ) {
         let mut d = [[0.0; 3]; LANES];
-        let mut ok = [false; LANES];
+        let mut ok = [true; LANES];
+        if let Some(v) = source.fixed() {
+            d = [[v.x, v.y, v.z]; LANES];
+        } else {
+            let u = [
+                lanes.uniform(),
+                lanes.uniform(),
+                lanes.uniform(),
+                lanes.uniform(),
+                lanes.uniform(),
+            ];
+            for i in 0..LANES {
+                let (v, keep) = source.direction([u[0][i], u[1][i], u[2][i], u[3][i], u[4][i]]);
+                ok[i] = keep;
+                d[i] = [v.x, v.y, v.z];
+            }
+        }
+        let p = if split { lanes.uniform() } else { [0.0; LANES] };
+        // The optical depth the ray will cross before it is absorbed: Exp(1), as
+        // -ln(1 - u) with 1 - u in (0, 1].
+        let u = lanes.uniform();
+        let mut tau = [0.0; LANES];
         for i in 0..LANES {
-            let v = source.direction([u[0][i], u[1][i], u[2][i], u[3][i], u[4][i]]);
-            ok[i] = v.is_some();
-            let v = v.unwrap_or_default();
-            d[i] = [v.x, v.y, v.z];
+            tau[i] = -ln_unit_with::<FUSED>(1.0 - u[i]);
         }
         self.len = 0;
         self.head = 0;
@@ -258,6 +269,7 @@ impl Queue {
                 let j = self.len;
                 (self.dx[j], self.dy[j], self.dz[j]) = (d[i][0], d[i][1], d[i][2]);
                 self.p[j] = p[i];
+                self.tau[j] = tau[i];
                 self.len += 1;
             }
         }
@@ -282,13 +294,16 @@ struct State {
     down: [u64; LANES],
     /// ABM-U's split depth.
     p: [f64; LANES],
+    /// The optical depth still to cross before absorption.
+    tau: [f64; LANES],
     events: [u32; LANES],
 }
 
 impl State {
-    /// Put a new ray with direction and split depth `(d, p)` into lane `i`.
+    /// Put a new ray into lane `i`.
     #[inline(always)]
-    fn start(&mut self, i: usize, (d, p): (Vec3, f64), k0: u64, down0: u64) {
+    fn start(&mut self, i: usize, (d, p, tau): Fresh, k0: u64, down0: u64) {
+        self.tau[i] = tau;
         self.dx[i] = d.x;
         self.dy[i] = d.y;
         self.dz[i] = d.z;
@@ -402,6 +417,7 @@ fn run_lanes<const FUSED: bool, S: RaySource>(
         k: [k0; LANES],
         down: [down0; LANES],
         p: [0.0; LANES],
+        tau: [0.0; LANES],
         events: [0; LANES],
     };
     // Lanes holding a ray (bit i); the rays not yet started.
@@ -412,7 +428,12 @@ fn run_lanes<const FUSED: bool, S: RaySource>(
         if left == 0 {
             break;
         }
-        s.start(i, queue.pop(&mut lanes, source, split), k0, down0);
+        s.start(
+            i,
+            queue.pop::<FUSED, S>(&mut lanes, source, split),
+            k0,
+            down0,
+        );
         live |= 1 << i;
         left -= 1;
     }
@@ -493,7 +514,6 @@ fn run_lanes<const FUSED: bool, S: RaySource>(
         }
         // Leave, or cross the next layer (spec 1.1 step 1; eqs. 7-8), for the lanes
         // whose direction is settled.
-        let u = lanes.uniform();
         for i in 0..LANES {
             let down = s.down[i] != 0;
             let k = s.k[i];
@@ -517,8 +537,16 @@ fn run_lanes<const FUSED: bool, S: RaySource>(
                 mu
             };
             let s0 = if s1 > 0.0 { 0.0 } else { 1.0 };
+            // The ray is absorbed in this crossing when its optical depth
+            // a t / mu (eq. 8) exceeds what is left of its budget.
             let depth = at.abs() * (s0 + s1 * s.p[i]) / m;
-            let survive = at == 0.0 || u[i] < exp_neg_with::<FUSED>(-depth);
+            let tau = if moving && at != 0.0 {
+                s.tau[i] - depth
+            } else {
+                s.tau[i]
+            };
+            let survive = tau >= 0.0;
+            s.tau[i] = tau;
             let stuck = s.events[i] >= MAX_EVENTS;
             // 1 = top, 2 = bottom, 3 = absorbed, 0 = going on.
             done[i] = if pending[i] != 0 {
@@ -549,7 +577,12 @@ fn run_lanes<const FUSED: bool, S: RaySource>(
             };
             finished(exit, Vec3::new(s.dx[i], s.dy[i], s.dz[i]), s.events[i]);
             if left > 0 {
-                s.start(i, queue.pop(&mut lanes, source, split), k0, down0);
+                s.start(
+                    i,
+                    queue.pop::<FUSED, S>(&mut lanes, source, split),
+                    k0,
+                    down0,
+                );
                 left -= 1;
             } else {
                 live &= !(1 << i);

@@ -109,33 +109,35 @@ impl Spectrophotometer {
         match self.source {
             Source::Collimated => Some(self.frame.nominal),
             Source::Disk => {
-                // eq. 14: origin uniform on the disk.
-                let r = DISK_RADIUS_MM * u[1].sqrt();
-                let (sp, cp) = crate::fastmath::sincos_2pi(u[0]);
-                let origin =
-                    self.frame.centre + self.frame.u1 * (r * cp) + self.frame.u2 * (r * sp);
-                // eqs. 15-16: target uniform on one of two equal triangles.
-                let h = 0.5 * SPECIMEN_AREA_MM2.sqrt();
-                let (q0, q1, q2) = if u[2] < 0.5 {
-                    ((-h, -h), (h, -h), (h, h))
-                } else {
-                    ((-h, -h), (h, h), (-h, h))
-                };
-                let s = 1.0 - (1.0 - u[3]).sqrt();
-                let t = (1.0 - s) * u[4];
-                let target = Vec3::new(
-                    q0.0 + s * (q1.0 - q0.0) + t * (q2.0 - q0.0),
-                    q0.1 + s * (q1.1 - q0.1) + t * (q2.1 - q0.1),
-                    0.0,
-                );
-                let d = (target - origin).normalized();
-                if d.z < 0.0 {
-                    Some(d)
-                } else {
-                    None
-                }
+                let (d, ok) = self.disk_direction(u);
+                ok.then_some(d)
             }
         }
+    }
+
+    /// The disk emitter's direction from five uniforms and whether it arrives from
+    /// above, without branches (the walk's lanes draw many at once).
+    #[inline(always)]
+    fn disk_direction(&self, u: [f64; 5]) -> (Vec3, bool) {
+        // eq. 14: origin uniform on the disk.
+        let r = DISK_RADIUS_MM * u[1].sqrt();
+        let (sp, cp) = crate::fastmath::sincos_2pi(u[0]);
+        let origin = self.frame.centre + self.frame.u1 * (r * cp) + self.frame.u2 * (r * sp);
+        // eqs. 15-16: target uniform on one of two equal triangles, (q0, q1, q2) =
+        // ((-h, -h), (h, -h), (h, h)) or ((-h, -h), (h, h), (-h, h)).
+        let h = 0.5 * SPECIMEN_AREA_MM2.sqrt();
+        let first = u[2] < 0.5;
+        let (q1x, q1y) = if first { (h, -h) } else { (h, h) };
+        let (q2x, q2y) = if first { (h, h) } else { (-h, h) };
+        let s = 1.0 - (1.0 - u[3]).sqrt();
+        let t = (1.0 - s) * u[4];
+        let target = Vec3::new(
+            -h + s * (q1x + h) + t * (q2x + h),
+            -h + s * (q1y + h) + t * (q2y + h),
+            0.0,
+        );
+        let d = (target - origin).normalized();
+        (d, d.z < 0.0)
     }
 
     /// [`Self::direction`] into the leaf on `side` (z mirrored for the abaxial side).
@@ -241,8 +243,16 @@ pub struct Incident<'a> {
 
 impl crate::lanes::RaySource for Incident<'_> {
     #[inline(always)]
-    fn direction(&self, u: [f64; 5]) -> Option<Vec3> {
-        self.sp.direction_into(self.side, u)
+    fn direction(&self, u: [f64; 5]) -> (Vec3, bool) {
+        let (d, ok) = match self.sp.source {
+            Source::Collimated => (self.sp.frame.nominal, true),
+            Source::Disk => self.sp.disk_direction(u),
+        };
+        let z = match self.side {
+            Side::Adaxial => d.z,
+            Side::Abaxial => -d.z,
+        };
+        (Vec3::new(d.x, d.y, z), ok)
     }
 
     #[inline(always)]
