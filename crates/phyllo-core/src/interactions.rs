@@ -3,8 +3,9 @@
 //!
 //! The rays are those of the spectrophotometer (spec 3.1) with the analog estimator:
 //! the same source, the same blocks of [`BLOCK_RAYS`] and the same streams, keyed by
-//! (seed, side, wavelength bits, block index), so a histogram describes exactly the
-//! walks behind the spectrophotometer's numbers for the same request. Each ray's
+//! (seed, side, wavelength bits, block index), walked by the same lanes
+//! ([`crate::lanes`]), so a histogram describes exactly the walks behind the
+//! spectrophotometer's numbers for the same request. Each ray's
 //! [`Outcome::events`](crate::walk::Outcome) goes into a bin `0..=max_events`, or into
 //! the overflow count above it; the mean uses every ray's exact count. Memory is one
 //! histogram per worker and (side, wavelength), independent of the ray count.
@@ -16,7 +17,7 @@ use crate::models::Leaf;
 use crate::rng::{stream, WalkRng};
 use crate::spectrophotometer::{Estimator, Request, Spectrophotometer, BLOCK_RAYS};
 use crate::stack::Stack;
-use crate::walk::{walk, AnalogAbsorption, Exit, Side};
+use crate::walk::{Exit, Side};
 use rayon::prelude::*;
 
 /// The paper's range of Fig. 8: zero to fifty interactions.
@@ -134,13 +135,10 @@ impl Histogram {
         rng: &mut WalkRng,
     ) {
         let side = self.side;
-        let mut absorption = AnalogAbsorption;
         let top = self.counts.len() as u32;
         self.rays += rays;
-        for _ in 0..rays {
-            let d = instrument.sample(side, rng);
-            let o = walk(stack, side, d, rng, &mut absorption);
-            let e = o.events;
+        let source = instrument.rays_into(side);
+        crate::lanes::run(stack, side, rays, rng, &source, &mut |exit, _, e| {
             self.events += e as u64;
             self.sum2 += u128::from(e) * u128::from(e);
             self.max_seen = self.max_seen.max(e);
@@ -149,12 +147,12 @@ impl Histogram {
             } else {
                 self.overflow += 1;
             }
-            match (o.exit, side) {
+            match (exit, side) {
                 (Exit::Absorbed, _) => self.absorbed += 1,
                 (Exit::Top, Side::Adaxial) | (Exit::Bottom, Side::Abaxial) => self.reflected += 1,
                 _ => self.transmitted += 1,
             }
-        }
+        });
     }
 }
 

@@ -277,7 +277,6 @@ impl Queue {
 }
 
 /// One step's face parameters per lane.
-#[derive(Default)]
 struct Gathered {
     eta: [f64; LANES],
     kr: [f64; LANES],
@@ -334,6 +333,60 @@ pub fn run<S: RaySource>(
     source: &S,
     finished: &mut Finished,
 ) {
+    let isa = [Isa::Avx512, Isa::Avx2]
+        .into_iter()
+        .find(|i| i.available())
+        .unwrap_or(Isa::Portable);
+    run_on(isa, stack, side, rays, rng, source, finished);
+}
+
+/// The instruction sets the lanes are compiled for. AVX-512 and AVX2 use fused
+/// multiply-adds and give identical bits; the portable build (SSE2 on x86-64) does not
+/// fuse, so its last bits differ, never its statistics.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Isa {
+    /// AVX-512 (F, DQ, VL) with FMA.
+    Avx512,
+    /// AVX2 with FMA.
+    Avx2,
+    /// Whatever the build targets (SSE2 on x86-64), without fused multiply-adds.
+    Portable,
+}
+
+impl Isa {
+    /// Whether this processor runs it.
+    pub fn available(self) -> bool {
+        match self {
+            Isa::Portable => true,
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => {
+                std::arch::is_x86_feature_detected!("avx512f")
+                    && std::arch::is_x86_feature_detected!("avx512dq")
+                    && std::arch::is_x86_feature_detected!("avx512vl")
+                    && std::arch::is_x86_feature_detected!("fma")
+            }
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => {
+                std::arch::is_x86_feature_detected!("avx2")
+                    && std::arch::is_x86_feature_detected!("fma")
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => false,
+        }
+    }
+}
+
+/// [`run`] on the instruction set `isa`, or on the portable build when this processor
+/// lacks it (for tests and benchmarks; [`run`] picks the best one).
+pub fn run_on<S: RaySource>(
+    isa: Isa,
+    stack: &Stack,
+    side: Side,
+    rays: u64,
+    rng: &mut WalkRng,
+    source: &S,
+    finished: &mut Finished,
+) {
     let Some(tables) = Tables::new(stack) else {
         let mut absorption = crate::walk::AnalogAbsorption;
         for _ in 0..rays {
@@ -343,27 +396,20 @@ pub fn run<S: RaySource>(
         }
         return;
     };
+    let split = stack.has_split;
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx512f")
-            && std::arch::is_x86_feature_detected!("avx512dq")
-            && std::arch::is_x86_feature_detected!("avx512vl")
-            && std::arch::is_x86_feature_detected!("fma")
-        {
+        if isa == Isa::Avx512 && isa.available() {
             // SAFETY: the features the function is compiled for are present.
-            return unsafe {
-                run_avx512(&tables, stack.has_split, side, rays, rng, source, finished)
-            };
+            return unsafe { run_avx512(&tables, split, side, rays, rng, source, finished) };
         }
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
+        if isa == Isa::Avx2 && isa.available() {
             // SAFETY: as above.
-            return unsafe {
-                run_avx2(&tables, stack.has_split, side, rays, rng, source, finished)
-            };
+            return unsafe { run_avx2(&tables, split, side, rays, rng, source, finished) };
         }
     }
-    run_lanes::<false, S>(&tables, stack.has_split, side, rays, rng, source, finished)
+    let _ = isa;
+    run_lanes::<false, S>(&tables, split, side, rays, rng, source, finished)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -448,7 +494,11 @@ fn run_lanes<const FUSED: bool, S: RaySource>(
     let mut done = [0u8; LANES];
     while live != 0 {
         // The faces the lanes meet, gathered from the tables.
-        let mut g = Gathered::default();
+        let mut g = Gathered {
+            eta: [0.0; LANES],
+            kr: [0.0; LANES],
+            kt: [0.0; LANES],
+        };
         for i in 0..LANES {
             let f = ((2 * s.k[i] + s.down[i]) as usize) % FACES;
             g.eta[i] = t.eta[f];

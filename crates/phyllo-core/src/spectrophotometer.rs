@@ -305,6 +305,7 @@ fn run_tasks<T: Send + Sync>(
         let results: Vec<T> = control.install(|| {
             items
                 .par_iter()
+                .with_max_len(1)
                 .map(|&(t, b)| {
                     control.check_cancel()?;
                     let n = BLOCK_RAYS.min(request.rays - b * BLOCK_RAYS);

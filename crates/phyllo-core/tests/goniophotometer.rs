@@ -335,6 +335,31 @@ fn interaction_histogram_counts_every_ray_and_agrees_with_the_spectrophotometer(
 }
 
 #[test]
+fn interaction_histograms_describe_the_spectrophotometers_own_walks() {
+    // The same request (seed included): the same rays, so the same counts exactly.
+    let leaf = presets::preset("soybean-0219").unwrap();
+    let sp = Spectrophotometer::new(Source::Disk, 8.0).unwrap();
+    let rays = 40_000;
+    let req = Request::new(
+        vec![Side::Adaxial, Side::Abaxial],
+        vec![550.0, 1650.0],
+        rays,
+        7,
+    );
+    let hist = interactions(&sp, &leaf, &req, 50, &threads(2)).unwrap();
+    let spec = sp.measure(&leaf, &req, &threads(1)).unwrap();
+    for (k, h) in hist.iter().enumerate() {
+        let s = &spec.sides[k / 2];
+        assert_eq!(h.reflectance().value, s.reflectance[k % 2]);
+        assert_eq!(h.transmittance().value, s.transmittance[k % 2]);
+    }
+    assert_eq!(
+        hist.iter().map(|h| h.events).sum::<u64>(),
+        spec.total_events()
+    );
+}
+
+#[test]
 fn interaction_histograms_do_not_depend_on_the_thread_count() {
     let leaf = presets::preset("soybean-1997").unwrap();
     let sp = Spectrophotometer::new(Source::Disk, 8.0).unwrap();

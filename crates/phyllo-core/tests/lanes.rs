@@ -4,7 +4,7 @@
 //! lanes are reproducible and the same for any thread count.
 
 use phyllo_core::estimator::{analog_block, analog_block_one_ray, Estimate, Tally};
-use phyllo_core::lanes::{self, MAX_INTERFACES};
+use phyllo_core::lanes::{self, Isa, MAX_INTERFACES};
 use phyllo_core::rng::stream;
 use phyllo_core::stack::{Absorbing, Interface, Layer, Split, Stack};
 use phyllo_core::vec3::Vec3;
@@ -257,4 +257,72 @@ fn the_spectrum_is_the_same_for_any_thread_count() {
     };
     assert_eq!(run(1), run(2));
     assert_eq!(run(2), run(3));
+}
+
+/// Every ray's exit, direction and visits from `run_on(isa)`.
+fn trace(isa: Isa, stack: &Stack, sp: &Spectrophotometer, n: u64) -> Vec<(Exit, [u64; 3], u32)> {
+    let mut out = Vec::new();
+    lanes::run_on(
+        isa,
+        stack,
+        Side::Adaxial,
+        n,
+        &mut stream(8, &[]),
+        &sp.rays_into(Side::Adaxial),
+        &mut |exit, d, e| out.push((exit, [d.x.to_bits(), d.y.to_bits(), d.z.to_bits()], e)),
+    );
+    out
+}
+
+#[test]
+fn avx512_and_avx2_give_the_same_bits() {
+    // Both fuse multiply-adds the same way; where the processor has only one of them
+    // the comparison is not possible and the test checks what it can.
+    let sp = Spectrophotometer::new(Source::Disk, 8.0).unwrap();
+    for (preset, nm) in [("soybean-0219", 1200.0), ("corn-0141", 680.0)] {
+        let stack = presets::preset(preset).unwrap().stack(nm).unwrap();
+        if Isa::Avx512.available() && Isa::Avx2.available() {
+            assert_eq!(
+                trace(Isa::Avx512, &stack, &sp, 20_000),
+                trace(Isa::Avx2, &stack, &sp, 20_000),
+                "{preset} {nm} nm"
+            );
+        }
+        assert_eq!(trace(Isa::Portable, &stack, &sp, 2_000).len(), 2_000);
+    }
+}
+
+#[test]
+fn the_portable_build_agrees_with_the_one_ray_walk() {
+    // The build without fused multiply-adds (what a processor without AVX2 runs).
+    let sp = Spectrophotometer::new(Source::Disk, 8.0).unwrap();
+    for (preset, nm) in [("soybean-0219", 550.0), ("corn-0141", 1450.0)] {
+        let stack = presets::preset(preset).unwrap().stack(nm).unwrap();
+        let n = 200_000;
+        let mut a = Tally {
+            rays: n,
+            ..Tally::default()
+        };
+        lanes::run_on(
+            Isa::Portable,
+            &stack,
+            Side::Adaxial,
+            n,
+            &mut stream(21, &[]),
+            &sp.rays_into(Side::Adaxial),
+            &mut |exit, _, e| a.count(exit, e),
+        );
+        let (b, _) = one_ray_run(&stack, Side::Adaxial, &sp, n, 22);
+        for (x, y, name) in [
+            (a.top, b.top, "top"),
+            (a.bottom, b.bottom, "bottom"),
+            (a.absorbed, b.absorbed, "absorbed"),
+        ] {
+            let z = z_fraction(x, y, n);
+            assert!(
+                z.abs() < 4.0,
+                "{preset} {nm} nm {name}: {x} vs {y}, z = {z:.2}"
+            );
+        }
+    }
 }
