@@ -29,19 +29,28 @@ pub fn section(quick: bool) -> Result<String, Failure> {
     );
     let command = format!("`phyllo spectrum --preset soybean-0219 --rays {rays}`");
     let runs = [
-        (Source::Disk, cores, command.as_str()),
+        (Source::Disk, cores, command.as_str(), false),
         (
             Source::Collimated,
             cores,
             "`... --source collimated` (the reference's beam)",
+            false,
         ),
         (
             Source::Collimated,
             1,
             "`... --source collimated --threads 1`",
+            false,
+        ),
+        (
+            Source::Collimated,
+            cores,
+            "the same, collimated, with the one-ray walk (before the lanes)",
+            true,
         ),
     ];
-    for (source, threads, label) in runs {
+    let mut times = Vec::new();
+    for (source, threads, label, one_ray) in runs {
         let sp = Spectrophotometer::new(source, 8.0)?;
         let req = Request::new(vec![Side::Adaxial], wavelengths.clone(), rays, 1);
         let control = Control {
@@ -49,8 +58,13 @@ pub fn section(quick: bool) -> Result<String, Failure> {
             ..Default::default()
         };
         let t0 = Instant::now();
-        let s = sp.measure(&leaf, &req, &control)?;
+        let s = if one_ray {
+            sp.measure_analog_one_ray(&leaf, &req, &control)?
+        } else {
+            sp.measure(&leaf, &req, &control)?
+        };
         let dt = t0.elapsed().as_secs_f64();
+        times.push(dt);
         let (n, ev) = (s.total_rays() as f64, s.total_events() as f64);
         md.push_str(&format!(
             "| {label} | {threads} | **{dt:.2}** | {:.3e} | {:.3e} | {:.2} | {:.1}x |\n",
@@ -60,5 +74,12 @@ pub fn section(quick: bool) -> Result<String, Failure> {
             REFERENCE_ONE_CORE_S * (rays as f64 / 100_000.0) / dt
         ));
     }
+    md.push_str(&format!(
+        "\nThe lanes ([`phyllo_core::lanes`], {} rays in flight per block, {:?}) against the \
+         one-ray walk, collimated, {cores} threads, in this run: **{:.1}x** faster.\n\n",
+        phyllo_core::lanes::LANES,
+        phyllo_core::lanes::Isa::best(),
+        times[3] / times[1]
+    ));
     Ok(md)
 }

@@ -333,11 +333,7 @@ pub fn run<S: RaySource>(
     source: &S,
     finished: &mut Finished,
 ) {
-    let isa = [Isa::Avx512, Isa::Avx2]
-        .into_iter()
-        .find(|i| i.available())
-        .unwrap_or(Isa::Portable);
-    run_on(isa, stack, side, rays, rng, source, finished);
+    run_on(Isa::best(), stack, side, rays, rng, source, finished);
 }
 
 /// The instruction sets the lanes are compiled for. AVX-512 and AVX2 use fused
@@ -354,6 +350,14 @@ pub enum Isa {
 }
 
 impl Isa {
+    /// The fastest one this processor runs (what [`run`] uses).
+    pub fn best() -> Isa {
+        [Isa::Avx512, Isa::Avx2]
+            .into_iter()
+            .find(|i| i.available())
+            .unwrap_or(Isa::Portable)
+    }
+
     /// Whether this processor runs it.
     pub fn available(self) -> bool {
         match self {

@@ -9,7 +9,9 @@
 
 use crate::control::Control;
 use crate::error::{check_range, Error, Result};
-use crate::estimator::{analog_block, white_block, Estimate, Tally, WhiteTally};
+use crate::estimator::{
+    analog_block, analog_block_one_ray, white_block, Estimate, Tally, WhiteTally,
+};
 use crate::models::Leaf;
 use crate::rng::{stream, uniform, WalkRng};
 use crate::stack::Stack;
@@ -185,12 +187,35 @@ impl Spectrophotometer {
     }
 
     /// Measure with the analog estimator (spec 4.1): every (side, wavelength) is an
-    /// independent task of blocks of rays.
+    /// independent task of blocks of rays, each walked by the lanes
+    /// ([`crate::lanes`]).
     pub fn measure_analog(
         &self,
         leaf: &Leaf,
         request: &Request,
         control: &Control,
+    ) -> Result<Spectrum> {
+        self.analog(leaf, request, control, false)
+    }
+
+    /// [`Self::measure_analog`] with the one-ray walk ([`crate::walk::walk`], the
+    /// definition the lanes are tested against): the same statistics, slower; for
+    /// tests and benchmarks.
+    pub fn measure_analog_one_ray(
+        &self,
+        leaf: &Leaf,
+        request: &Request,
+        control: &Control,
+    ) -> Result<Spectrum> {
+        self.analog(leaf, request, control, true)
+    }
+
+    fn analog(
+        &self,
+        leaf: &Leaf,
+        request: &Request,
+        control: &Control,
+        one_ray: bool,
     ) -> Result<Spectrum> {
         request.validate()?;
         // Build every stack first, so that a bad wavelength fails before any work.
@@ -211,7 +236,11 @@ impl Spectrophotometer {
                 let keys = [side as u64, request.wavelengths_nm[wi].to_bits(), b];
                 let mut rng = stream(request.seed, &keys);
                 control.report(n);
-                analog_block(&stacks[wi], side, n, &mut rng, self.rays_into(side))
+                if one_ray {
+                    analog_block_one_ray(&stacks[wi], side, n, &mut rng, self.rays_into(side))
+                } else {
+                    analog_block(&stacks[wi], side, n, &mut rng, self.rays_into(side))
+                }
             },
             |acc, t| *acc = acc.merge(*t),
             |task, t, tol| {
