@@ -249,12 +249,20 @@ pub fn white_section(quick: bool) -> Result<String, Failure> {
     let both = vec![Side::Adaxial, Side::Abaxial];
     let mut rows = String::new();
     let mut times = vec![];
-    for est in [Estimator::White, Estimator::Analog] {
+    for (est, one_ray) in [
+        (Estimator::White, false),
+        (Estimator::Analog, false),
+        (Estimator::Analog, true),
+    ] {
         let req = Request::new(both.clone(), wl.clone(), 1, 1)
             .with_estimator(est)
             .with_tolerance(tol)?;
         let t0 = Instant::now();
-        let s = sp.measure(&leaf, &req, &Control::default())?;
+        let s = if one_ray {
+            sp.measure_analog_one_ray(&leaf, &req, &Control::default())?
+        } else {
+            sp.measure(&leaf, &req, &Control::default())?
+        };
         let dt = t0.elapsed().as_secs_f64();
         let worst = s
             .sides
@@ -263,8 +271,9 @@ pub fn white_section(quick: bool) -> Result<String, Failure> {
             .fold(0.0f64, |a, &b| a.max(b));
         let rays: u64 = s.sides.iter().flat_map(|x| x.rays.iter()).sum();
         rows.push_str(&format!(
-            "| {} | {dt:.3} | {} | {rays} | {:.5} |\n",
+            "| {}{} | {dt:.3} | {} | {rays} | {:.5} |\n",
             est.name(),
+            if one_ray { " (one-ray walk)" } else { "" },
             s.total_rays(),
             1.96 * worst
         ));
@@ -282,9 +291,13 @@ pub fn white_section(quick: bool) -> Result<String, Failure> {
     md.push_str("| estimator | seconds | walks | rays behind the values | largest 1.96 se |\n|---|---|---|---|---|\n");
     md.push_str(&rows);
     md.push_str(&format!(
-        "\nwhite is **{:.0}x** faster than analog at the same precision (goal: >= 50x, and \
-         under 1 s).\n\n",
-        times[1] / times[0]
+        "\nwhite is **{:.0}x** faster than analog with the one-ray walk at the same precision \
+         (goal: >= 50x, and under 1 s; the goal was set against the one-ray walk), and \
+         {:.0}x faster than analog in lanes (issue 4's SIMD walk, {:.1}x the one-ray walk \
+         here).\n\n",
+        times[2] / times[0],
+        times[1] / times[0],
+        times[2] / times[1]
     ));
     // Re-evaluating a path set for a new pigment content.
     let rays = if quick { 20_000 } else { 1_000_000 };

@@ -1,25 +1,38 @@
 //! The analog walk of [`crate::walk::walk`] run on [`LANES`] rays at once.
 //!
 //! Same physics, step for step (spec 1.1; paper eqs. 2-8): at every interface visit a
-//! ray meets Fresnel (eq. 2), reflects (eq. 3) or refracts (eq. 4), is perturbed by the
+//! ray meets Fresnel (eq. 2, here with both amplitudes divided by `n2`, so the face's
+//! `n1/n2` is all it needs), reflects (eq. 3) or refracts (eq. 4), is perturbed by the
 //! face's exponentiated-cosine lobe (eqs. 5-6, redrawn until it travels the required
-//! way) and, when it crosses an absorbing layer, survives with probability
-//! `exp(-a t / mu)` (eqs. 7-8; `t / cos(mu)` with the sieve effect, `p t` and
-//! `(1 - p) t` for ABM-U's split mesophyll). Only the order of work changes: the
-//! lanes hold independent rays, every step advances each of them by one interface
-//! visit with the same arithmetic and no branches, and a lane whose ray has ended is
-//! refilled with the next ray of the block. The per-lane loops compile to SIMD
-//! instructions (AVX-512 or AVX2 where the processor has them, chosen at run time;
-//! SSE2 otherwise); Rust never fuses a multiply and an add on its own, so every
-//! instruction set gives bit-identical results.
+//! way) and, when it crosses an absorbing layer, is absorbed with probability
+//! `1 - exp(-a t / mu)` (eqs. 7-8; `t / cos(mu)` with the sieve effect, `p t` and
+//! `(1 - p) t` for ABM-U's split mesophyll). Only the order of work changes: the lanes
+//! hold independent rays, every step advances each of them by one interface visit with
+//! the same arithmetic and no branches, and a lane whose ray has ended is refilled with
+//! the next ray of the block. The per-lane loops compile to SIMD instructions: AVX-512
+//! or AVX2 where the processor has them, chosen at run time ([`Isa`]), both with fused
+//! multiply-adds and bit-identical to each other; a portable build without fusing
+//! otherwise (its last bits differ, never its statistics).
 //!
-//! What differs from the one-ray walk is only which random number serves which
-//! decision: each lane has its own xoshiro256++ stream, seeded from the block's
-//! stream, and draws a number for every decision of every step (also where the
-//! one-ray walk would not need one). Every number is used at most once, so the walks
-//! are the same random process; `tests/lanes.rs` checks the two against each other
-//! and against the exact solver. The block's own stream draws the incident directions
-//! (the instrument's source) and ABM-U's split depths, in the order rays start.
+//! Three things differ from the one-ray walk, none in distribution:
+//! - which random number serves which decision: each lane has its own xoshiro256++
+//!   stream seeded from the block's stream, and draws a number for every decision of
+//!   every step (also where the one-ray walk would not need one); every number is used
+//!   at most once. Incident directions (the instrument's [`RaySource`]) and ABM-U's
+//!   split depths are drawn [`LANES`] rays at a time from the lanes' streams;
+//! - a lobe draw that travels the wrong way is redrawn at the lane's next step (while
+//!   the other lanes make their next visit), not at once: the same rejection sampler;
+//! - absorption: each ray carries one optical-depth budget `tau ~ Exp(1)` drawn when
+//!   it starts, and each absorbing crossing spends `a t / mu` of it; the ray is
+//!   absorbed in the crossing that overdraws it. By the memoryless property of the
+//!   exponential, `P(absorbed in a crossing | not before) = 1 - exp(-a t / mu)`, which
+//!   is eqs. 7-8's draw per crossing, so the two are the same random process, with one
+//!   logarithm per ray instead of an exponential per crossing.
+//!
+//! `tests/lanes.rs` checks the lanes against the one-ray walk (every model, both sides,
+//! two sources, hand-built stacks with wide lobes, total internal reflection and split
+//! layers), the instruction sets against each other, and the spectra for any thread
+//! count; the analog tests against the exact solver run through the lanes too.
 //!
 //! Stacks of more than [`MAX_INTERFACES`] interfaces fall back to the one-ray walk.
 
