@@ -275,8 +275,18 @@ impl Queue {
         for i in 0..LANES {
             tau[i] = -ln_unit_with::<FUSED>(1.0 - u[i]);
         }
-        self.len = 0;
         self.head = 0;
+        if ok.iter().all(|&k| k) {
+            // Every candidate kept (always for a collimated beam): a straight copy.
+            for i in 0..LANES {
+                (self.dx[i], self.dy[i], self.dz[i]) = (d[i][0], d[i][1], d[i][2]);
+            }
+            self.p = p;
+            self.tau = tau;
+            self.len = LANES;
+            return;
+        }
+        self.len = 0;
         for i in 0..LANES {
             if ok[i] {
                 let j = self.len;
