@@ -150,6 +150,21 @@ impl LaneRng {
     }
 }
 
+/// One step of xoshiro256++ on the state `w`, as a uniform in `[0, 1)` on a grid of
+/// `2^-52` (the 52 high bits of the output as a mantissa), as [`LaneRng::uniform`].
+#[inline(always)]
+fn next_uniform(w: &mut [u64; 4]) -> f64 {
+    let r = w[0].wrapping_add(w[3]).rotate_left(23).wrapping_add(w[0]);
+    let t = w[1] << 17;
+    w[2] ^= w[0];
+    w[3] ^= w[1];
+    w[1] ^= w[2];
+    w[0] ^= w[3];
+    w[2] ^= t;
+    w[3] = w[3].rotate_left(45);
+    f64::from_bits((r >> 12) | 0x3ff0_0000_0000_0000) - 1.0
+}
+
 /// Where rays come from: the instrument's source, as a direction into the leaf from
 /// five uniforms and whether to keep it (`false`: draw again). Any
 /// `Fn([f64; 5]) -> Option<Vec3>` is one.
@@ -297,13 +312,6 @@ impl Queue {
             }
         }
     }
-}
-
-/// One step's face parameters per lane.
-struct Gathered {
-    eta: [f64; LANES],
-    kr: [f64; LANES],
-    kt: [f64; LANES],
 }
 
 /// The rays in flight.
@@ -520,28 +528,31 @@ fn run_lanes<const FUSED: bool, S: RaySource>(
     let mut pending = [0u64; LANES];
     let mut done = [0u8; LANES];
     while live != 0 {
-        // The faces the lanes meet, gathered from the tables.
-        let mut g = Gathered {
-            eta: [0.0; LANES],
-            kr: [0.0; LANES],
-            kt: [0.0; LANES],
-        };
+        // One interface visit of every lane, in one loop: a lane's state stays in
+        // registers through the step, and the build interleaves the loop's vector
+        // iterations (`-force-vector-interleave=4` in `.cargo/config.toml`), so that
+        // four groups of lanes hide each other's latencies.
         for i in 0..LANES {
-            let f = ((2 * s.k[i] + s.down[i]) as usize) % FACES;
-            g.eta[i] = t.eta[f];
-            g.kr[i] = t.kr[f];
-            g.kt[i] = t.kt[f];
-        }
-        // Fresnel, reflect or refract (spec 1.1 step 2; eqs. 2-4), for the lanes not
-        // waiting for a perturbation.
-        let u = lanes.uniform();
-        let mut any_lobe = 0u64;
-        for i in 0..LANES {
-            // eq. 2 with both amplitudes divided by n2: r_s = (eta mu - cos_t) /
-            // (eta mu + cos_t), r_p = (eta cos_t - mu) / (eta cos_t + mu), over one
-            // common denominator.
-            let eta = g.eta[i];
-            let mu = s.dz[i].abs();
+            let mut w = [lanes.s[0][i], lanes.s[1][i], lanes.s[2][i], lanes.s[3][i]];
+            let u_fresnel = next_uniform(&mut w);
+            let u_polar = next_uniform(&mut w);
+            let u_azimuth = next_uniform(&mut w);
+            for j in 0..4 {
+                lanes.s[j][i] = w[j];
+            }
+            let alive = (live >> i) & 1 != 0;
+            let (mut x, mut y, mut z) = (s.dx[i], s.dy[i], s.dz[i]);
+            let k = s.k[i];
+            let mut down = s.down[i] != 0;
+            let waiting = pending[i] != 0;
+
+            // Fresnel, reflect or refract (spec 1.1 step 2; eqs. 2-4), unless the lane
+            // is still drawing its last perturbation. eq. 2 with both amplitudes divided
+            // by n2: r_s = (eta mu - cos_t) / (eta mu + cos_t), r_p = (eta cos_t - mu) /
+            // (eta cos_t + mu), over one common denominator.
+            let f = ((2 * k + u64::from(down)) as usize) % FACES;
+            let eta = t.eta[f];
+            let mu = z.abs();
             let sin2_t = eta * eta * (1.0 - mu * mu);
             let cos_t = (1.0 - sin2_t).max(0.0).sqrt();
             let (ns, ds) = (eta * mu - cos_t, eta * mu + cos_t);
@@ -549,94 +560,89 @@ fn run_lanes<const FUSED: bool, S: RaySource>(
             let (ns2, ds2, np2, dp2) = (ns * ns, ds * ds, np * np, dp * dp);
             let fr = 0.5 * (ns2 * dp2 + np2 * ds2) / (ds2 * dp2);
             let reflectance = if sin2_t >= 1.0 { 1.0 } else { fr };
-            let refl = u[i] <= reflectance;
-            let fresh = pending[i] == 0;
-            let (x, y, z) = (s.dx[i], s.dy[i], s.dz[i]);
+            let refl = u_fresnel <= reflectance;
             let nx = if refl { x } else { x * eta };
             let ny = if refl { y } else { y * eta };
             let nz = if refl { -z } else { cos_t.copysign(z) };
-            wx[i] = if fresh { nx } else { wx[i] };
-            wy[i] = if fresh { ny } else { wy[i] };
-            wz[i] = if fresh { nz } else { wz[i] };
-            s.dx[i] = if fresh { nx } else { x };
-            s.dy[i] = if fresh { ny } else { y };
-            s.dz[i] = if fresh { nz } else { z };
-            s.down[i] ^= u64::from(refl && fresh);
-            let kl = if refl { g.kr[i] } else { g.kt[i] };
-            kexp[i] = if fresh { kl } else { kexp[i] };
-            let alive = (live >> i) & 1;
-            pending[i] = (pending[i] | u64::from(fresh && kl > 0.0)) & alive;
-            any_lobe |= pending[i];
-            s.events[i] += u32::from(fresh);
-        }
-        // The lobe around the ideal direction (spec 1.1 step 3; eqs. 5-6); a draw that
-        // travels the wrong way stays pending.
-        if any_lobe != 0 {
-            let u1 = lanes.uniform();
-            let u2 = lanes.uniform();
-            for i in 0..LANES {
-                let cos_a = exp_neg_with::<FUSED>(ln_unit_with::<FUSED>(1.0 - u1[i]) * kexp[i]);
-                let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
-                let (sb, cb) = sincos_2pi_with::<FUSED>(u2[i]);
-                let w = Vec3::new(wx[i], wy[i], wz[i]);
-                let (t1, t2) = w.frame();
-                let d = t1 * (sin_a * cb) + t2 * (sin_a * sb) + w * cos_a;
-                let ok = if s.down[i] != 0 { d.z < 0.0 } else { d.z > 0.0 };
-                let take = pending[i] != 0 && ok;
-                s.dx[i] = if take { d.x } else { s.dx[i] };
-                s.dy[i] = if take { d.y } else { s.dy[i] };
-                s.dz[i] = if take { d.z } else { s.dz[i] };
-                pending[i] &= u64::from(!ok);
-            }
-        }
-        // Leave, or cross the next layer (spec 1.1 step 1; eqs. 7-8), for the lanes
-        // whose direction is settled.
-        for i in 0..LANES {
-            let down = s.down[i] != 0;
-            let k = s.k[i];
+            let (kr, kt) = (t.kr[f], t.kt[f]);
+            let kl = if refl { kr } else { kt };
+            let ix = if waiting { wx[i] } else { nx };
+            let iy = if waiting { wy[i] } else { ny };
+            let iz = if waiting { wz[i] } else { nz };
+            let ke = if waiting { kexp[i] } else { kl };
+            down ^= refl && !waiting;
+            x = ix;
+            y = iy;
+            z = iz;
+            let perturb = alive && (waiting || kl > 0.0);
+
+            // The lobe around the ideal direction (spec 1.1 step 3; eqs. 5-6); a draw
+            // that travels the wrong way stays pending for the next step.
+            let cos_a = exp_neg_with::<FUSED>(ln_unit_with::<FUSED>(1.0 - u_polar) * ke);
+            let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
+            let (sb, cb) = sincos_2pi_with::<FUSED>(u_azimuth);
+            let ideal = Vec3::new(ix, iy, iz);
+            let (t1, t2) = ideal.frame();
+            let d = t1 * (sin_a * cb) + t2 * (sin_a * sb) + ideal * cos_a;
+            let ok = if down { d.z < 0.0 } else { d.z > 0.0 };
+            let take = perturb && ok;
+            x = if take { d.x } else { x };
+            y = if take { d.y } else { y };
+            z = if take { d.z } else { z };
+            let still = perturb && !ok;
+
+            // Leave, or cross the next layer (spec 1.1 step 1; eqs. 7-8), once the
+            // direction is settled: the crossing spends a t / mu of the ray's budget.
             let bottom = down && k == t.last;
             let top = !down && k == 0;
             let layer = (if down { k } else { k.wrapping_sub(1) } as usize) % MAX_INTERFACES;
-            let moving = !(bottom || top || pending[i] != 0);
-            s.k[i] = if !moving {
+            let moving = !(bottom || top || still);
+            let k_next = if !moving {
                 k
             } else if down {
                 k + 1
             } else {
                 k - 1
             };
-            let at = t.at[layer];
-            let s1 = t.s1[layer];
-            let mu = s.dz[i].abs();
+            let (at, s1) = (t.at[layer], t.s1[layer]);
             let m = if at.is_sign_negative() {
-                cos_unit_with::<FUSED>(mu)
+                cos_unit_with::<FUSED>(z.abs())
             } else {
-                mu
+                z.abs()
             };
             let s0 = if s1 > 0.0 { 0.0 } else { 1.0 };
-            // The ray is absorbed in this crossing when its optical depth
-            // a t / mu (eq. 8) exceeds what is left of its budget.
             let depth = at.abs() * (s0 + s1 * s.p[i]) / m;
             let tau = if moving && at != 0.0 {
                 s.tau[i] - depth
             } else {
                 s.tau[i]
             };
-            let survive = tau >= 0.0;
-            s.tau[i] = tau;
-            let stuck = s.events[i] >= MAX_EVENTS;
+            let events = s.events[i] + u32::from(!waiting);
+            let stuck = events >= MAX_EVENTS;
             // 1 = top, 2 = bottom, 3 = absorbed, 0 = going on.
-            done[i] = if pending[i] != 0 {
+            done[i] = if still {
                 0
             } else if top {
                 1
             } else if bottom {
                 2
-            } else if !survive || stuck {
+            } else if tau < 0.0 || stuck {
                 3
             } else {
                 0
             };
+            s.tau[i] = tau;
+            s.dx[i] = x;
+            s.dy[i] = y;
+            s.dz[i] = z;
+            s.k[i] = k_next;
+            s.down[i] = u64::from(down);
+            s.events[i] = events;
+            wx[i] = ix;
+            wy[i] = iy;
+            wz[i] = iz;
+            kexp[i] = ke;
+            pending[i] = u64::from(still);
         }
         // Report the ended rays and refill their lanes.
         let mut ended = 0u64;

@@ -228,5 +228,5 @@ fn value_stability_for_a_fixed_seed() {
     assert_eq!(got, PINNED_LANES);
 }
 
-const PINNED_LANES: (u64, u64, u64, u64) = (968, 1450, 7582, 29352);
+const PINNED_LANES: (u64, u64, u64, u64) = (969, 1450, 7581, 29352);
 const PINNED: (u64, u64, u64, u64) = (976, 1448, 7576, 28909);
