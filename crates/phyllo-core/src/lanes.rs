@@ -127,24 +127,16 @@ impl LaneRng {
         LaneRng { s }
     }
 
-    /// One uniform in `[0, 1)` per lane, on a grid of `2^-52`.
+    /// One uniform in `[0, 1)` per lane ([`next_uniform`] on each lane's state).
     #[inline(always)]
     fn uniform(&mut self) -> [f64; LANES] {
         let mut out = [0.0; LANES];
-        let [s0, s1, s2, s3] = &mut self.s;
-        for i in 0..LANES {
-            let r = s0[i]
-                .wrapping_add(s3[i])
-                .rotate_left(23)
-                .wrapping_add(s0[i]);
-            let t = s1[i] << 17;
-            s2[i] ^= s0[i];
-            s3[i] ^= s1[i];
-            s1[i] ^= s2[i];
-            s0[i] ^= s3[i];
-            s2[i] ^= t;
-            s3[i] = s3[i].rotate_left(45);
-            out[i] = f64::from_bits((r >> 12) | 0x3ff0_0000_0000_0000) - 1.0;
+        for (i, o) in out.iter_mut().enumerate() {
+            let mut w = [self.s[0][i], self.s[1][i], self.s[2][i], self.s[3][i]];
+            *o = next_uniform(&mut w);
+            for j in 0..4 {
+                self.s[j][i] = w[j];
+            }
         }
         out
     }
@@ -669,6 +661,27 @@ fn run_lanes<const FUSED: bool, S: RaySource>(
                 left -= 1;
             } else {
                 live &= !(1 << i);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand_core::SeedableRng;
+
+    #[test]
+    fn lane_generator_is_xoshiro256plusplus() {
+        // The lanes' generator gives the same outputs as rand_xoshiro's from the same
+        // SplitMix64 seeding, as uniforms from their 52 high bits.
+        for seed in [0u64, 1, 2026, u64::MAX] {
+            let mut w = splitmix_state(seed);
+            let mut r = WalkRng::seed_from_u64(seed);
+            for _ in 0..64 {
+                let x = r.next_u64();
+                let expect = f64::from_bits((x >> 12) | 0x3ff0_0000_0000_0000) - 1.0;
+                assert_eq!(next_uniform(&mut w), expect);
             }
         }
     }
