@@ -50,7 +50,7 @@ use crate::rng::{stream, WalkRng};
 use crate::spectrophotometer::{Estimator, Request, Source, Spectrophotometer, BLOCK_RAYS};
 use crate::stack::Stack;
 use crate::vec3::Vec3;
-use crate::walk::{walk, AnalogAbsorption, Exit, Side};
+use crate::walk::{Exit, Side};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
@@ -305,6 +305,35 @@ fn turn_over(d: Vec3) -> Vec3 {
     Vec3::new(d.x, -d.y, -d.z)
 }
 
+/// The rays of one incidence of a [`Goniophotometer`] into the leaf on one side: the
+/// source the walk's lanes draw from.
+#[derive(Debug, Clone, Copy)]
+pub struct GonioRays<'a> {
+    g: &'a Goniophotometer,
+    side: Side,
+    k: usize,
+}
+
+impl crate::lanes::RaySource for GonioRays<'_> {
+    #[inline(always)]
+    fn direction(&self, u: [f64; 5]) -> (Vec3, bool) {
+        let e = &self.g.emitters[self.k];
+        let (d, ok) = e.rays_into(Side::Adaxial).direction(u);
+        (self.g.orient(d, self.side), ok)
+    }
+
+    #[inline(always)]
+    fn fixed(&self) -> Option<Vec3> {
+        match self.g.source {
+            Source::Collimated => Some(
+                self.g
+                    .orient(self.g.emitters[self.k].nominal_direction(), self.side),
+            ),
+            Source::Disk => None,
+        }
+    }
+}
+
 impl Goniophotometer {
     /// An instrument with `source` at each of `incidence_deg` (each in `[0, 90)`) and
     /// azimuth `azimuth_deg` (any finite number), collecting into `patches`.
@@ -364,8 +393,19 @@ impl Goniophotometer {
             Source::Collimated => self.emitters[k].nominal_direction(),
             Source::Disk => self.emitters[k].sample(Side::Adaxial, rng),
         };
+        self.orient(d, Side::Adaxial)
+    }
+
+    /// An emitter direction (collector frame, azimuth 0) rotated by the source's
+    /// azimuth and, for the abaxial side, turned over into the leaf frame.
+    #[inline(always)]
+    fn orient(&self, d: Vec3, side: Side) -> Vec3 {
         let (s, c) = self.rotation;
-        Vec3::new(c * d.x - s * d.y, s * d.x + c * d.y, d.z)
+        let d = Vec3::new(c * d.x - s * d.y, s * d.x + c * d.y, d.z);
+        match side {
+            Side::Adaxial => d,
+            Side::Abaxial => turn_over(d),
+        }
     }
 
     /// One incident direction into the leaf (leaf frame) on `side`, incidence `k`.
@@ -378,6 +418,12 @@ impl Goniophotometer {
         }
     }
 
+    /// The rays of incidence `k` into the leaf on `side`, as the walk's lanes draw
+    /// them ([`crate::lanes::RaySource`]).
+    pub fn rays_into(&self, side: Side, k: usize) -> GonioRays<'_> {
+        GonioRays { g: self, side, k }
+    }
+
     /// Shoot one block of `rays` rays and count them into `c`.
     fn block(
         &self,
@@ -388,20 +434,18 @@ impl Goniophotometer {
         rng: &mut WalkRng,
         c: &mut Counts,
     ) {
-        let mut absorption = AnalogAbsorption;
         let p = &self.patches;
         c.rays += rays;
-        for _ in 0..rays {
-            let d0 = self.sample(side, k, rng);
-            let o = walk(stack, side, d0, rng, &mut absorption);
-            c.events += o.events as u64;
-            if o.exit == Exit::Absorbed {
+        let source = self.rays_into(side, k);
+        crate::lanes::run(stack, side, rays, rng, &source, &mut |exit, dir, events| {
+            c.events += u64::from(events);
+            if exit == Exit::Absorbed {
                 c.absorbed += 1;
-                continue;
+                return;
             }
             let d = match side {
-                Side::Adaxial => o.direction,
-                Side::Abaxial => turn_over(o.direction),
+                Side::Adaxial => dir,
+                Side::Abaxial => turn_over(dir),
             };
             // Collector frame: reflected rays go up (+z), transmitted ones down.
             let idx = p.index(d.z.abs(), d.x, d.y);
@@ -410,7 +454,7 @@ impl Goniophotometer {
             } else {
                 c.transmitted[idx] += 1;
             }
-        }
+        });
     }
 
     /// Measure BRDF and BTDF of `leaf` for every side and wavelength of `request` (its
