@@ -10,7 +10,7 @@ use crate::fastmath::exp_neg;
 use crate::rng::{uniform, WalkRng};
 use crate::stack::Stack;
 use crate::vec3::Vec3;
-use crate::walk::{walk, Absorption, AnalogAbsorption, Exit, Side};
+use crate::walk::{walk, Absorption, Exit, Side};
 
 /// Counts of an analog run.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -131,12 +131,9 @@ pub fn analog_block_one_ray(
         rays,
         ..Tally::default()
     };
-    let mut absorption = AnalogAbsorption;
-    for _ in 0..rays {
-        let d = crate::lanes::draw(&source, rng);
-        let o = walk(stack, side, d, rng, &mut absorption);
-        t.count(o.exit, o.events);
-    }
+    crate::lanes::run_one_ray(stack, side, rays, rng, &source, &mut |exit, _, events| {
+        t.count(exit, events)
+    });
     t
 }
 

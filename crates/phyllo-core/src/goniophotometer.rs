@@ -317,8 +317,7 @@ pub struct GonioRays<'a> {
 impl crate::lanes::RaySource for GonioRays<'_> {
     #[inline(always)]
     fn direction(&self, u: [f64; 5]) -> (Vec3, bool) {
-        let e = &self.g.emitters[self.k];
-        let (d, ok) = e.rays_into(Side::Adaxial).direction(u);
+        let (d, ok) = self.g.emitters[self.k].drawn(u);
         (self.g.orient(d, self.side), ok)
     }
 
@@ -385,17 +384,6 @@ impl Goniophotometer {
         .expect("valid settings")
     }
 
-    /// One incident direction in the collector frame for incidence number `k`: the
-    /// emitter's direction (at azimuth 0) rotated by the source's azimuth.
-    #[inline]
-    fn incident(&self, k: usize, rng: &mut WalkRng) -> Vec3 {
-        let d = match self.source {
-            Source::Collimated => self.emitters[k].nominal_direction(),
-            Source::Disk => self.emitters[k].sample(Side::Adaxial, rng),
-        };
-        self.orient(d, Side::Adaxial)
-    }
-
     /// An emitter direction (collector frame, azimuth 0) rotated by the source's
     /// azimuth and, for the abaxial side, turned over into the leaf frame.
     #[inline(always)]
@@ -408,14 +396,15 @@ impl Goniophotometer {
         }
     }
 
-    /// One incident direction into the leaf (leaf frame) on `side`, incidence `k`.
+    /// One incident direction into the leaf (leaf frame) on `side`, incidence `k`: the
+    /// emitter's direction (at azimuth 0) rotated by the source's azimuth.
     #[inline]
     pub fn sample(&self, side: Side, k: usize, rng: &mut WalkRng) -> Vec3 {
-        let d = self.incident(k, rng);
-        match side {
-            Side::Adaxial => d,
-            Side::Abaxial => turn_over(d),
-        }
+        let d = match self.source {
+            Source::Collimated => self.emitters[k].nominal_direction(),
+            Source::Disk => self.emitters[k].sample(Side::Adaxial, rng),
+        };
+        self.orient(d, side)
     }
 
     /// The rays of incidence `k` into the leaf on `side`, as the walk's lanes draw

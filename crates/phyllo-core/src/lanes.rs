@@ -283,16 +283,6 @@ impl Queue {
             tau[i] = -ln_unit_with::<FUSED>(1.0 - u[i]);
         }
         self.head = 0;
-        if ok.iter().all(|&k| k) {
-            // Every candidate kept (always for a collimated beam): a straight copy.
-            for i in 0..LANES {
-                (self.dx[i], self.dy[i], self.dz[i]) = (d[i][0], d[i][1], d[i][2]);
-            }
-            self.p = p;
-            self.tau = tau;
-            self.len = LANES;
-            return;
-        }
         self.len = 0;
         for i in 0..LANES {
             if ok[i] {
@@ -359,6 +349,24 @@ pub fn run<S: RaySource>(
     run_on(Isa::best(), stack, side, rays, rng, source, finished);
 }
 
+/// [`run`] one ray after another with [`crate::walk::walk`] on `rng` (the definition
+/// the lanes are tested against, and what stacks too deep for the lanes run).
+pub fn run_one_ray<S: RaySource>(
+    stack: &Stack,
+    side: Side,
+    rays: u64,
+    rng: &mut WalkRng,
+    source: &S,
+    finished: &mut Finished,
+) {
+    let mut absorption = crate::walk::AnalogAbsorption;
+    for _ in 0..rays {
+        let d = draw(source, rng);
+        let o = crate::walk::walk(stack, side, d, rng, &mut absorption);
+        finished(o.exit, o.direction, o.events);
+    }
+}
+
 /// The instruction sets the lanes are compiled for. AVX-512 and AVX2 use fused
 /// multiply-adds and give identical bits; the portable build (SSE2 on x86-64) does not
 /// fuse, so its last bits differ, never its statistics.
@@ -415,13 +423,7 @@ pub fn run_on<S: RaySource>(
     finished: &mut Finished,
 ) {
     let Some(tables) = Tables::new(stack) else {
-        let mut absorption = crate::walk::AnalogAbsorption;
-        for _ in 0..rays {
-            let d = draw(source, rng);
-            let o = crate::walk::walk(stack, side, d, rng, &mut absorption);
-            finished(o.exit, o.direction, o.events);
-        }
-        return;
+        return run_one_ray(stack, side, rays, rng, source, finished);
     };
     let split = stack.has_split;
     #[cfg(target_arch = "x86_64")]

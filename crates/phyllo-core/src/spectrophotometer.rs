@@ -13,7 +13,7 @@ use crate::estimator::{
     analog_block, analog_block_one_ray, white_block, Estimate, Tally, WhiteTally,
 };
 use crate::models::Leaf;
-use crate::rng::{stream, uniform, WalkRng};
+use crate::rng::{stream, WalkRng};
 use crate::stack::Stack;
 use crate::vec3::Vec3;
 use crate::walk::Side;
@@ -108,12 +108,17 @@ impl Spectrophotometer {
     /// caller draws again).
     #[inline(always)]
     pub fn direction(&self, u: [f64; 5]) -> Option<Vec3> {
+        let (d, ok) = self.drawn(u);
+        ok.then_some(d)
+    }
+
+    /// [`Self::direction`] as the direction and whether it counts, without branches
+    /// (the walk's lanes draw many at once).
+    #[inline(always)]
+    pub(crate) fn drawn(&self, u: [f64; 5]) -> (Vec3, bool) {
         match self.source {
-            Source::Collimated => Some(self.frame.nominal),
-            Source::Disk => {
-                let (d, ok) = self.disk_direction(u);
-                ok.then_some(d)
-            }
+            Source::Collimated => (self.frame.nominal, true),
+            Source::Disk => self.disk_direction(u),
         }
     }
 
@@ -145,10 +150,7 @@ impl Spectrophotometer {
     /// [`Self::direction`] into the leaf on `side` (z mirrored for the abaxial side).
     #[inline(always)]
     pub fn direction_into(&self, side: Side, u: [f64; 5]) -> Option<Vec3> {
-        self.direction(u).map(|d| match side {
-            Side::Adaxial => d,
-            Side::Abaxial => Vec3::new(d.x, d.y, -d.z),
-        })
+        self.direction(u).map(|d| into_side(d, side))
     }
 
     /// The source as the walk's lanes draw from it, for rays into the leaf on `side`.
@@ -160,20 +162,10 @@ impl Spectrophotometer {
     /// side).
     #[inline]
     pub fn sample(&self, side: Side, rng: &mut WalkRng) -> Vec3 {
-        // Five uniforms per try for either source (the streams of the estimators that
-        // call this stay as they were before the lanes came).
-        loop {
-            let u = [
-                uniform(rng),
-                uniform(rng),
-                uniform(rng),
-                uniform(rng),
-                uniform(rng),
-            ];
-            if let Some(d) = self.direction_into(side, u) {
-                return d;
-            }
-        }
+        // Five uniforms per try for either source (a closure declares no fixed
+        // direction), so the streams of the estimators that call this stay as they were
+        // before the lanes came.
+        crate::lanes::draw(&|u| self.direction_into(side, u), rng)
     }
 
     /// Measure reflectance and transmittance of `leaf` at every wavelength and side of
@@ -262,6 +254,16 @@ impl Spectrophotometer {
     }
 }
 
+/// A direction onto the adaxial side as one into the leaf on `side` (z mirrored for
+/// the abaxial side).
+#[inline(always)]
+fn into_side(d: Vec3, side: Side) -> Vec3 {
+    match side {
+        Side::Adaxial => d,
+        Side::Abaxial => Vec3::new(d.x, d.y, -d.z),
+    }
+}
+
 /// The rays of a [`Spectrophotometer`] into the leaf on one side: the source the
 /// walk's lanes draw from ([`crate::lanes::RaySource`]).
 #[derive(Debug, Clone, Copy)]
@@ -273,15 +275,8 @@ pub struct Incident<'a> {
 impl crate::lanes::RaySource for Incident<'_> {
     #[inline(always)]
     fn direction(&self, u: [f64; 5]) -> (Vec3, bool) {
-        let (d, ok) = match self.sp.source {
-            Source::Collimated => (self.sp.frame.nominal, true),
-            Source::Disk => self.sp.disk_direction(u),
-        };
-        let z = match self.side {
-            Side::Adaxial => d.z,
-            Side::Abaxial => -d.z,
-        };
-        (Vec3::new(d.x, d.y, z), ok)
+        let (d, ok) = self.sp.drawn(u);
+        (into_side(d, self.side), ok)
     }
 
     #[inline(always)]

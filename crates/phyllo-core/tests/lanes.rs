@@ -8,7 +8,7 @@ use phyllo_core::lanes::{self, Isa, MAX_INTERFACES};
 use phyllo_core::rng::stream;
 use phyllo_core::stack::{Absorbing, Interface, Layer, Split, Stack};
 use phyllo_core::vec3::Vec3;
-use phyllo_core::walk::{walk, AnalogAbsorption, Exit, Side};
+use phyllo_core::walk::{Exit, Side};
 use phyllo_core::{presets, Control, Request, Source, Spectrophotometer};
 
 /// z of the difference of two fractions from independent runs.
@@ -23,26 +23,32 @@ fn z_fraction(a: u64, b: u64, n: u64) -> f64 {
     }
 }
 
-/// The lanes' counts and the sum of squared visits.
-fn lanes_run(stack: &Stack, side: Side, sp: &Spectrophotometer, n: u64, seed: u64) -> (Tally, f64) {
-    let mut rng = stream(seed, &[1]);
+/// The counts of `n` rays that `run` reports, and the sum of their squared visits.
+fn counted(n: u64, run: impl FnOnce(&mut lanes::Finished)) -> (Tally, f64) {
     let mut t = Tally {
         rays: n,
         ..Tally::default()
     };
     let mut s2 = 0.0;
-    lanes::run(
-        stack,
-        side,
-        n,
-        &mut rng,
-        &sp.rays_into(side),
-        &mut |exit, _, e| {
-            t.count(exit, e);
-            s2 += f64::from(e) * f64::from(e);
-        },
-    );
+    run(&mut |exit, _, e| {
+        t.count(exit, e);
+        s2 += f64::from(e) * f64::from(e);
+    });
     (t, s2)
+}
+
+/// The lanes' counts and the sum of squared visits.
+fn lanes_run(stack: &Stack, side: Side, sp: &Spectrophotometer, n: u64, seed: u64) -> (Tally, f64) {
+    counted(n, |f| {
+        lanes::run(
+            stack,
+            side,
+            n,
+            &mut stream(seed, &[1]),
+            &sp.rays_into(side),
+            f,
+        )
+    })
 }
 
 /// The one-ray walk's counts (as `analog_block_one_ray`) and the sum of squared visits.
@@ -53,19 +59,32 @@ fn one_ray_run(
     n: u64,
     seed: u64,
 ) -> (Tally, f64) {
-    let mut rng = stream(seed, &[2]);
-    let mut t = Tally {
-        rays: n,
-        ..Tally::default()
-    };
-    let mut s2 = 0.0;
-    for _ in 0..n {
-        let d = lanes::draw(&sp.rays_into(side), &mut rng);
-        let o = walk(stack, side, d, &mut rng, &mut AnalogAbsorption);
-        t.count(o.exit, o.events);
-        s2 += f64::from(o.events) * f64::from(o.events);
+    counted(n, |f| {
+        lanes::run_one_ray(
+            stack,
+            side,
+            n,
+            &mut stream(seed, &[2]),
+            &sp.rays_into(side),
+            f,
+        )
+    })
+}
+
+/// Top, bottom and absorbed fractions of two independent runs within 4 SE.
+fn fractions_agree(a: &Tally, b: &Tally, what: &str) {
+    for (x, y, name) in [
+        (a.top, b.top, "top"),
+        (a.bottom, b.bottom, "bottom"),
+        (a.absorbed, b.absorbed, "absorbed"),
+    ] {
+        let z = z_fraction(x, y, a.rays);
+        assert!(
+            z.abs() < 4.0,
+            "{what} {name}: {x} vs {y} of {}, z = {z:.2}",
+            a.rays
+        );
     }
-    (t, s2)
 }
 
 /// Compare the lanes with the one-ray walk on `stack`, both sides, `n` rays each.
@@ -73,17 +92,7 @@ fn agree(stack: &Stack, sp: &Spectrophotometer, n: u64, what: &str) {
     for side in [Side::Adaxial, Side::Abaxial] {
         let (a, a2) = lanes_run(stack, side, sp, n, 11);
         let (b, b2) = one_ray_run(stack, side, sp, n, 12);
-        for (x, y, name) in [
-            (a.top, b.top, "top"),
-            (a.bottom, b.bottom, "bottom"),
-            (a.absorbed, b.absorbed, "absorbed"),
-        ] {
-            let z = z_fraction(x, y, n);
-            assert!(
-                z.abs() < 4.0,
-                "{what} {side:?} {name}: {x} vs {y} of {n}, z = {z:.2}"
-            );
-        }
+        fractions_agree(&a, &b, &format!("{what} {side:?}"));
         let nf = n as f64;
         let (ma, mb) = (a.events as f64 / nf, b.events as f64 / nf);
         let va = (a2 / nf - ma * ma) / nf;
@@ -299,30 +308,18 @@ fn the_portable_build_agrees_with_the_one_ray_walk() {
     for (preset, nm) in [("soybean-0219", 550.0), ("corn-0141", 1450.0)] {
         let stack = presets::preset(preset).unwrap().stack(nm).unwrap();
         let n = 200_000;
-        let mut a = Tally {
-            rays: n,
-            ..Tally::default()
-        };
-        lanes::run_on(
-            Isa::Portable,
-            &stack,
-            Side::Adaxial,
-            n,
-            &mut stream(21, &[]),
-            &sp.rays_into(Side::Adaxial),
-            &mut |exit, _, e| a.count(exit, e),
-        );
+        let (a, _) = counted(n, |f| {
+            lanes::run_on(
+                Isa::Portable,
+                &stack,
+                Side::Adaxial,
+                n,
+                &mut stream(21, &[]),
+                &sp.rays_into(Side::Adaxial),
+                f,
+            )
+        });
         let (b, _) = one_ray_run(&stack, Side::Adaxial, &sp, n, 22);
-        for (x, y, name) in [
-            (a.top, b.top, "top"),
-            (a.bottom, b.bottom, "bottom"),
-            (a.absorbed, b.absorbed, "absorbed"),
-        ] {
-            let z = z_fraction(x, y, n);
-            assert!(
-                z.abs() < 4.0,
-                "{preset} {nm} nm {name}: {x} vs {y}, z = {z:.2}"
-            );
-        }
+        fractions_agree(&a, &b, &format!("{preset} {nm} nm"));
     }
 }
