@@ -410,7 +410,7 @@ def spectrum(
         leave the leaf).
     grid
         Cells of the exact solver's grid in ``mu = |cos theta|`` (a multiple of 4
-        from 8 to 256; default 16 for ``abmb``, 32 for ``abmu``, 24 for ``abm97`` and
+        from 8 to 256; default 32 for ``abmb`` and ``abmu``, 24 for ``abm97`` and
         ``abm97-reduced``). Every value is solved on three nested grids of ``grid``,
         ``grid / 2`` and ``grid / 4`` cells and extrapolated; the ``*_se`` arrays
         then hold the discretisation error estimate (the larger change of R and T

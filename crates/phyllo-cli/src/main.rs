@@ -181,7 +181,7 @@ struct SpectrumArgs {
     #[arg(long, value_enum)]
     estimator: Option<EstimatorArg>,
     /// Cells of the exact solver's grid in mu = |cos theta| (a multiple of 4 from 8 to
-    /// 256; default 16 for abmb, 32 for abmu, 24 for abm97 and abm97-reduced). Each
+    /// 256; default 32 for abmb and abmu, 24 for abm97 and abm97-reduced). Each
     /// value is solved on three nested grids of N, N/2 and N/4 cells and extrapolated;
     /// the *_se columns then hold the discretisation error estimate, the larger change
     /// of R and T between N and N/2 (conservative: typically fifty to a hundred times

@@ -5,7 +5,7 @@
 
 use phyllo_core::data;
 use phyllo_core::estimator::analog_block;
-use phyllo_core::models::abm2006::{as_the_reference_walks, Abm2006, Kind};
+use phyllo_core::models::abm2006::{Abm2006, Kind};
 use phyllo_core::rng::stream;
 use phyllo_core::spectrophotometer::white_geometry;
 use phyllo_core::stack::{Absorbing, Interface, Layer, Split};
@@ -149,12 +149,9 @@ fn abmb_stack_is_the_spec_table_at_550_nm() {
     for k in [0, 2, 3, 4] {
         assert_eq!(layers[k], Layer::Clear, "layer below interface {}", k + 1);
     }
-    // The stack walked is the table with the reference's refraction rule: interface
-    // 5's down_T is inert because its down_R is none; nothing else changes.
-    let mut walked = spec.clone();
-    walked[4].down_t = None;
+    // The stack walked is the table, every cell as written.
     let stack = p.stack(w, Kind::Bifacial).unwrap();
-    assert_eq!(stack.interfaces(), &walked[..]);
+    assert_eq!(stack.interfaces(), &spec[..]);
     assert_eq!(stack.layers(), &layers[..]);
 }
 
@@ -185,10 +182,8 @@ fn abmu_stack_is_the_spec_table_at_1450_nm() {
     for k in [0, 2, 4] {
         assert_eq!(layers[k], Layer::Clear, "layer below interface {}", k + 1);
     }
-    // The reference's refraction rule changes nothing in ABM-U.
     let stack = p.stack(w, Kind::Unifacial).unwrap();
     assert_eq!(stack.interfaces(), &spec[..]);
-    assert!(spec.iter().all(|i| as_the_reference_walks(i.clone()) == *i));
 }
 
 #[test]
@@ -545,8 +540,7 @@ fn presets_agree_with_an_independent_walker() {
                         (c, m, [ep, pa, pa, ep]),
                         (m, 1.0, [pa, sp, sp, pa]),
                         (1.0, an, [None, None, None, None]),
-                        // The reference's rule: down_T inert where down_R is none.
-                        (an, c, [None, None, ep, None]),
+                        (an, c, [None, ep, ep, None]),
                         (c, 1.0, [ep, None, cu, ep]),
                     ],
                     vec![0, 1, 0, 0, 0],

@@ -41,7 +41,7 @@
 //! alike is the larger of `|R_N - R_{N/2}|` and `|T_N - T_{N/2}|` (one alone can pass
 //! through zero): conservative by design, in every case measured larger than the
 //! extrapolated values' errors (typically fifty to a hundred times; the soybean ABM-B
-//! spectrum at the default grid is within 4e-5 of a grid of 128).
+//! spectrum at the default grid is within 6e-5 of a grid of 128).
 
 pub mod chain;
 pub mod dense;
@@ -63,8 +63,10 @@ use rayon::prelude::*;
 use std::sync::Arc;
 
 /// The default grid of `abmb`: every set of refractive indices (165 over 400-2500 nm)
-/// has its own operators, and the soybean spectrum is within 4e-5 of a grid of 128.
-pub const DEFAULT_GRID_ABMB: usize = 16;
+/// has its own operators. The lobe of light entering the abaxial epidermis from the
+/// antidermal wall (interface 5, `down_T`) needs a finer grid than the other lobes:
+/// the soybean spectrum is within 5.7e-5 of a grid of 128 at 32, 4.8e-4 at 16.
+pub const DEFAULT_GRID_ABMB: usize = 32;
 
 /// The default grid of `abmu`, whose corn leaf converges more slowly (its two
 /// mesophylls around an air gap scatter light back and forth): within 9e-5 of a grid

@@ -19,13 +19,10 @@
 //! (`p t_m` below interface 2, `(1 - p) t_m` below interface 4). The sieve and detour
 //! effects (on by default) make the survival of one crossing `exp(-a t / cos(mu))`.
 //!
-//! One rule of the reference's walk is applied on top of the tables
-//! ([`as_the_reference_walks`]): it perturbs a refracted ray only when the *reflection*
-//! lobe of the same arrival is set (its refraction branch tests the reflection
-//! exponent). In both tables that changes exactly one cell, ABM-B's interface 5
-//! `down_T` (`d_ep` in the table, inert in the reference, because `down_R` there is
-//! none); without the rule ABM-B's near-infrared reflectance is about 0.07 higher and
-//! its transmittance 0.07 lower than the reference program's.
+//! Every cell of the two tables is used as written: a refraction is perturbed by its
+//! `*_T` lobe whenever that is set, as in the reference program's final revision (spec
+//! 2.2), whose results for the two sample files are in
+//! `data/npsg/reference-outputs/` and are what the tests compare every estimator with.
 //!
 //! Parameters (leaf files with `model = "abmb"` or `"abmu"`):
 //!
@@ -338,18 +335,14 @@ impl Abm2006 {
     }
 
     /// The stack of `kind` at one wavelength: the table of spec 2.2
-    /// ([`Abm2006::table`]) with the reference's refraction rule
-    /// ([`as_the_reference_walks`]) applied to every interface.
+    /// ([`Abm2006::table`]).
     pub fn stack(&self, wavelength_nm: f64, kind: Kind) -> Result<Stack> {
         let (interfaces, layers) = self.table(wavelength_nm, kind)?;
-        Stack::new(
-            interfaces.into_iter().map(as_the_reference_walks).collect(),
-            layers,
-        )
+        Stack::new(interfaces, layers)
     }
 
     /// The interfaces and layers of `kind` at one wavelength exactly as the tables of
-    /// spec 2.2 give them (before [`as_the_reference_walks`]).
+    /// spec 2.2 give them.
     pub fn table(&self, wavelength_nm: f64, kind: Kind) -> Result<(Vec<Interface>, Vec<Layer>)> {
         self.validate(kind)?;
         let (eta_c, eta_m, eta_a) = self.indices(wavelength_nm)?;
@@ -447,25 +440,6 @@ fn sample_key(field: &str) -> &str {
         "spongy_cell_caps" => "spongyCellCapsAspectRatio",
         other => other,
     }
-}
-
-/// The reference program's refraction rule: a refracted ray is perturbed only when the
-/// reflection lobe of the same arrival is set. Its walk reads, for a refraction,
-/// `if (perturbanceReflect != INFINITY) direction = brakkeScattering(direction,
-/// perturbanceRefract)`, where an unset lobe is `INFINITY` and a lobe of infinite
-/// exponent returns the ideal direction. So a refraction lobe whose reflection partner
-/// is none is inert (`down_T` -> none when `down_R` is none, `up_T` likewise), and a
-/// refraction lobe that is none stays none. In the spec 2.2 tables this changes only
-/// ABM-B's interface 5 `down_T`. (The authors' earlier Matlab version tests the
-/// refraction exponent; the C++ reference, whose results phyllo reproduces, does not.)
-pub fn as_the_reference_walks(mut i: Interface) -> Interface {
-    if i.down_r.is_none() {
-        i.down_t = None;
-    }
-    if i.up_r.is_none() {
-        i.up_t = None;
-    }
-    i
 }
 
 #[cfg(test)]
