@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Set-up shared by run.sh and test.sh: creates .venv/, installs the Python tools from
 # PyPI, builds the Rust workspace, installs the `phyllo` binary into .venv/bin and the
-# `phyllo` Python package into .venv. Idempotent: a second run only rebuilds what changed.
+# `phyllo` Python package into .venv, and Debian's libllvm19 where Mitsuba's LLVM variant
+# cannot render without it (see below). Idempotent: a second run only rebuilds what changed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -19,27 +20,34 @@ if [ ! -x .venv/bin/python ]; then
 fi
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r requirements-dev.txt
 
-# Mitsuba's LLVM variants (phyllo.mitsuba, `phyllo render`) need a libLLVM that Dr.Jit can
-# load: Debian's libllvm19 (phyllo.mitsuba points DRJIT_LIBLLVM_PATH at its libLLVM-19.so).
-# Installed here where missing, as root with apt-get; otherwise the LLVM tests skip and
-# `phyllo render` falls back to scalar_spectral.
+export PYO3_PYTHON="$PWD/.venv/bin/python"
+
+cargo build --release --locked -p phyllo-cli
+install -m 755 target/release/phyllo .venv/bin/phyllo
+.venv/bin/maturin develop --release --locked --quiet -m crates/phyllo-py/Cargo.toml 2>&1 | grep -vE '^(📦|🔗|🐍|⚠️|💻|📖|✏️|🛠|🍹|Looking in links|Ignoring |Requirement already satisfied)' || true
+.venv/bin/python -c "import phyllo" 
+
+# Mitsuba's LLVM variant (phyllo.mitsuba, `phyllo render`) needs a libLLVM that Dr.Jit can
+# compile with: an older one (Debian 12's libLLVM-15) loads, so Dr.Jit reports an LLVM
+# backend, and then aborts the process at the first render. So `python -m phyllo._llvm`
+# decides by a test render in a subprocess; where it fails and Debian's libllvm19 is
+# missing, it is installed here (as root, with apt-get; phyllo.mitsuba points
+# DRJIT_LIBLLVM_PATH at its libLLVM-19.so). Otherwise one line says so, the LLVM tests
+# skip and `phyllo render` falls back to scalar_spectral.
 LIBLLVM=/usr/lib/x86_64-linux-gnu/libLLVM-19.so
-if [ ! -e "$LIBLLVM" ] && ! .venv/bin/python -c \
-    "import sys, drjit as dr; sys.exit(not dr.has_backend(dr.JitBackend.LLVM))" 2>/dev/null; then
+# (exit status 1: it cannot render; 2: Mitsuba or its LLVM variant is missing)
+probe=0
+[ -e "$LIBLLVM" ] || verdict=$(.venv/bin/python -m phyllo._llvm) || probe=$?
+if [ "$probe" = 1 ]; then
   apt_install() {
     DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends libllvm19 \
       >/dev/null 2>&1
   }
   if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1 \
       && { apt_install || { apt-get update -qq >/dev/null 2>&1 && apt_install; }; }; then
-    :
+    verdict=$(.venv/bin/python -m phyllo._llvm) \
+      || echo "setup: installed libllvm19, but $verdict: the LLVM tests skip" >&2
   else
-    echo "setup: could not install libllvm19 (needs root, apt-get and a network): Mitsuba's LLVM variant is unavailable, its tests skip" >&2
+    echo "setup: could not install libllvm19 (needs root, apt-get and a network) and $verdict: the LLVM tests skip, \`phyllo render\` uses scalar_spectral" >&2
   fi
 fi
-export PYO3_PYTHON="$PWD/.venv/bin/python"
-
-cargo build --release --locked -p phyllo-cli
-install -m 755 target/release/phyllo .venv/bin/phyllo
-.venv/bin/maturin develop --release --locked --quiet -m crates/phyllo-py/Cargo.toml 2>&1 | grep -vE '^(📦|🔗|🐍|⚠️|💻|📖|✏️|🛠)' || true
-.venv/bin/python -c "import phyllo" 

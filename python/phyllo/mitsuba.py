@@ -49,9 +49,12 @@ JIT variants (``llvm_ad_spectral``, ``cuda_ad_spectral``) call the plugin on who
 wavefronts, converted to numpy and back; :func:`register` therefore turns off
 Dr.Jit's symbolic loops and calls (``dr.JitFlag.SymbolicLoops``,
 ``dr.JitFlag.SymbolicCalls``), which Mitsuba's integrators then run evaluated.
-Mitsuba's LLVM backend needs a libLLVM it can load: if ``DRJIT_LIBLLVM_PATH`` is unset
-and Debian's ``libllvm19`` is installed, importing this module points the variable at
-``/usr/lib/x86_64-linux-gnu/libLLVM-19.so``.
+Mitsuba's LLVM backend needs a libLLVM it can load and compile with: if
+``DRJIT_LIBLLVM_PATH`` is unset and Debian's ``libllvm19`` is installed, importing this
+module points the variable at ``/usr/lib/x86_64-linux-gnu/libLLVM-19.so``. An older
+libLLVM may load and then abort the process at the first render (Debian 12's
+libLLVM-15 does), so :func:`llvm_available` decides by a test render in a subprocess
+(:func:`phyllo._llvm.probe`).
 """
 
 from __future__ import annotations
@@ -62,9 +65,9 @@ from typing import Any
 
 import numpy as np
 
-_DEBIAN_LIBLLVM = "/usr/lib/x86_64-linux-gnu/libLLVM-19.so"
-if "DRJIT_LIBLLVM_PATH" not in os.environ and os.path.exists(_DEBIAN_LIBLLVM):
-    os.environ["DRJIT_LIBLLVM_PATH"] = _DEBIAN_LIBLLVM
+from phyllo import _llvm
+
+_llvm.use_default_libllvm()  # before Dr.Jit is imported: it reads the variable then
 
 try:
     import drjit as dr
@@ -99,8 +102,11 @@ _classes: dict[str, type] = {}
 
 
 def llvm_available() -> bool:
-    """Whether Dr.Jit's LLVM backend can load libLLVM (needed by ``llvm_*`` variants)."""
-    return bool(dr.has_backend(dr.JitBackend.LLVM))
+    """Whether ``llvm_ad_spectral`` renders here: a 4 x 4 test render in a subprocess
+    with this process's ``DRJIT_LIBLLVM_PATH`` (:func:`phyllo._llvm.probe`, about a
+    second the first time, then remembered). Dr.Jit's having an LLVM backend is not
+    enough: an old libLLVM loads and then aborts the process at the first render."""
+    return bool(dr.has_backend(dr.JitBackend.LLVM)) and _llvm.probe().usable
 
 
 def register() -> None:

@@ -9,6 +9,12 @@ soil. Every leaflet is the ``phyllo_leaf`` BSDF of :mod:`phyllo.mitsuba` with it
 adaxial side up. The preview default (480 x 320 pixels, 16 samples per pixel) takes
 well under a minute on 2 cores in ``llvm_ad_spectral``.
 
+Without ``--variant`` it renders in ``llvm_ad_spectral`` where a test render in that
+variant works (:func:`phyllo._llvm.probe`, in a subprocess: an old libLLVM aborts the
+process that compiles with it), else in ``scalar_spectral``, saying why in one line on
+stderr; ``--variant llvm_ad_spectral`` where it cannot render is refused in one line
+(exit code 2).
+
 From Python: :func:`render` (the same options as keywords); :func:`scene` returns the
 loaded Mitsuba scene for your own renders.
 """
@@ -19,6 +25,7 @@ import argparse
 import os
 import sys
 import time
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -26,6 +33,7 @@ from typing import Any
 import numpy as np
 
 import phyllo
+from phyllo import _llvm
 from phyllo.spectrophotometer import write_atomic
 
 __all__ = ["VARIANTS", "default_variant", "main", "render", "scene"]
@@ -67,11 +75,34 @@ _PASS_SAMPLES = 1 << 20
 
 
 def default_variant() -> str:
-    """``llvm_ad_spectral`` when Mitsuba's LLVM backend loads libLLVM, else
-    ``scalar_spectral``."""
-    from phyllo import mitsuba as pm
+    """``llvm_ad_spectral`` where it renders (a test render in a subprocess,
+    :func:`phyllo._llvm.probe`, once per process), else ``scalar_spectral``."""
+    return VARIANTS[0] if _llvm.probe().usable else VARIANTS[1]
 
-    return VARIANTS[0] if pm.llvm_available() else VARIANTS[1]
+
+def _variant(variant: str | None) -> tuple[str, str | None]:
+    """The variant to render in, and a line saying why where it is not the default's
+    first choice. ``None``: :func:`default_variant`. Raises ``ValueError`` for an
+    unknown variant, or an LLVM one that cannot render here (Dr.Jit would abort the
+    process)."""
+    if variant is not None and variant not in VARIANTS:
+        raise ValueError(
+            f"invalid variant: {variant!r} (allowed: {', '.join(VARIANTS)})"
+        )
+    if variant is not None and not variant.startswith("llvm"):
+        return variant, None
+    verdict = _llvm.probe()
+    if verdict.usable:
+        return variant or VARIANTS[0], None
+    if variant is not None:
+        raise ValueError(
+            f"invalid variant: {variant!r} (it cannot render here: {verdict.reason}; "
+            f"{_llvm.REMEDY}; allowed here: scalar_spectral)"
+        )
+    return VARIANTS[1], (
+        f"using scalar_spectral (much slower): {verdict.describe()}; to use "
+        f"{VARIANTS[0]}, {_llvm.REMEDY}"
+    )
 
 
 def _outline_mesh(
@@ -247,41 +278,22 @@ def render(
     (``model`` for a reference JSON file); ``spp``: samples per pixel;
     ``resolution_px``: (width, height) in pixels; ``variant``: a Mitsuba variant of
     :data:`VARIANTS` (default :func:`default_variant`); ``seed``: of the sampler and
-    the leaf's walks. Raises ``ValueError`` for a bad value.
+    the leaf's walks. Raises ``ValueError`` for a bad value, and for an LLVM variant
+    that cannot render here; where ``variant`` is None and ``llvm_ad_spectral``
+    cannot render, it renders in ``scalar_spectral`` with a ``RuntimeWarning`` saying
+    why.
     """
-    _check_int("spp", spp, 1, 1 << 16)
-    if len(resolution_px) != 2:
-        raise ValueError(
-            f"invalid resolution_px: {resolution_px!r} (allowed: (width, height))"
-        )
-    for name, value in zip(("width_px", "height_px"), resolution_px):
-        _check_int(name, value, 8, 8192)
-    _check_int("seed", seed, 0, (1 << 32) - 1)
-    out_path = Path(out)
-    if out_path.suffix.lower() != ".png":
-        raise ValueError(f"invalid out: {os.fspath(out)!r} (allowed: a .png path)")
-    if not out_path.absolute().parent.is_dir():
-        raise ValueError(
-            f"invalid out: {os.fspath(out)!r} (allowed: a path in an existing directory)"
-        )
-    props = _leaf_props(leaf, model)  # checks the leaf before Mitsuba starts
-    del props
+    out_path = _checked(leaf, out, spp, resolution_px, seed, model)
+    variant, note = _variant(variant)
+    if note is not None:
+        warnings.warn(note, RuntimeWarning, stacklevel=2)
+    # Dr.Jit's own messages about a libLLVM it could not load would repeat, less
+    # clearly, what the probe's verdict says
+    with _llvm.quiet_llvm_loader():
+        import mitsuba as mi
 
-    import mitsuba as mi
+        from phyllo import mitsuba as pm
 
-    from phyllo import mitsuba as pm
-
-    variant = variant or default_variant()
-    if variant not in VARIANTS:
-        raise ValueError(
-            f"invalid variant: {variant!r} (allowed: {', '.join(VARIANTS)})"
-        )
-    if variant.startswith("llvm") and not pm.llvm_available():
-        raise ValueError(
-            f"invalid variant: {variant!r} (Dr.Jit cannot load libLLVM: install "
-            "Debian's libllvm19 and set DRJIT_LIBLLVM_PATH to its libLLVM-19.so; "
-            "allowed here: scalar_spectral)"
-        )
     mi.set_variant(variant)
     pm.register()
     loaded = scene(
@@ -308,6 +320,34 @@ def render(
     bitmap.write(stream, mi.Bitmap.FileFormat.PNG)
     write_atomic(out_path, bytes(stream.raw_buffer()))
     return out_path.absolute()
+
+
+def _checked(
+    leaf: str | os.PathLike[str],
+    out: str | os.PathLike[str],
+    spp: Any,
+    resolution_px: Any,
+    seed: Any,
+    model: str | None,
+) -> Path:
+    """:func:`render`'s arguments checked before anything starts; the PNG's path."""
+    _check_int("spp", spp, 1, 1 << 16)
+    if len(resolution_px) != 2:
+        raise ValueError(
+            f"invalid resolution_px: {resolution_px!r} (allowed: (width, height))"
+        )
+    for name, value in zip(("width_px", "height_px"), resolution_px):
+        _check_int(name, value, 8, 8192)
+    _check_int("seed", seed, 0, (1 << 32) - 1)
+    out_path = Path(out)
+    if out_path.suffix.lower() != ".png":
+        raise ValueError(f"invalid out: {os.fspath(out)!r} (allowed: a .png path)")
+    if not out_path.absolute().parent.is_dir():
+        raise ValueError(
+            f"invalid out: {os.fspath(out)!r} (allowed: a path in an existing directory)"
+        )
+    _leaf_props(leaf, model)  # checks the leaf before Mitsuba starts
+    return out_path
 
 
 def _check_int(name: str, value: Any, lo: int, hi: int) -> None:
@@ -375,8 +415,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--variant",
         choices=VARIANTS,
-        help="Mitsuba variant (default llvm_ad_spectral when libLLVM loads, "
-        "else scalar_spectral, which is much slower)",
+        help="Mitsuba variant (default llvm_ad_spectral where a test render in it "
+        "works, else scalar_spectral, which is much slower)",
     )
     p.add_argument(
         "--seed",
@@ -395,7 +435,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.preset is not None:
             phyllo.Leaf.preset(args.preset)  # phyllo's own message for a bad name
-        variant = args.variant or default_variant()
+        _checked(leaf, args.out, args.spp, args.resolution, args.seed, args.model)
+        variant, note = _variant(args.variant)
+        if note is not None:
+            print(f"phyllo render: {note}", file=sys.stderr)
         start = time.perf_counter()
         path = render(
             leaf,

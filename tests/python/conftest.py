@@ -3,6 +3,11 @@
 import pytest
 
 import phyllo
+from phyllo import _llvm
+
+# Dr.Jit reads DRJIT_LIBLLVM_PATH when it is imported, by whichever test module first
+# imports Mitsuba: set it as phyllo.mitsuba does before any of them.
+_llvm.use_default_libllvm()
 
 #: Table 1 of Baranoski & Rokne (1997), as a leaf file.
 SOYBEAN_TOML = """\

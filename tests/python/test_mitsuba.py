@@ -12,16 +12,15 @@ mean pixel difference.
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 
 import numpy as np
 import pytest
 
-_LIBLLVM = "/usr/lib/x86_64-linux-gnu/libLLVM-19.so"
-if "DRJIT_LIBLLVM_PATH" not in os.environ and os.path.exists(_LIBLLVM):
-    os.environ["DRJIT_LIBLLVM_PATH"] = _LIBLLVM
+from phyllo import _llvm
+
+_llvm.use_default_libllvm()  # before Dr.Jit is imported, as phyllo.mitsuba does
 
 mi = pytest.importorskip(
     "mitsuba", reason="mitsuba is not installed: pip install 'phyllo[mitsuba]'"
@@ -31,12 +30,12 @@ import phyllo
 import phyllo.mitsuba as pm
 import phyllo.render
 
+# A test render in a subprocess decides (an old libLLVM would abort this process).
 LLVM = pytest.param(
     "llvm_ad_spectral",
     marks=pytest.mark.skipif(
         not pm.llvm_available(),
-        reason="Dr.Jit cannot load libLLVM: install Debian's libllvm19 and set "
-        f"DRJIT_LIBLLVM_PATH={_LIBLLVM}",
+        reason=f"{_llvm.probe().describe()}; to run these, {_llvm.REMEDY}",
     ),
 )
 VARIANTS = ["scalar_spectral", LLVM]
