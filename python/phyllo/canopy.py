@@ -692,7 +692,7 @@ def _canopy_figure(
         ax.plot(
             [],
             [],
-            color="k",
+            color=colours.get(next(iter(bands.values)), "k"),
             lw=4.0,
             alpha=0.55,
             label=f"{bands.sensor} bands (bar: FWHM)",
@@ -711,7 +711,7 @@ def _canopy_figure(
     ax.set_xlim(w[0], w[-1])
     ax.set_ylim(bottom=0.0)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize="small", loc="upper right")
+    fig.legend(loc="outside lower center", ncols=5, fontsize="small", frameon=False)
     return fig
 
 
