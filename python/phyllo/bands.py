@@ -58,6 +58,7 @@ spectrum's range.
 from __future__ import annotations
 
 import functools
+import inspect
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -669,8 +670,11 @@ def _bands_xarray(obj: Any, r: SensorResponse, max_uncovered: float) -> Any:
         "truncated_bands": ", ".join(f"{k} ({v:.2%})" for k, v in truncated.items()),
     }
 
+    # Older xarray names xr.dot's contracted dimensions "dims", newer "dim".
+    dim_arg = "dim" if "dim" in inspect.signature(xr.dot).parameters else "dims"
+
     def one(da: Any) -> Any:
-        out = xr.dot(w, da, dim=WAVELENGTH_DIM)
+        out = xr.dot(w, da, **{dim_arg: WAVELENGTH_DIM})
         # xr.dot puts the band first; keep the input's order with band in place of
         # the wavelength.
         dims = [("band" if d == WAVELENGTH_DIM else d) for d in da.dims]
