@@ -4,7 +4,7 @@
 
 use crate::{output, Failure};
 use clap::Args;
-use phyllo_core::spectrophotometer::rays_for_tolerance;
+use phyllo_core::measurement::rays_for_tolerance;
 use phyllo_core::{presets, Control, Request, Side, Source, Spectrophotometer, Spectrum};
 use std::path::PathBuf;
 use std::time::Instant;

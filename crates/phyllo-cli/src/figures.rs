@@ -16,7 +16,7 @@ use clap::Args;
 use phyllo_core::goniophotometer::{lambertian, Bdf, Goniophotometer};
 use phyllo_core::interactions::{Histogram, DEFAULT_MAX_EVENTS};
 use phyllo_core::measured::{lopex_soybean, MeasuredSpectrum};
-use phyllo_core::spectrophotometer::{rays_for_tolerance, SideSpectrum};
+use phyllo_core::measurement::{rays_for_tolerance, SideSpectrum};
 use phyllo_core::{presets, Control, Estimator, Leaf, Request, Side, Source, Spectrophotometer};
 use serde_json::{json, Value};
 use std::fmt::Write as _;

@@ -14,7 +14,7 @@ mod validate;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use phyllo_core::spectrophotometer::rays_for_tolerance;
+use phyllo_core::measurement::rays_for_tolerance;
 use phyllo_core::{
     presets, Control, Error, Estimator, Leaf, Request, Side, Source, Spectrophotometer,
 };
@@ -439,7 +439,7 @@ fn spectrum(a: SpectrumArgs) -> Result<(), Failure> {
     };
     if estimator == Estimator::White {
         // Refuse early (exit 2) where path reuse does not apply.
-        phyllo_core::spectrophotometer::white_geometry(&leaf, &request.wavelengths_nm)?;
+        phyllo_core::estimator::white_geometry(&leaf, &request.wavelengths_nm)?;
     }
     let (rays, tolerance) = if exact {
         (0, None)

@@ -13,7 +13,7 @@ use crate::{output, parse_rays, parse_threads, Failure};
 use clap::Args;
 use phyllo_core::data::lopex_0141_0142;
 use phyllo_core::measured::MeasuredSpectrum;
-use phyllo_core::spectrophotometer::SideSpectrum;
+use phyllo_core::measurement::SideSpectrum;
 use phyllo_core::{presets, Control, Request, Side, Source, Spectrophotometer};
 use serde_json::{json, Value};
 use std::fmt::Write as _;

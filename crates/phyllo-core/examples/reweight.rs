@@ -16,7 +16,7 @@ fn main() {
         let s = paths.spectrum(&l, &wl).unwrap();
         let t1 = t0.elapsed();
         let t0 = std::time::Instant::now();
-        let _ = phyllo_core::spectrophotometer::white_geometry(&l, &wl).unwrap();
+        let _ = phyllo_core::estimator::white_geometry(&l, &wl).unwrap();
         println!(
             "{:?} (geometry {:?}) {}",
             t1,

@@ -6,11 +6,14 @@
 //! absorption decided by a draw at each absorbing crossing, and the ray counted in
 //! exactly one of top / bottom / absorbed.
 
-use crate::fastmath::exp_neg;
+use crate::beer;
+use crate::error::{Error, Result};
+use crate::models::Leaf;
 use crate::rng::{uniform, WalkRng};
+use crate::source::Side;
 use crate::stack::Stack;
 use crate::vec3::Vec3;
-use crate::walk::{walk, Absorption, Exit, Side};
+use crate::walk::{walk, Absorption, Exit};
 
 /// Counts of an analog run.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -98,7 +101,7 @@ impl Estimate {
 
 /// Shoot `rays` analog rays into `stack` from `side`, each with a direction drawn by
 /// `source` (the direction into the leaf on that side from five uniforms, or `None` to
-/// draw again, as [`crate::spectrophotometer::Spectrophotometer::direction_into`]),
+/// draw again, as [`crate::source::Emitter::rays_into`]),
 /// from the block's stream `rng`. The rays run [`crate::lanes::LANES`] at a time ([`crate::lanes`]), the
 /// same walk as [`analog_block_one_ray`] in another order of work.
 pub fn analog_block(
@@ -106,7 +109,7 @@ pub fn analog_block(
     side: Side,
     rays: u64,
     rng: &mut WalkRng,
-    source: impl crate::lanes::RaySource,
+    source: impl crate::source::RaySource,
 ) -> Tally {
     let mut t = Tally {
         rays,
@@ -125,7 +128,7 @@ pub fn analog_block_one_ray(
     side: Side,
     rays: u64,
     rng: &mut WalkRng,
-    source: impl crate::lanes::RaySource,
+    source: impl crate::source::RaySource,
 ) -> Tally {
     let mut t = Tally {
         rays,
@@ -186,7 +189,7 @@ impl Absorption for PathRecorder {
     fn cross(&mut self, rng: &mut WalkRng, _layer: usize, _a: f64, path_cm: f64) -> bool {
         self.path_cm += path_cm;
         if self.a_min > 0.0 {
-            let w_max = self.factor * exp_neg(-self.a_min * self.path_cm);
+            let w_max = self.factor * beer::attenuation(self.a_min, self.path_cm);
             if w_max < ROULETTE_THRESHOLD {
                 let p = w_max / ROULETTE_THRESHOLD;
                 if uniform(rng) < p {
@@ -278,9 +281,8 @@ unsafe fn accumulate_avx2(a: &[f64], l: f64, f: f64, s: &mut [f64], s2: &mut [f6
 #[inline(always)]
 fn accumulate_portable(a: &[f64], l: f64, f: f64, s: &mut [f64], s2: &mut [f64]) {
     for ((&aj, s), s2) in a.iter().zip(s.iter_mut()).zip(s2.iter_mut()) {
-        // a = 0 must give w = f even for an infinite path (a grazing crossing).
-        let x = if aj == 0.0 { 0.0 } else { -aj * l };
-        let w = exp_neg(x) * f;
+        // a = 0 gives w = f even for an infinite path (a grazing crossing).
+        let w = beer::attenuation(aj, l) * f;
         *s += w;
         *s2 += w * w;
     }
@@ -400,4 +402,43 @@ pub fn white_walks(
         sink(o.exit, rec.path_cm, rec.factor);
     }
     events
+}
+
+/// The stacks of `leaf` at every wavelength, their common geometry and the absorption
+/// coefficient of their one absorbing medium per wavelength, or an error naming why the
+/// path-reuse estimator does not apply (spec 4.2).
+pub fn white_geometry(leaf: &Leaf, wavelengths_nm: &[f64]) -> Result<(Stack, Vec<f64>)> {
+    if wavelengths_nm.is_empty() {
+        return Err(Error::invalid(
+            "wavelengths",
+            "(none)",
+            "at least one wavelength",
+        ));
+    }
+    let stacks: Vec<Stack> = wavelengths_nm
+        .iter()
+        .map(|&w| leaf.stack(w))
+        .collect::<Result<_>>()?;
+    let refuse = |why: &str| {
+        Error::invalid(
+            "estimator",
+            "white",
+            &format!("analog for this leaf: {why}"),
+        )
+    };
+    let first = &stacks[0];
+    let mut a = Vec::with_capacity(stacks.len());
+    for s in &stacks {
+        if !first.same_geometry(s) {
+            return Err(refuse(&format!(
+                "the {} model's refractive indices or structure vary over the requested wavelengths",
+                leaf.model()
+            )));
+        }
+        a.push(
+            s.medium_absorption_per_cm()
+                .ok_or_else(|| refuse("its absorbing layers have different coefficients"))?,
+        );
+    }
+    Ok((first.with_absorption(|_, _| 0.0)?, a))
 }

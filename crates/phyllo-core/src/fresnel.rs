@@ -1,13 +1,21 @@
 //! Fresnel reflectance of a planar interface between two dielectrics.
 //!
 //! Spec 1.1 step 2 (paper eq. 2 in another form): with `cos_i = mu` and Snell's law
-//! `n1 sin_i = n2 sin_t`, the ray is totally reflected when `(n1/n2)^2 (1 - cos_i^2) >= 1`;
-//! otherwise the unpolarised reflectance is `F = (r_s^2 + r_p^2) / 2` with
+//! ([`crate::snell`]), the ray is totally reflected when `sin^2 t >= 1`; otherwise the
+//! unpolarised reflectance is `F = (r_s^2 + r_p^2) / 2` with
 //!
 //! ```text
 //! r_s = (n1 cos_i - n2 cos_t) / (n1 cos_i + n2 cos_t)
 //! r_p = (n1 cos_t - n2 cos_i) / (n1 cos_t + n2 cos_i)
 //! ```
+//!
+//! Dividing both amplitudes by `n2` leaves the relative index `eta = n1 / n2` as the
+//! only parameter: `r_s = (eta mu - cos_t) / (eta mu + cos_t)`,
+//! `r_p = (eta cos_t - mu) / (eta cos_t + mu)`, which [`reflectance`] evaluates over
+//! one common denominator, without branches (the walk's SIMD lanes run it on many rays
+//! at once; every walk, the exact solver and the BSDF call it).
+
+use crate::snell;
 
 /// The result of meeting an interface: the reflectance and the transmitted cosine.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -19,38 +27,47 @@ pub struct Fresnel {
     pub cos_t: f64,
 }
 
-/// Reflectance for a ray arriving with `cos_i` in `[0, 1]` from index `n1` onto `n2`.
+/// The unpolarised reflectance for cosine `mu`, relative index `eta = n1 / n2`, and
+/// Snell's `sin^2 t` and `cos_t` ([`snell::sin2_t`], [`snell::cos_t`]): 1 under total
+/// internal reflection.
 #[inline(always)]
-pub fn fresnel(cos_i: f64, n1: f64, n2: f64) -> Fresnel {
-    let eta = n1 / n2;
-    let sin2_t = eta * eta * (1.0 - cos_i * cos_i);
+pub fn reflectance(eta: f64, mu: f64, sin2_t: f64, cos_t: f64) -> f64 {
+    let (ns, ds) = (eta * mu - cos_t, eta * mu + cos_t);
+    let (np, dp) = (eta * cos_t - mu, eta * cos_t + mu);
+    let (ns2, ds2, np2, dp2) = (ns * ns, ds * ds, np * np, dp * dp);
+    let f = 0.5 * (ns2 * dp2 + np2 * ds2) / (ds2 * dp2);
     if sin2_t >= 1.0 {
-        return Fresnel {
-            reflectance: 1.0,
-            cos_t: 0.0,
-        };
+        1.0
+    } else {
+        f
     }
-    let cos_t = (1.0 - sin2_t).sqrt();
-    let a = n1 * cos_i;
-    let b = n2 * cos_t;
-    let c = n1 * cos_t;
-    let d = n2 * cos_i;
-    let r_s = (a - b) / (a + b);
-    let r_p = (c - d) / (c + d);
+}
+
+/// Fresnel at relative index `eta = n1 / n2` for a ray with cosine `mu`: the
+/// reflectance and the refracted cosine.
+#[inline(always)]
+pub fn at(eta: f64, mu: f64) -> Fresnel {
+    let s2 = snell::sin2_t(eta, mu);
+    let cos_t = snell::cos_t(s2);
     Fresnel {
-        reflectance: 0.5 * (r_s * r_s + r_p * r_p),
+        reflectance: reflectance(eta, mu, s2, cos_t),
         cos_t,
     }
 }
 
+/// Reflectance for a ray arriving with `cos_i` in `[0, 1]` from index `n1` onto `n2`.
+#[inline(always)]
+pub fn fresnel(cos_i: f64, n1: f64, n2: f64) -> Fresnel {
+    at(n1 / n2, cos_i)
+}
+
 /// The s- and p-polarised amplitude ratios `(r_s, r_p)` (for tests and documentation).
 pub fn amplitudes(cos_i: f64, n1: f64, n2: f64) -> Option<(f64, f64)> {
-    let eta = n1 / n2;
-    let sin2_t = eta * eta * (1.0 - cos_i * cos_i);
-    if sin2_t >= 1.0 {
+    let s2 = snell::sin2_t(n1 / n2, cos_i);
+    if s2 >= 1.0 {
         return None;
     }
-    let cos_t = (1.0 - sin2_t).sqrt();
+    let cos_t = snell::cos_t(s2);
     Some((
         (n1 * cos_i - n2 * cos_t) / (n1 * cos_i + n2 * cos_t),
         (n1 * cos_t - n2 * cos_i) / (n1 * cos_t + n2 * cos_i),
@@ -72,6 +89,20 @@ mod tests {
     }
 
     #[test]
+    fn relative_index_form_equals_the_textbook_amplitudes() {
+        for (n1, n2) in [(1.0f64, 1.6f64), (1.41, 1.0), (1.6, 1.0), (1.0, 1.42)] {
+            for i in 0..=100 {
+                let c = i as f64 / 100.0;
+                let f = fresnel(c, n1, n2).reflectance;
+                match amplitudes(c, n1, n2) {
+                    Some((rs, rp)) => assert!((f - 0.5 * (rs * rs + rp * rp)).abs() < 1e-14),
+                    None => assert_eq!(f, 1.0),
+                }
+            }
+        }
+    }
+
+    #[test]
     fn brewster_angle_cancels_p_polarisation() {
         for (n1, n2) in [(1.0f64, 1.5f64), (1.5, 1.0), (1.0, 1.6)] {
             let theta_b = (n2 / n1).atan();
@@ -88,6 +119,7 @@ mod tests {
         let past = (theta_c + 1e-6).cos();
         let before = (theta_c - 1e-3).cos();
         assert_eq!(fresnel(past, n1, n2).reflectance, 1.0);
+        assert_eq!(fresnel(past, n1, n2).cos_t, 0.0);
         assert!(fresnel(before, n1, n2).reflectance < 1.0);
         assert_eq!(fresnel(0.0, n1, n2).reflectance, 1.0);
     }

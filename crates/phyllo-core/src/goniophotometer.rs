@@ -43,15 +43,17 @@
 //! patch arrays (per worker), independent of the ray count.
 
 use crate::control::Control;
-use crate::error::{check_range, Error, Result};
+use crate::error::{Error, Result};
 use crate::estimator::Estimate;
+use crate::measurement::{Estimator, Request};
 use crate::models::Leaf;
 use crate::rng::{stream, WalkRng};
-use crate::spectrophotometer::{Estimator, Request, Source, Spectrophotometer, BLOCK_RAYS};
+use crate::schedule;
+use crate::source::Side;
+use crate::source::{Emitter, Incident, Source};
 use crate::stack::Stack;
 use crate::vec3::Vec3;
-use crate::walk::{Exit, Side};
-use rayon::prelude::*;
+use crate::walk::Exit;
 use serde::Serialize;
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
@@ -191,9 +193,7 @@ pub struct Goniophotometer {
     /// The collector's division.
     pub patches: Patches,
     #[serde(skip)]
-    emitters: Vec<Spectrophotometer>,
-    #[serde(skip)]
-    rotation: (f64, f64),
+    emitters: Vec<Emitter>,
 }
 
 /// One measurement: BRDF and BTDF per patch for one side, wavelength and incidence.
@@ -250,28 +250,36 @@ impl Bdf {
     }
 }
 
-/// Integer counts of one (side, wavelength, incidence) over some blocks.
+/// Rays counted into the collector's patches: what the goniophotometer counts for one
+/// (side, wavelength, incidence), and the BSDF table for one of its cells.
 #[derive(Debug, Clone, PartialEq)]
-struct Counts {
-    rays: u64,
-    events: u64,
-    absorbed: u64,
-    reflected: Vec<u64>,
-    transmitted: Vec<u64>,
+pub struct PatchCounts {
+    /// Rays shot.
+    pub rays: u64,
+    /// Their interface visits.
+    pub events: u64,
+    /// Rays absorbed.
+    pub absorbed: u64,
+    /// Rays per reflection patch (row-major `[band * phi + bin]`).
+    pub reflected: Vec<u64>,
+    /// Rays per transmission patch.
+    pub transmitted: Vec<u64>,
 }
 
-impl Counts {
-    fn new(n: usize) -> Self {
-        Counts {
+impl PatchCounts {
+    /// No rays, for `patches`.
+    pub fn new(patches: &Patches) -> Self {
+        PatchCounts {
             rays: 0,
             events: 0,
             absorbed: 0,
-            reflected: vec![0; n],
-            transmitted: vec![0; n],
+            reflected: vec![0; patches.len()],
+            transmitted: vec![0; patches.len()],
         }
     }
 
-    fn merge(&mut self, o: &Counts) {
+    /// Add another set of counts.
+    pub fn merge(&mut self, o: &PatchCounts) {
         self.rays += o.rays;
         self.events += o.events;
         self.absorbed += o.absorbed;
@@ -282,54 +290,34 @@ impl Counts {
             *a += b;
         }
     }
-}
 
-/// Partial sums of a worker: one optional [`Counts`] per (side, wavelength, incidence).
-type Partial = Vec<Option<Counts>>;
-
-fn merge_partials(mut a: Partial, b: Partial) -> Partial {
-    for (x, y) in a.iter_mut().zip(b) {
-        match (x.as_mut(), y) {
-            (Some(x), Some(y)) => x.merge(&y),
-            (None, Some(y)) => *x = Some(y),
-            _ => {}
+    /// Count one finished ray of a walk that lit `side`: its end, its last direction
+    /// in the leaf's frame and its visits. Returns the patch it landed in, and whether
+    /// that is a transmission patch (`None` when absorbed).
+    #[inline]
+    pub fn count(
+        &mut self,
+        patches: &Patches,
+        side: Side,
+        exit: Exit,
+        dir: Vec3,
+        events: u32,
+    ) -> Option<(usize, bool)> {
+        self.events += u64::from(events);
+        if exit == Exit::Absorbed {
+            self.absorbed += 1;
+            return None;
         }
-    }
-    a
-}
-
-/// Turn the leaf over about its x axis (an involution): the abaxial side's collector
-/// frame from the leaf frame and back.
-#[inline(always)]
-fn turn_over(d: Vec3) -> Vec3 {
-    Vec3::new(d.x, -d.y, -d.z)
-}
-
-/// The rays of one incidence of a [`Goniophotometer`] into the leaf on one side: the
-/// source the walk's lanes draw from.
-#[derive(Debug, Clone, Copy)]
-pub struct GonioRays<'a> {
-    g: &'a Goniophotometer,
-    side: Side,
-    k: usize,
-}
-
-impl crate::lanes::RaySource for GonioRays<'_> {
-    #[inline(always)]
-    fn direction(&self, u: [f64; 5]) -> (Vec3, bool) {
-        let (d, ok) = self.g.emitters[self.k].drawn(u);
-        (self.g.orient(d, self.side), ok)
-    }
-
-    #[inline(always)]
-    fn fixed(&self) -> Option<Vec3> {
-        match self.g.source {
-            Source::Collimated => Some(
-                self.g
-                    .orient(self.g.emitters[self.k].nominal_direction(), self.side),
-            ),
-            Source::Disk => None,
+        // Collector frame: reflected rays go up (+z), transmitted ones down.
+        let d = side.orient(dir);
+        let idx = patches.index(d.z.abs(), d.x, d.y);
+        let transmitted = d.z < 0.0;
+        if transmitted {
+            self.transmitted[idx] += 1;
+        } else {
+            self.reflected[idx] += 1;
         }
+        Some((idx, transmitted))
     }
 }
 
@@ -351,25 +339,15 @@ impl Goniophotometer {
         }
         let emitters = incidence_deg
             .iter()
-            .map(|&a| Spectrophotometer::new(source, a))
+            .map(|&a| Emitter::new(source, a, azimuth_deg))
             .collect::<Result<Vec<_>>>()?;
-        check_range(
-            "azimuth_deg",
-            azimuth_deg,
-            f64::NEG_INFINITY,
-            false,
-            f64::INFINITY,
-            false,
-        )?;
         Patches::new(patches.theta, patches.phi)?;
-        let a = azimuth_deg.to_radians();
         Ok(Goniophotometer {
             source,
             incidence_deg,
             azimuth_deg,
             patches,
             emitters,
-            rotation: a.sin_cos(),
         })
     }
 
@@ -384,36 +362,18 @@ impl Goniophotometer {
         .expect("valid settings")
     }
 
-    /// An emitter direction (collector frame, azimuth 0) rotated by the source's
-    /// azimuth and, for the abaxial side, turned over into the leaf frame.
-    #[inline(always)]
-    fn orient(&self, d: Vec3, side: Side) -> Vec3 {
-        let (s, c) = self.rotation;
-        let d = Vec3::new(c * d.x - s * d.y, s * d.x + c * d.y, d.z);
-        match side {
-            Side::Adaxial => d,
-            Side::Abaxial => turn_over(d),
-        }
-    }
-
-    /// One incident direction into the leaf (leaf frame) on `side`, incidence `k`: the
-    /// emitter's direction (at azimuth 0) rotated by the source's azimuth.
+    /// One incident direction into the leaf (leaf frame) on `side`, incidence `k`.
     #[inline]
     pub fn sample(&self, side: Side, k: usize, rng: &mut WalkRng) -> Vec3 {
-        let d = match self.source {
-            Source::Collimated => self.emitters[k].nominal_direction(),
-            Source::Disk => self.emitters[k].sample(Side::Adaxial, rng),
-        };
-        self.orient(d, side)
+        self.emitters[k].sample(side, rng)
     }
 
-    /// The rays of incidence `k` into the leaf on `side`, as the walk's lanes draw
-    /// them ([`crate::lanes::RaySource`]).
-    pub fn rays_into(&self, side: Side, k: usize) -> GonioRays<'_> {
-        GonioRays { g: self, side, k }
+    /// The rays of incidence `k` into the leaf on `side`, as the walks draw them.
+    pub fn rays_into(&self, side: Side, k: usize) -> Incident<'_> {
+        self.emitters[k].rays_into(side)
     }
 
-    /// Shoot one block of `rays` rays and count them into `c`.
+    /// Shoot one block of `rays` rays of incidence `k` onto `side` and count them.
     fn block(
         &self,
         stack: &Stack,
@@ -421,29 +381,15 @@ impl Goniophotometer {
         k: usize,
         rays: u64,
         rng: &mut WalkRng,
-        c: &mut Counts,
-    ) {
+    ) -> PatchCounts {
         let p = &self.patches;
-        c.rays += rays;
+        let mut c = PatchCounts::new(p);
+        c.rays = rays;
         let source = self.rays_into(side, k);
         crate::lanes::run(stack, side, rays, rng, &source, &mut |exit, dir, events| {
-            c.events += u64::from(events);
-            if exit == Exit::Absorbed {
-                c.absorbed += 1;
-                return;
-            }
-            let d = match side {
-                Side::Adaxial => dir,
-                Side::Abaxial => turn_over(dir),
-            };
-            // Collector frame: reflected rays go up (+z), transmitted ones down.
-            let idx = p.index(d.z.abs(), d.x, d.y);
-            if d.z > 0.0 {
-                c.reflected[idx] += 1;
-            } else {
-                c.transmitted[idx] += 1;
-            }
+            c.count(p, side, exit, dir, events);
         });
+        c
     }
 
     /// Measure BRDF and BTDF of `leaf` for every side and wavelength of `request` (its
@@ -487,53 +433,46 @@ impl Goniophotometer {
         }
         let (ns, nw, ni) = (request.sides.len(), stacks.len(), self.incidence_deg.len());
         let combos = ns * nw * ni;
-        let nblocks = request.rays.div_ceil(BLOCK_RAYS);
-        let npatch = self.patches.len();
-        let items: Vec<(usize, u64)> = (0..combos)
-            .flat_map(|c| (0..nblocks).map(move |b| (c, b)))
-            .collect();
-        let partial: Partial = control.install(|| {
-            items
-                .par_iter()
-                .try_fold(
-                    || vec![None; combos],
-                    |mut acc: Partial, &(combo, b)| {
-                        control.check_cancel()?;
-                        let (si, rest) = (combo / (nw * ni), combo % (nw * ni));
-                        let (wi, k) = (rest / ni, rest % ni);
-                        let side = request.sides[si];
-                        let n = BLOCK_RAYS.min(request.rays - b * BLOCK_RAYS);
-                        let keys = [
-                            side as u64,
-                            request.wavelengths_nm[wi].to_bits(),
-                            self.incidence_deg[k].to_bits(),
-                            b,
-                        ];
-                        let mut rng = stream(request.seed, &keys);
-                        let c = acc[combo].get_or_insert_with(|| Counts::new(npatch));
-                        self.block(&stacks[wi], side, k, n, &mut rng, c);
-                        control.report(n);
-                        Ok(acc)
-                    },
+        // Exactly `rays` rays: a tolerance does not apply here.
+        let mut plan = request.plan(combos, 1);
+        plan.adaptive = false;
+        let counts = schedule::run(
+            control,
+            plan,
+            |_| PatchCounts::new(&self.patches),
+            |combo, b, n| {
+                let (si, rest) = (combo / (nw * ni), combo % (nw * ni));
+                let (wi, k) = (rest / ni, rest % ni);
+                let side = request.sides[si];
+                let keys = [
+                    side as u64,
+                    request.wavelengths_nm[wi].to_bits(),
+                    self.incidence_deg[k].to_bits(),
+                    b,
+                ];
+                let mut rng = stream(request.seed, &keys);
+                self.block(&stacks[wi], side, k, n, &mut rng)
+            },
+            |acc, c| acc.merge(&c),
+            |_, _| false,
+        )?;
+        Ok(counts
+            .iter()
+            .enumerate()
+            .map(|(combo, c)| {
+                let (si, rest) = (combo / (nw * ni), combo % (nw * ni));
+                let (wi, k) = (rest / ni, rest % ni);
+                self.finish(
+                    request.sides[si],
+                    request.wavelengths_nm[wi],
+                    self.incidence_deg[k],
+                    c,
                 )
-                .try_reduce(|| vec![None; combos], |a, b| Ok(merge_partials(a, b)))
-        })?;
-        let mut out = Vec::with_capacity(combos);
-        for (combo, counts) in partial.into_iter().enumerate() {
-            let counts = counts.expect("every combination has at least one block");
-            let (si, rest) = (combo / (nw * ni), combo % (nw * ni));
-            let (wi, k) = (rest / ni, rest % ni);
-            out.push(self.finish(
-                request.sides[si],
-                request.wavelengths_nm[wi],
-                self.incidence_deg[k],
-                &counts,
-            ));
-        }
-        Ok(out)
+            })
+            .collect())
     }
 
-    fn finish(&self, side: Side, wavelength_nm: f64, incidence_deg: f64, c: &Counts) -> Bdf {
+    fn finish(&self, side: Side, wavelength_nm: f64, incidence_deg: f64, c: &PatchCounts) -> Bdf {
         let p = &self.patches;
         let bdf = |m: &[u64]| -> (Vec<f64>, Vec<f64>) {
             let mut f = Vec::with_capacity(m.len());

@@ -13,12 +13,14 @@
 use crate::control::Control;
 use crate::error::{Error, Result};
 use crate::estimator::Estimate;
+use crate::measurement::{Estimator, Request};
 use crate::models::Leaf;
 use crate::rng::{stream, WalkRng};
-use crate::spectrophotometer::{Estimator, Request, Spectrophotometer, BLOCK_RAYS};
+use crate::schedule;
+use crate::source::Side;
+use crate::spectrophotometer::Spectrophotometer;
 use crate::stack::Stack;
-use crate::walk::{Exit, Side};
-use rayon::prelude::*;
+use crate::walk::Exit;
 
 /// The paper's range of Fig. 8: zero to fifty interactions.
 pub const DEFAULT_MAX_EVENTS: u32 = 50;
@@ -195,47 +197,28 @@ pub fn interactions(
         .map(|&w| leaf.stack(w))
         .collect::<Result<_>>()?;
     let nw = stacks.len();
-    let combos = request.sides.len() * nw;
-    let nblocks = request.rays.div_ceil(BLOCK_RAYS);
-    let items: Vec<(usize, u64)> = (0..combos)
-        .flat_map(|c| (0..nblocks).map(move |b| (c, b)))
-        .collect();
-    type Partial = Vec<Option<Histogram>>;
-    let merge = |mut a: Partial, b: Partial| -> Partial {
-        for (x, y) in a.iter_mut().zip(b) {
-            match (x.as_mut(), y) {
-                (Some(x), Some(y)) => x.merge(&y),
-                (None, Some(y)) => *x = Some(y),
-                _ => {}
-            }
-        }
-        a
-    };
-    let partial: Partial = control.install(|| {
-        items
-            .par_iter()
-            .try_fold(
-                || vec![None; combos],
-                |mut acc: Partial, &(combo, b)| {
-                    control.check_cancel()?;
-                    let (si, wi) = (combo / nw, combo % nw);
-                    let side = request.sides[si];
-                    let wl = request.wavelengths_nm[wi];
-                    let n = BLOCK_RAYS.min(request.rays - b * BLOCK_RAYS);
-                    let mut rng = stream(request.seed, &[side as u64, wl.to_bits(), b]);
-                    acc[combo]
-                        .get_or_insert_with(|| Histogram::new(side, wl, max_events))
-                        .add_block(instrument, &stacks[wi], n, &mut rng);
-                    control.report(n);
-                    Ok(acc)
-                },
-            )
-            .try_reduce(|| vec![None; combos], |a, b| Ok(merge(a, b)))
-    })?;
-    Ok(partial
-        .into_iter()
-        .map(|h| h.expect("every combination has at least one block"))
-        .collect())
+    // Exactly `rays` rays: a tolerance does not apply here.
+    let mut plan = request.plan(request.sides.len() * nw, 1);
+    plan.adaptive = false;
+    schedule::run(
+        control,
+        plan,
+        |combo| {
+            let (si, wi) = (combo / nw, combo % nw);
+            Histogram::new(request.sides[si], request.wavelengths_nm[wi], max_events)
+        },
+        |combo, b, n| {
+            let (si, wi) = (combo / nw, combo % nw);
+            let side = request.sides[si];
+            let wl = request.wavelengths_nm[wi];
+            let mut rng = stream(request.seed, &[side as u64, wl.to_bits(), b]);
+            let mut h = Histogram::new(side, wl, max_events);
+            h.add_block(instrument, &stacks[wi], n, &mut rng);
+            h
+        },
+        |acc, h| acc.merge(&h),
+        |_, _| false,
+    )
 }
 
 #[cfg(test)]

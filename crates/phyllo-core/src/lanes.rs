@@ -39,11 +39,13 @@
 // Lanes are indexed in step across several arrays: the loops that vectorise.
 #![allow(clippy::needless_range_loop)]
 
-use crate::fastmath::{cos_unit_with, exp_neg_with, ln_unit_with, sincos_2pi_with};
-use crate::rng::{splitmix_state, uniform, WalkRng};
-use crate::stack::{Layer, Split, Stack};
+use crate::fastmath::ln_unit_with;
+use crate::rng::{splitmix_state, WalkRng};
+use crate::source::{draw, RaySource, Side};
+use crate::stack::{Layer, Stack};
 use crate::vec3::Vec3;
-use crate::walk::{Exit, Side, MAX_EVENTS};
+use crate::walk::{Exit, MAX_EVENTS};
+use crate::{beer, fresnel, lobe, snell};
 use rand_core::Rng;
 
 /// Rays in flight per block: enough independent work to hide the latency of one step's
@@ -86,11 +88,11 @@ impl Tables {
             s1: [0.0; MAX_INTERFACES],
             last: (n - 1) as u64,
         };
-        let k_of = |l: Option<crate::lobe::Lobe>| l.map_or(-1.0, |l| 1.0 / (l.exponent + 1.0));
+        let k_of = |l: Option<lobe::Lobe>| l.map_or(-1.0, |l| l.k);
         for k in 0..n {
             for (down, face) in [(0usize, &stack.up[k]), (1, &stack.down[k])] {
                 let f = 2 * k + down;
-                t.eta[f] = face.n1 / face.n2;
+                t.eta[f] = face.eta;
                 t.kr[f] = k_of(face.lobe_r);
                 t.kt[f] = k_of(face.lobe_t);
             }
@@ -99,11 +101,7 @@ impl Tables {
             if let Layer::Absorbing(a) = layer {
                 let at = a.absorption_per_cm * a.thickness_cm;
                 t.at[k] = if a.sieve { -at } else { at };
-                t.s1[k] = match a.split {
-                    Split::None => 0.0,
-                    Split::Upper => 1.0,
-                    Split::Lower => -1.0,
-                };
+                t.s1[k] = a.split.coefficient();
             }
         }
         Some(t)
@@ -155,48 +153,6 @@ fn next_uniform(w: &mut [u64; 4]) -> f64 {
     w[2] ^= t;
     w[3] = w[3].rotate_left(45);
     f64::from_bits((r >> 12) | 0x3ff0_0000_0000_0000) - 1.0
-}
-
-/// Where rays come from: the instrument's source, as a direction into the leaf from
-/// five uniforms and whether to keep it (`false`: draw again). Any
-/// `Fn([f64; 5]) -> Option<Vec3>` is one.
-pub trait RaySource {
-    /// The direction of one ray from five uniforms in `[0, 1)`, and whether it counts
-    /// (without branches where it can, so that the lanes draw many at once).
-    fn direction(&self, u: [f64; 5]) -> (Vec3, bool);
-
-    /// `Some(d)` when every ray has direction `d` (then no uniforms are drawn).
-    fn fixed(&self) -> Option<Vec3> {
-        None
-    }
-}
-
-impl<F: Fn([f64; 5]) -> Option<Vec3>> RaySource for F {
-    #[inline(always)]
-    fn direction(&self, u: [f64; 5]) -> (Vec3, bool) {
-        let d = self(u);
-        (d.unwrap_or_default(), d.is_some())
-    }
-}
-
-/// A direction from `source`, drawing five uniforms from `rng` until it gives one.
-#[inline]
-pub fn draw<S: RaySource>(source: &S, rng: &mut WalkRng) -> Vec3 {
-    if let Some(d) = source.fixed() {
-        return d;
-    }
-    loop {
-        let u = [
-            uniform(rng),
-            uniform(rng),
-            uniform(rng),
-            uniform(rng),
-            uniform(rng),
-        ];
-        if let (d, true) = source.direction(u) {
-            return d;
-        }
-    }
 }
 
 /// The next rays' incident directions, split depths and absorption budgets, drawn
@@ -541,23 +497,20 @@ fn run_lanes<const FUSED: bool, S: RaySource>(
             let waiting = pending[i] != 0;
 
             // Fresnel, reflect or refract (spec 1.1 step 2; eqs. 2-4), unless the lane
-            // is still drawing its last perturbation. eq. 2 with both amplitudes divided
-            // by n2: r_s = (eta mu - cos_t) / (eta mu + cos_t), r_p = (eta cos_t - mu) /
-            // (eta cos_t + mu), over one common denominator.
+            // is still drawing its last perturbation.
             let f = ((2 * k + u64::from(down)) as usize) % FACES;
             let eta = t.eta[f];
             let mu = z.abs();
-            let sin2_t = eta * eta * (1.0 - mu * mu);
-            let cos_t = (1.0 - sin2_t).max(0.0).sqrt();
-            let (ns, ds) = (eta * mu - cos_t, eta * mu + cos_t);
-            let (np, dp) = (eta * cos_t - mu, eta * cos_t + mu);
-            let (ns2, ds2, np2, dp2) = (ns * ns, ds * ds, np * np, dp * dp);
-            let fr = 0.5 * (ns2 * dp2 + np2 * ds2) / (ds2 * dp2);
-            let reflectance = if sin2_t >= 1.0 { 1.0 } else { fr };
+            let sin2_t = snell::sin2_t(eta, mu);
+            let cos_t = snell::cos_t(sin2_t);
+            let reflectance = fresnel::reflectance(eta, mu, sin2_t, cos_t);
             let refl = u_fresnel <= reflectance;
-            let nx = if refl { x } else { x * eta };
-            let ny = if refl { y } else { y * eta };
-            let nz = if refl { -z } else { cos_t.copysign(z) };
+            let moved = if refl {
+                snell::reflect(Vec3::new(x, y, z))
+            } else {
+                snell::refract(Vec3::new(x, y, z), eta, cos_t)
+            };
+            let (nx, ny, nz) = (moved.x, moved.y, moved.z);
             let (kr, kt) = (t.kr[f], t.kt[f]);
             let kl = if refl { kr } else { kt };
             let ix = if waiting { wx[i] } else { nx };
@@ -572,13 +525,9 @@ fn run_lanes<const FUSED: bool, S: RaySource>(
 
             // The lobe around the ideal direction (spec 1.1 step 3; eqs. 5-6); a draw
             // that travels the wrong way stays pending for the next step.
-            let cos_a = exp_neg_with::<FUSED>(ln_unit_with::<FUSED>(1.0 - u_polar) * ke);
-            let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
-            let (sb, cb) = sincos_2pi_with::<FUSED>(u_azimuth);
-            let ideal = Vec3::new(ix, iy, iz);
-            let (t1, t2) = ideal.frame();
-            let d = t1 * (sin_a * cb) + t2 * (sin_a * sb) + ideal * cos_a;
-            let ok = if down { d.z < 0.0 } else { d.z > 0.0 };
+            let cos_a = lobe::cos_alpha::<FUSED>(ke, u_polar);
+            let d = lobe::around::<FUSED>(Vec3::new(ix, iy, iz), cos_a, u_azimuth);
+            let ok = lobe::travels(d, down);
             let take = perturb && ok;
             x = if take { d.x } else { x };
             y = if take { d.y } else { y };
@@ -599,13 +548,8 @@ fn run_lanes<const FUSED: bool, S: RaySource>(
                 k - 1
             };
             let (at, s1) = (t.at[layer], t.s1[layer]);
-            let m = if at.is_sign_negative() {
-                cos_unit_with::<FUSED>(z.abs())
-            } else {
-                z.abs()
-            };
-            let s0 = if s1 > 0.0 { 0.0 } else { 1.0 };
-            let depth = at.abs() * (s0 + s1 * s.p[i]) / m;
+            let sieve = at.is_sign_negative();
+            let depth = beer::crossing::<FUSED>(at.abs(), s1, s.p[i], z.abs(), sieve);
             let tau = if moving && at != 0.0 {
                 s.tau[i] - depth
             } else {

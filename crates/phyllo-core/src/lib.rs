@@ -7,6 +7,7 @@
 //! The physics is defined in `shared/docs/abm-spec.md`; equation numbers in the doc
 //! comments refer to it or to the paper.
 
+pub mod beer;
 pub mod bsdf;
 pub mod control;
 pub mod data;
@@ -20,10 +21,14 @@ pub mod interactions;
 pub mod lanes;
 pub mod lobe;
 pub mod measured;
+pub mod measurement;
 pub mod models;
 pub mod pathset;
 pub mod presets;
 pub mod rng;
+pub mod schedule;
+pub mod snell;
+pub mod source;
 pub mod spectrophotometer;
 pub mod stack;
 pub mod vec3;
@@ -33,6 +38,8 @@ pub use bsdf::{BsdfTable, LeafBsdf};
 pub use control::Control;
 pub use error::{Error, Result};
 pub use goniophotometer::{Bdf, Goniophotometer, Patches};
+pub use measurement::{Estimator, Request, SideSpectrum, Spectrum};
 pub use models::Leaf;
-pub use spectrophotometer::{Estimator, Request, Source, Spectrophotometer, Spectrum};
-pub use walk::Side;
+pub use source::Side;
+pub use source::Source;
+pub use spectrophotometer::Spectrophotometer;

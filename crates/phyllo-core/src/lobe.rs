@@ -9,70 +9,71 @@
 //! in an orthonormal frame whose third axis is `w`. The polar density is
 //! `p(cos alpha) = (e+1) cos^e alpha`, so `E[cos alpha] = (e+1)/(e+2)`. Eq. 6 of the
 //! paper, `alpha = arccos(sqrt(xi1))`, is the lobe with `e = 1`. A drawn direction that
-//! lies in the other z-hemisphere from the one the ray must travel in is discarded and
-//! drawn again by the walk (rejection); the sampler itself is one draw from uniforms.
+//! lies in the other z-hemisphere from the one the ray must travel in ([`travels`]) is
+//! discarded and drawn again by the walk (rejection); the sampler itself is one draw
+//! from two uniforms, written once, without branches, for every walk (the one-ray walk,
+//! the SIMD lanes, the BSDF); the exact solver integrates the same density.
 
-use crate::fastmath::sincos_2pi;
+use crate::fastmath::{exp_neg_with, ln_unit_with, sincos_2pi_with};
 use crate::vec3::Vec3;
-
-/// How `u^(1/(e+1))` is computed: exactly, with the cheapest root that does it.
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Root {
-    /// `e = 0`: `u`.
-    One,
-    /// `e = 1`: `sqrt(u)`.
-    Sqrt,
-    /// `e = 3`: `sqrt(sqrt(u))`.
-    Sqrt2,
-    /// Any other exponent: `u^(1/(e+1)) = exp(ln(u) / (e+1))` ([`crate::fastmath`]).
-    Pow(f64),
-}
 
 /// An exponentiated-cosine lobe of exponent `e >= 0`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Lobe {
     /// The exponent `e`.
     pub exponent: f64,
-    root: Root,
+    /// `1 / (e + 1)`, the power of eq. 5.
+    pub k: f64,
 }
 
 impl Lobe {
     /// A lobe of exponent `e`; `e` must be finite and `>= 0` (checked by the stack).
     pub fn new(exponent: f64) -> Self {
-        let root = if exponent == 0.0 {
-            Root::One
-        } else if exponent == 1.0 {
-            Root::Sqrt
-        } else if exponent == 3.0 {
-            Root::Sqrt2
-        } else {
-            Root::Pow(1.0 / (exponent + 1.0))
-        };
-        Lobe { exponent, root }
+        Lobe {
+            exponent,
+            k: 1.0 / (exponent + 1.0),
+        }
     }
 
-    /// `cos alpha = (1 - xi1)^(1/(e+1))` (paper eq. 5), with exact fast paths for
-    /// `e = 0, 1, 3`.
+    /// `cos alpha = (1 - xi1)^(1/(e+1))` (eq. 5).
     #[inline(always)]
     pub fn cos_alpha(&self, xi1: f64) -> f64 {
-        let u = 1.0 - xi1;
-        match self.root {
-            Root::One => u,
-            Root::Sqrt => u.sqrt(),
-            Root::Sqrt2 => u.sqrt().sqrt(),
-            // u in (0, 1], so k ln u <= 0: the fast, accurate kernels apply.
-            Root::Pow(k) => crate::fastmath::exp_neg(crate::fastmath::ln_unit(u) * k),
-        }
+        cos_alpha::<false>(self.k, xi1)
     }
 
     /// One direction drawn from the lobe around the unit vector `w`, from two uniforms.
     #[inline(always)]
     pub fn sample(&self, w: Vec3, xi1: f64, xi2: f64) -> Vec3 {
-        let cos_a = self.cos_alpha(xi1);
-        let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
-        let (s, c) = sincos_2pi(xi2);
-        let (t1, t2) = w.frame();
-        t1 * (sin_a * c) + t2 * (sin_a * s) + w * cos_a
+        around::<false>(w, self.cos_alpha(xi1), xi2)
+    }
+}
+
+/// `cos alpha = (1 - xi1)^k` with `k = 1/(e+1)` (eq. 5), as `exp(k ln(1 - xi1))` for
+/// `xi1` in `[0, 1)`; fused multiply-adds in the polynomials when `FUSED`.
+#[inline(always)]
+pub fn cos_alpha<const FUSED: bool>(k: f64, xi1: f64) -> f64 {
+    // 1 - xi1 lies in (0, 1], so k ln(1 - xi1) <= 0: the fast kernels apply.
+    exp_neg_with::<FUSED>(ln_unit_with::<FUSED>(1.0 - xi1) * k)
+}
+
+/// The unit direction at polar angle `alpha` (given by `cos_a`) and azimuth
+/// `beta = 2 pi xi2` around the unit vector `w` (eqs. 5-6).
+#[inline(always)]
+pub fn around<const FUSED: bool>(w: Vec3, cos_a: f64, xi2: f64) -> Vec3 {
+    let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
+    let (s, c) = sincos_2pi_with::<FUSED>(xi2);
+    let (t1, t2) = w.frame();
+    t1 * (sin_a * c) + t2 * (sin_a * s) + w * cos_a
+}
+
+/// Whether `d` travels the way the ray must (`down`: `d.z < 0`; up: `d.z > 0`); a lobe
+/// draw that does not is rejected.
+#[inline(always)]
+pub fn travels(d: Vec3, down: bool) -> bool {
+    if down {
+        d.z < 0.0
+    } else {
+        d.z > 0.0
     }
 }
 
@@ -109,13 +110,17 @@ mod tests {
     }
 
     #[test]
-    fn root_fast_paths_equal_powf() {
-        for e in [0.0, 1.0, 2.0, 3.0, 5.0, 4.0, 10.0] {
+    fn cos_alpha_is_the_root_of_eq_5() {
+        for e in [0.0, 1.0, 2.0, 3.0, 5.0, 4.0, 10.0, 1e3] {
             let lobe = Lobe::new(e);
             for i in 0..1000 {
                 let xi = i as f64 / 1000.0;
                 let exact = (1.0 - xi).powf(1.0 / (e + 1.0));
                 assert!((lobe.cos_alpha(xi) - exact).abs() < 1e-14, "e={e}");
+                assert!(
+                    (cos_alpha::<true>(lobe.k, xi) - exact).abs() < 1e-14,
+                    "e={e}"
+                );
             }
         }
     }

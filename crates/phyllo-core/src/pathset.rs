@@ -19,15 +19,17 @@
 
 use crate::control::Control;
 use crate::error::{Error, Result};
+use crate::estimator::white_geometry;
 use crate::estimator::{white_walks, Estimate};
 use crate::fastmath::exp_neg;
+use crate::measurement::{Request, SideSpectrum, Spectrum};
 use crate::models::Leaf;
 use crate::rng::stream;
-use crate::spectrophotometer::{
-    white_geometry, Request, SideSpectrum, Spectrophotometer, Spectrum, BLOCK_RAYS,
-};
+use crate::schedule;
+use crate::source::Side;
+use crate::spectrophotometer::Spectrophotometer;
 use crate::stack::{Layer, Stack};
-use crate::walk::{Exit, Side};
+use crate::walk::Exit;
 use rayon::prelude::*;
 
 const LINEAR_BINS: usize = 1000;
@@ -252,66 +254,48 @@ impl PathSet {
         request.validate()?;
         let (geometry, _) = white_geometry(leaf, &request.wavelengths_nm)?;
         let t = medium_thickness_cm(&geometry);
-        let nblocks = request.rays.div_ceil(BLOCK_RAYS);
-        let items: Vec<(Side, u64)> = request
-            .sides
-            .iter()
-            .flat_map(|&s| (0..nblocks).map(move |b| (s, b)))
-            .collect();
-        let blocks: Vec<SidePaths> = control.install(|| {
-            items
-                .par_iter()
-                .map(|&(side, b)| {
-                    control.check_cancel()?;
-                    let n = BLOCK_RAYS.min(request.rays - b * BLOCK_RAYS);
-                    let mut rng = stream(request.seed, &[side as u64, PATHS_STREAM, b]);
-                    let mut sp = SidePaths {
-                        side,
-                        rays: n,
-                        events: 0,
-                        top: PathHistogram::new(),
-                        bottom: PathHistogram::new(),
-                    };
-                    sp.events = white_walks(
-                        &geometry,
-                        side,
-                        n,
-                        &mut rng,
-                        0.0,
-                        |r| instrument.sample(side, r),
-                        |exit, l, _| match exit {
-                            Exit::Top => sp.top.add(l / t),
-                            Exit::Bottom => sp.bottom.add(l / t),
-                            Exit::Absorbed => unreachable!("no absorption without roulette"),
-                        },
-                    );
-                    control.report(n);
-                    Ok(sp)
-                })
-                .collect::<Result<Vec<_>>>()
-        })?;
-        let per = nblocks as usize;
-        let sides = request
-            .sides
-            .iter()
-            .enumerate()
-            .map(|(si, &side)| {
-                let mut acc = SidePaths {
+        let empty = |side| SidePaths {
+            side,
+            rays: 0,
+            events: 0,
+            top: PathHistogram::new(),
+            bottom: PathHistogram::new(),
+        };
+        // Exactly `rays` rays: a tolerance does not apply here.
+        let mut plan = request.plan(request.sides.len(), 1);
+        plan.adaptive = false;
+        let sides = schedule::run(
+            control,
+            plan,
+            |si| empty(request.sides[si]),
+            |si, b, n| {
+                let side = request.sides[si];
+                let mut rng = stream(request.seed, &[side as u64, PATHS_STREAM, b]);
+                let mut sp = empty(side);
+                sp.rays = n;
+                sp.events = white_walks(
+                    &geometry,
                     side,
-                    rays: 0,
-                    events: 0,
-                    top: PathHistogram::new(),
-                    bottom: PathHistogram::new(),
-                };
-                for b in &blocks[si * per..(si + 1) * per] {
-                    acc.rays += b.rays;
-                    acc.events += b.events;
-                    acc.top.merge(&b.top);
-                    acc.bottom.merge(&b.bottom);
-                }
-                acc
-            })
-            .collect();
+                    n,
+                    &mut rng,
+                    0.0,
+                    |r| instrument.sample(side, r),
+                    |exit, l, _| match exit {
+                        Exit::Top => sp.top.add(l / t),
+                        Exit::Bottom => sp.bottom.add(l / t),
+                        Exit::Absorbed => unreachable!("no absorption without roulette"),
+                    },
+                );
+                sp
+            },
+            |acc, b| {
+                acc.rays += b.rays;
+                acc.events += b.events;
+                acc.top.merge(&b.top);
+                acc.bottom.merge(&b.bottom);
+            },
+            |_, _| false,
+        )?;
         Ok(PathSet {
             leaf: leaf.clone(),
             instrument: *instrument,

@@ -68,6 +68,8 @@ pub enum Layer {
 pub(crate) struct Face {
     pub n1: f64,
     pub n2: f64,
+    /// `n1 / n2`, all Fresnel and Snell need.
+    pub eta: f64,
     pub lobe_r: Option<Lobe>,
     pub lobe_t: Option<Lobe>,
 }
@@ -126,12 +128,14 @@ impl Stack {
             down.push(Face {
                 n1: i.n_above,
                 n2: i.n_below,
+                eta: i.n_above / i.n_below,
                 lobe_r: check_exponent(&f("down_r"), i.down_r)?,
                 lobe_t: check_exponent(&f("down_t"), i.down_t)?,
             });
             up.push(Face {
                 n1: i.n_below,
                 n2: i.n_above,
+                eta: i.n_below / i.n_above,
                 lobe_r: check_exponent(&f("up_r"), i.up_r)?,
                 lobe_t: check_exponent(&f("up_t"), i.up_t)?,
             });

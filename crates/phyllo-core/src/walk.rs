@@ -1,34 +1,16 @@
-//! The random walk of one ray through a stack (spec 1.1), the only walk in phyllo.
+//! The random walk of one ray through a stack (spec 1.1), one interface visit after
+//! another: the definition every faster walk ([`crate::lanes`]) is tested against.
 //!
-//! The walk owns the generator; absorption is delegated to an [`Absorption`] policy so
-//! that estimators (analog, path reuse) share the same walk without it knowing which
-//! one runs, nor which model built the stack.
+//! The walk owns the generator; the physics of a visit is the kernel's ([`snell`],
+//! [`fresnel`], [`crate::lobe`], [`beer`]); absorption is delegated to an
+//! [`Absorption`] policy so that estimators (analog, path reuse) share the same walk
+//! without it knowing which one runs, nor which model built the stack.
 
-use crate::fresnel::fresnel;
 use crate::rng::{uniform, WalkRng};
-use crate::stack::{Face, Layer, Split, Stack};
+use crate::source::Side;
+use crate::stack::{Face, Layer, Stack};
 use crate::vec3::Vec3;
-use serde::{Deserialize, Serialize};
-
-/// The side of the leaf that faces the light.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Side {
-    /// The face (upper side, interface 1 first).
-    Adaxial,
-    /// The back (lower side, interface K first).
-    Abaxial,
-}
-
-impl Side {
-    /// `"adaxial"` or `"abaxial"`.
-    pub fn name(self) -> &'static str {
-        match self {
-            Side::Adaxial => "adaxial",
-            Side::Abaxial => "abaxial",
-        }
-    }
-}
+use crate::{beer, fresnel, snell};
 
 /// Where a walk ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -70,7 +52,7 @@ impl Absorption for AnalogAbsorption {
     fn cross(&mut self, rng: &mut WalkRng, _layer: usize, a_per_cm: f64, path_cm: f64) -> bool {
         // P(survive) = exp(-a t / mu); a draw xi < exp(-a t/mu) is the paper's free
         // path -(1/a) ln(xi) mu > t.
-        a_per_cm == 0.0 || uniform(rng) < crate::fastmath::exp_neg(-a_per_cm * path_cm)
+        a_per_cm == 0.0 || uniform(rng) < beer::survival(a_per_cm * path_cm)
     }
 }
 
@@ -96,7 +78,7 @@ pub const MAX_EVENTS: u32 = 10_000_000;
 fn perturb(w: Vec3, lobe: &crate::lobe::Lobe, down: bool, rng: &mut WalkRng) -> Vec3 {
     loop {
         let d = lobe.sample(w, uniform(rng), uniform(rng));
-        if (down && d.z < 0.0) || (!down && d.z > 0.0) {
+        if crate::lobe::travels(d, down) {
             return d;
         }
     }
@@ -132,17 +114,15 @@ pub fn walk<A: Absorption>(
         }
         let face: &Face = if down { &stack.down[k] } else { &stack.up[k] };
         let mu = d.z.abs();
-        let f = fresnel(mu, face.n1, face.n2);
+        let sin2_t = snell::sin2_t(face.eta, mu);
+        let cos_t = snell::cos_t(sin2_t);
         let lobe;
-        if uniform(rng) <= f.reflectance {
-            // eq. 3: mirror about the interface.
-            d.z = -d.z;
+        if uniform(rng) <= fresnel::reflectance(face.eta, mu, sin2_t, cos_t) {
+            d = snell::reflect(d);
             down = !down;
             lobe = &face.lobe_r;
         } else {
-            // eq. 4: refraction through a plane.
-            let eta = face.n1 / face.n2;
-            d = Vec3::new(d.x * eta, d.y * eta, f.cos_t.copysign(d.z));
+            d = snell::refract(d, face.eta, cos_t);
             lobe = &face.lobe_t;
         }
         if let Some(lobe) = lobe {
@@ -171,18 +151,14 @@ pub fn walk<A: Absorption>(
             k
         };
         if let Layer::Absorbing(a) = &stack.layers()[layer] {
-            let t = match a.split {
-                Split::None => a.thickness_cm,
-                Split::Upper => a.thickness_cm * p,
-                Split::Lower => a.thickness_cm * (1.0 - p),
-            };
-            let mu = d.z.abs();
-            let m = if a.sieve {
-                crate::fastmath::cos_unit(mu)
-            } else {
-                mu
-            };
-            if !absorption.cross(rng, layer, a.absorption_per_cm, t / m) {
+            let path = beer::crossing::<false>(
+                a.thickness_cm,
+                a.split.coefficient(),
+                p,
+                d.z.abs(),
+                a.sieve,
+            );
+            if !absorption.cross(rng, layer, a.absorption_per_cm, path) {
                 return Outcome {
                     exit: Exit::Absorbed,
                     direction: d,

@@ -5,9 +5,9 @@
 
 use phyllo_core::data;
 use phyllo_core::estimator::analog_block;
+use phyllo_core::estimator::white_geometry;
 use phyllo_core::models::abm2006::{Abm2006, Kind};
 use phyllo_core::rng::stream;
-use phyllo_core::spectrophotometer::white_geometry;
 use phyllo_core::stack::{Absorbing, Interface, Layer, Split};
 use phyllo_core::{presets, Control, Leaf, Request, Side, Source, Spectrophotometer, Spectrum};
 

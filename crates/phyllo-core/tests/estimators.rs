@@ -1,8 +1,8 @@
 //! Every faster estimator against the analog one (the definition), spec 4.
 
+use phyllo_core::measurement::{rays_for_tolerance, Z95};
 use phyllo_core::models::abm97::{Abm97, ChlorophyllSac};
 use phyllo_core::pathset::PathSet;
-use phyllo_core::spectrophotometer::{rays_for_tolerance, Z95};
 use phyllo_core::{
     presets, Control, Estimator, Leaf, Request, Side, Source, Spectrophotometer, Spectrum,
 };

@@ -6,9 +6,10 @@
 use phyllo_core::estimator::{analog_block, analog_block_one_ray, Estimate, Tally};
 use phyllo_core::lanes::{self, Isa, MAX_INTERFACES};
 use phyllo_core::rng::stream;
+use phyllo_core::source::Side;
 use phyllo_core::stack::{Absorbing, Interface, Layer, Split, Stack};
 use phyllo_core::vec3::Vec3;
-use phyllo_core::walk::{Exit, Side};
+use phyllo_core::walk::Exit;
 use phyllo_core::{presets, Control, Request, Source, Spectrophotometer};
 
 /// z of the difference of two fractions from independent runs.

@@ -14,9 +14,7 @@
 //! polynomials in `mu0` of degree `2q - 1`), at which the leaf is solved.
 
 use super::quadrature::{discrete_gauss, gauss_legendre};
-use crate::spectrophotometer::{
-    Source, Spectrophotometer, DISK_DISTANCE_MM, DISK_RADIUS_MM, SPECIMEN_AREA_MM2,
-};
+use crate::source::{Emitter, Frame, Source, DISK_DISTANCE_MM, DISK_RADIUS_MM, SPECIMEN_AREA_MM2};
 use crate::vec3::Vec3;
 use std::collections::HashMap;
 use std::sync::{Mutex, OnceLock};
@@ -29,20 +27,21 @@ pub const DISK_NODES: usize = 6;
 /// side of the square; values move by less than 1e-9 when they are more than doubled).
 const POINTS: [usize; 4] = [16, 10, 10, 10];
 
-/// The incidence cosines and their weights (summing to 1) of `instrument`.
-pub fn rule(instrument: &Spectrophotometer) -> Vec<(f64, f64)> {
-    match instrument.source {
-        Source::Collimated => vec![(instrument.incidence_deg.to_radians().cos(), 1.0)],
+/// The incidence cosines and their weights (summing to 1) of `emitter` (its azimuth
+/// does not matter).
+pub fn rule(emitter: &Emitter) -> Vec<(f64, f64)> {
+    match emitter.source {
+        Source::Collimated => vec![(emitter.incidence_deg.to_radians().cos(), 1.0)],
         Source::Disk => {
             // Cached per incidence angle: the measure takes about a millisecond.
             type Cache = Mutex<HashMap<u64, Vec<(f64, f64)>>>;
             static CACHE: OnceLock<Cache> = OnceLock::new();
-            let key = instrument.incidence_deg.to_bits();
+            let key = emitter.incidence_deg.to_bits();
             let cache = CACHE.get_or_init(Default::default);
             if let Some(r) = cache.lock().expect("incidence cache").get(&key) {
                 return r.clone();
             }
-            let (x, w) = disk_measure(instrument.incidence_deg);
+            let (x, w) = disk_measure(emitter.incidence_deg);
             let (nodes, weights) = discrete_gauss(&x, &w, DISK_NODES);
             let r: Vec<(f64, f64)> = nodes.into_iter().zip(weights).collect();
             let mut cache = cache.lock().expect("incidence cache");
@@ -61,11 +60,8 @@ const RULE_CACHE_ENTRIES: usize = 64;
 /// The disk emitter's incidence cosines as a discrete measure (points, weights
 /// summing to 1), for a nominal incidence of `incidence_deg`.
 pub fn disk_measure(incidence_deg: f64) -> (Vec<f64>, Vec<f64>) {
-    let th = incidence_deg.to_radians();
-    let (s, c) = th.sin_cos();
-    let centre = Vec3::new(s, 0.0, c) * DISK_DISTANCE_MM;
-    let u1 = Vec3::new(c, 0.0, -s);
-    let u2 = Vec3::new(0.0, 1.0, 0.0);
+    let (s, c) = incidence_deg.to_radians().sin_cos();
+    let Frame { centre, u1, u2, .. } = Frame::at(incidence_deg);
     let r = DISK_RADIUS_MM;
     let h = 0.5 * SPECIMEN_AREA_MM2.sqrt();
     // origin.z = D c - s x > 0  <=>  x < D c / s.
@@ -107,12 +103,12 @@ pub fn disk_measure(incidence_deg: f64) -> (Vec<f64>, Vec<f64>) {
 mod tests {
     use super::*;
     use crate::rng::stream;
-    use crate::walk::Side;
+    use crate::source::Side;
 
     #[test]
     fn disk_measure_has_the_moments_of_the_sampled_directions() {
         for deg in [0.0, 8.0, 45.0, 80.0] {
-            let sp = Spectrophotometer::new(Source::Disk, deg).unwrap();
+            let sp = Emitter::new(Source::Disk, deg, 0.0).unwrap();
             let (x, w) = disk_measure(deg);
             let m1: f64 = x.iter().zip(&w).map(|(x, w)| x * w).sum();
             let mut rng = stream(17, &[]);

@@ -52,10 +52,11 @@ pub mod transfer;
 
 use crate::control::Control;
 use crate::error::{Error, Result};
+use crate::measurement::{Request, SideSpectrum, Spectrum};
 use crate::models::Leaf;
-use crate::spectrophotometer::{Request, SideSpectrum, Spectrophotometer, Spectrum};
+use crate::source::Emitter;
+use crate::source::Side;
 use crate::stack::{Layer, Split, Stack};
-use crate::walk::Side;
 use chain::{Loss, Operators, Reduced, Sources};
 use kernel::{AngleWeights, Kernels, LobeTable};
 use quadrature::gauss_legendre;
@@ -358,14 +359,14 @@ fn solve_one(
 /// cells (default [`default_grid`]), extrapolated, with the change between the two
 /// finer grids as the standard errors (see the module documentation).
 pub fn measure(
-    instrument: &Spectrophotometer,
+    emitter: &Emitter,
     leaf: &Leaf,
     request: &Request,
     control: &Control,
 ) -> Result<Spectrum> {
     request.validate()?;
     let n = check_grid(request.grid.unwrap_or_else(|| default_grid(leaf)))?;
-    let incidence = incidence::rule(instrument);
+    let incidence = incidence::rule(emitter);
     let levels = solve(
         leaf,
         &request.wavelengths_nm,

@@ -889,6 +889,7 @@ mod tests {
                 let face = Face {
                     n1,
                     n2,
+                    eta: n1 / n2,
                     lobe_r: None,
                     lobe_t: None,
                 };
