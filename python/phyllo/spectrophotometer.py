@@ -257,12 +257,7 @@ class Spectrum:
         Returns the text; with ``path``, also writes it there atomically (a temporary
         file in the same directory, then a rename).
         """
-        lines = [",".join(CSV_COLUMNS)]
-        for s in self:
-            cols = [getattr(s, c) for c in CSV_COLUMNS[1:]]
-            for row in zip(*cols):
-                lines.append(",".join([s.side, *map(_format_number, row)]))
-        text = "\n".join(lines) + "\n"
+        text = _phyllo.format_result("spectrum", self.to_json(), "csv")
         if path is not None:
             write_atomic(path, text.encode())
         return text
@@ -359,11 +354,11 @@ def spectrum(
     incidence_deg: float = 8.0,
     source: str = "disk",
     rays: int | None = None,
-    tolerance: float = 0.001,
+    tolerance: float | None = None,
     seed: int = 0,
     threads: int | None = None,
     estimator: str | None = None,
-    roulette: bool = True,
+    roulette: bool | None = None,
     grid: int | None = None,
 ) -> Spectrum:
     """Measure a leaf with the virtual spectrophotometer (spec 3.1).

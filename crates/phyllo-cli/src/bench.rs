@@ -204,9 +204,9 @@ fn spectrum_section(quick: bool) -> Result<String, Failure> {
 
 /// `phyllo bench`.
 pub fn run(a: BenchArgs) -> Result<(), Failure> {
-    output::check_writable(a.out.as_deref())?;
+    let files = output::check_all(&[("--out", a.out.as_deref(), None)])?;
     let md = report(a.quick, &a.only)?;
-    output::emit(&md, a.out.as_deref())
+    output::emit(&md, files[0].as_ref())
 }
 
 /// The goniophotometer section (issue 3): the paper's Figure 7 workload, 3 incidence

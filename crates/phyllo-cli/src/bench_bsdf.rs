@@ -124,7 +124,7 @@ pub fn section(quick: bool) -> Result<String, Failure> {
 /// The demo render's time (issue 7): `phyllo render --preset soybean-1997` at its
 /// default preview quality, through the Python package (Mitsuba 3).
 pub fn render_section(quick: bool) -> Result<String, Failure> {
-    let py = crate::output::python_path();
+    let py = crate::output::python();
     let dir = tempfile::tempdir()
         .map_err(|e| Failure::Runtime(format!("cannot create a temporary folder: {e}")))?;
     let png = dir.path().join("leaf.png");

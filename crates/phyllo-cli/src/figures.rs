@@ -9,15 +9,17 @@
 //! the goniophotometer at 550 nm, 15/30/45 degrees, 10^7 rays each, 20 x 40 patches,
 //! analog; Figure 8, the interaction histograms, 10^4 analog rays per wavelength.
 
-use crate::gonio::{gonio_json, measure as gonio_measure};
-use crate::interactions::{interactions_json, measure as interactions_measure};
-use crate::{output, parse_threads, Failure};
+use crate::args::RunArgs;
+use crate::gonio::measure as gonio_measure;
+use crate::interactions::measure as interactions_measure;
+use crate::{output, session, Failure};
 use clap::Args;
 use phyllo_core::goniophotometer::{lambertian, Bdf, Goniophotometer};
 use phyllo_core::interactions::{Histogram, DEFAULT_MAX_EVENTS};
 use phyllo_core::measured::{lopex_soybean, MeasuredSpectrum};
 use phyllo_core::measurement::{rays_for_tolerance, SideSpectrum};
-use phyllo_core::{presets, Control, Estimator, Leaf, Request, Side, Source, Spectrophotometer};
+use phyllo_core::records::{bdf_json, interactions_json};
+use phyllo_core::{presets, Estimator, Leaf, MeasureOptions, Request, Side};
 use serde_json::{json, Value};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -32,12 +34,8 @@ pub struct FiguresArgs {
     /// into; created if missing (its parent must exist).
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
-    /// Seed of the random streams.
-    #[arg(long, value_name = "S", default_value = "0")]
-    seed: u64,
-    /// Worker threads (integer >= 1); default all cores.
-    #[arg(long, value_name = "N", value_parser = parse_threads, allow_hyphen_values = true)]
-    threads: Option<usize>,
+    #[command(flatten)]
+    run: RunArgs,
     /// 100 times fewer rays everywhere: a smoke test of the pipeline, not the figures.
     #[arg(long)]
     quick: bool,
@@ -71,13 +69,6 @@ impl Workload {
             gonio_rays: p.gonio_rays / 100,
             interaction_rays: p.interaction_rays,
         }
-    }
-}
-
-fn control(threads: Option<usize>) -> Control<'static> {
-    Control {
-        threads,
-        ..Default::default()
     }
 }
 
@@ -434,19 +425,20 @@ pub fn make(dir: &Path, seed: u64, threads: Option<usize>, w: Workload) -> Resul
     let started = Instant::now();
     let leaf: Leaf = presets::preset(PRESET)?;
     let wl = leaf.default_wavelengths_nm();
-    let c = control(threads);
 
     // Figures 5-6: the spectrophotometer, both sides.
     let t0 = Instant::now();
-    let sp = Spectrophotometer::new(Source::Disk, 8.0)?;
-    let req = Request::new(
-        vec![Side::Adaxial, Side::Abaxial],
-        wl.clone(),
-        w.spectrum_rays,
-        seed,
-    )
-    .with_estimator(Estimator::White);
-    let spectrum = sp.measure(&leaf, &req, &c)?;
+    let m = MeasureOptions {
+        sides: Some(vec![Side::Adaxial, Side::Abaxial]),
+        rays: Some(w.spectrum_rays),
+        seed: Some(seed),
+        estimator: Some(Estimator::White),
+        ..Default::default()
+    }
+    .resolve(&leaf)?;
+    let (sp, req, provenance) = (m.instrument, m.request, m.provenance);
+    let spectrum = session::with_control(threads, 0, |c| sp.measure(&leaf, &req, c))?;
+    spectrum.check_finite()?;
     let t_spectrum = t0.elapsed().as_secs_f64();
 
     // Figure 7: the goniophotometer.
@@ -484,23 +476,10 @@ pub fn make(dir: &Path, seed: u64, threads: Option<usize>, w: Workload) -> Resul
 
     // The data behind the figures, then the figures (drawn by the Python package).
     let t0 = Instant::now();
-    let meta = output::Meta {
-        leaf: leaf.to_json(),
-        instrument: json!({
-            "name": "spectrophotometer",
-            "source": sp.source.name(),
-            "incidence_deg": sp.incidence_deg,
-            "rays": w.spectrum_rays,
-            "tolerance": null,
-            "seed": seed,
-            "estimator": "white",
-            "roulette": req.roulette,
-        }),
-    };
-    let spectrum_json = output::spectrum_json(&meta, &spectrum);
+    let spectrum_json = spectrum.to_json(&leaf.to_json(), &provenance);
     let mut fig5 = spectrum_json.clone();
     fig5["measured"] = measured;
-    let gonio = gonio_json(&leaf, &g, w.gonio_rays, seed, &bdfs);
+    let gonio = bdf_json(&leaf, &g, w.gonio_rays, seed, &bdfs);
     let inter = interactions_json(
         &leaf,
         &sp,
@@ -515,7 +494,7 @@ pub fn make(dir: &Path, seed: u64, threads: Option<usize>, w: Workload) -> Resul
         ("figure8.json", &inter),
     ] {
         let text = serde_json::to_string(value).expect("json") + "\n";
-        output::write_atomic(&dir.join(name), text.as_bytes())?;
+        output::write_file(dir, name, text.as_bytes())?;
     }
     for (kind, value, png) in [
         ("figure5", &fig5, "figure5.png"),
@@ -523,7 +502,7 @@ pub fn make(dir: &Path, seed: u64, threads: Option<usize>, w: Workload) -> Resul
         ("gonio", &gonio, "figure7.png"),
         ("interactions", &inter, "figure8.png"),
     ] {
-        output::plot(kind, value, &dir.join(png))?;
+        output::plot(kind, value, &output::OutputFile::inside(dir, png))?;
     }
     let t_plots = t0.elapsed().as_secs_f64();
     let _ = writeln!(
@@ -546,24 +525,20 @@ pub fn make(dir: &Path, seed: u64, threads: Option<usize>, w: Workload) -> Resul
         thousands(w.interaction_rays),
         started.elapsed().as_secs_f64()
     );
-    output::write_atomic(&dir.join("index.md"), md.as_bytes())?;
+    output::write_file(dir, "index.md", md.as_bytes())?;
     Ok(())
 }
 
 /// `phyllo figures`.
 pub fn run(a: FiguresArgs) -> Result<(), Failure> {
-    if !a.out.is_dir() {
-        output::check_writable(Some(&a.out))?; // the parent must exist
-        std::fs::create_dir(&a.out).map_err(|e| {
-            Failure::Runtime(format!("cannot create directory {}: {e}", a.out.display()))
-        })?;
-    }
+    output::check_dir("--out", &a.out)?;
+    output::create_dir(&a.out)?;
     let w = if a.quick {
         Workload::quick()
     } else {
         Workload::paper()
     };
-    make(&a.out, a.seed, a.threads, w)?;
+    make(&a.out, a.run.seed, a.run.threads, w)?;
     eprintln!("wrote {}", a.out.join("index.md").display());
     Ok(())
 }

@@ -2,16 +2,14 @@
 //! paper's Figure 8) for the spectrophotometer's rays, per side and wavelength, with
 //! the mean and the shares of rays reflected, transmitted and absorbed.
 
-use crate::gonio::{sides, source};
-use crate::{
-    load_leaf, output, parse_incidence, parse_rays, parse_threads, parse_wavelengths, Failure,
-    Format, LeafArgs, Progress, SideArg, SourceArg, Wavelengths,
+use crate::args::{
+    parse_incidence, parse_rays, parse_wavelengths, Format, LeafArgs, OutputArgs, RunArgs, SideArg,
+    SourceArg, Wavelengths,
 };
+use crate::{output, session, Failure};
 use clap::Args;
 use phyllo_core::interactions::{check_max_events, interactions, Histogram};
-use phyllo_core::{Control, Leaf, Request, Spectrophotometer};
-use serde_json::{json, Value};
-use std::path::PathBuf;
+use phyllo_core::{Leaf, Request, Spectrophotometer};
 
 #[derive(Args, Debug)]
 pub struct InteractionsArgs {
@@ -36,123 +34,18 @@ pub struct InteractionsArgs {
     /// Histogram bins 0..=N interface visits (rays with more are counted together).
     #[arg(long, value_name = "N", default_value = "50", value_parser = parse_max_events, allow_hyphen_values = true)]
     max_events: u32,
-    /// Seed of the random streams: the same seed gives the same numbers on any number
-    /// of threads.
-    #[arg(long, value_name = "S", default_value = "0")]
-    seed: u64,
-    /// Worker threads (integer >= 1); default all cores.
-    #[arg(long, value_name = "N", value_parser = parse_threads, allow_hyphen_values = true)]
-    threads: Option<usize>,
-    /// Output format: csv (one row per side and wavelength) or json.
-    #[arg(long, value_enum, default_value = "csv")]
-    format: Format,
-    /// Write the output to FILE instead of standard output.
-    #[arg(long, value_name = "FILE")]
-    out: Option<PathBuf>,
-    /// Also draw the histograms (the paper's Figure 8: all bins, and a zoom on the
-    /// frequent ones) to FILE.png; needs the phyllo Python package with matplotlib.
-    #[arg(long, value_name = "FILE.png")]
-    plot: Option<PathBuf>,
+    #[command(flatten)]
+    run: RunArgs,
+    /// CSV has one row per side and wavelength; --plot draws the histograms (the
+    /// paper's Figure 8: all bins, and a zoom on the frequent ones).
+    #[command(flatten)]
+    output: OutputArgs,
 }
 
 fn parse_max_events(s: &str) -> Result<u32, String> {
     let bad = || format!("invalid max_events: {s} (allowed: an integer from 1 to 1000000)");
     let n: u32 = s.trim().parse().map_err(|_| bad())?;
     check_max_events(n).map_err(|_| bad())
-}
-
-/// The JSON object of `phyllo interactions --format json`.
-pub fn interactions_json(
-    leaf: &Leaf,
-    sp: &Spectrophotometer,
-    rays: u64,
-    seed: u64,
-    max_events: u32,
-    hist: &[Histogram],
-) -> Value {
-    let results: Vec<Value> = hist
-        .iter()
-        .map(|h| {
-            let (m, r, t, a) = (
-                h.mean(),
-                h.reflectance(),
-                h.transmittance(),
-                h.absorptance(),
-            );
-            json!({
-                "side": h.side.name(),
-                "wavelength_nm": h.wavelength_nm,
-                "rays": h.rays,
-                "counts": h.counts,
-                "overflow": h.overflow,
-                "mean": m.value,
-                "mean_se": m.se,
-                "mode": h.mode(),
-                "max_seen": h.max_seen,
-                "reflected": r.value,
-                "reflected_se": r.se,
-                "transmitted": t.value,
-                "transmitted_se": t.se,
-                "absorbed": a.value,
-                "absorbed_se": a.se,
-            })
-        })
-        .collect();
-    json!({
-        "leaf": leaf.to_json(),
-        "instrument": {
-            "name": "spectrophotometer",
-            "source": sp.source.name(),
-            "incidence_deg": sp.incidence_deg,
-            "rays": rays,
-            "seed": seed,
-            "estimator": "analog",
-            "max_events": max_events,
-        },
-        "results": results,
-    })
-}
-
-/// The CSV of `phyllo interactions`: one row per side and wavelength, the summary
-/// columns then the rays with 0, 1, ..., max_events visits (`n_0` ...) and above.
-pub fn interactions_csv(hist: &[Histogram]) -> String {
-    let max = hist.first().map_or(0, |h| h.max_events());
-    let mut out = String::from(
-        "side,wavelength_nm,rays,mean,mean_se,mode,max_seen,reflected,reflected_se,transmitted,transmitted_se,absorbed,absorbed_se",
-    );
-    for n in 0..=max {
-        out.push_str(&format!(",n_{n}"));
-    }
-    out.push_str(&format!(",n_over_{max}\n"));
-    for h in hist {
-        let (m, r, t, a) = (
-            h.mean(),
-            h.reflectance(),
-            h.transmittance(),
-            h.absorptance(),
-        );
-        out.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            h.side.name(),
-            h.wavelength_nm,
-            h.rays,
-            m.value,
-            m.se,
-            h.mode(),
-            h.max_seen,
-            r.value,
-            r.se,
-            t.value,
-            t.se,
-            a.value,
-            a.se
-        ));
-        for c in &h.counts {
-            out.push_str(&format!(",{c}"));
-        }
-        out.push_str(&format!(",{}\n", h.overflow));
-    }
-    out
 }
 
 /// Run the histograms with a progress bar.
@@ -164,21 +57,14 @@ pub fn measure(
     threads: Option<usize>,
 ) -> Result<Vec<Histogram>, Failure> {
     let total = request.rays * (request.sides.len() * request.wavelengths_nm.len()) as u64;
-    let progress = Progress::new(total);
-    let report = |n: u64| progress.inc(n);
-    let control = Control {
-        threads,
-        progress: Some(&report),
-        cancel: None,
-    };
-    let out = interactions(sp, leaf, request, max_events, &control);
-    progress.finish();
-    Ok(out?)
+    session::with_control(threads, total, |control| {
+        interactions(sp, leaf, request, max_events, control)
+    })
 }
 
 /// `phyllo interactions`.
 pub fn run(a: InteractionsArgs) -> Result<(), Failure> {
-    let leaf = load_leaf(&a.leaf)?;
+    let leaf = a.leaf.load()?;
     let wavelengths = match a.wavelengths {
         Some(w) => w.0,
         None => leaf.default_wavelengths_nm(),
@@ -186,19 +72,28 @@ pub fn run(a: InteractionsArgs) -> Result<(), Failure> {
     for &w in &wavelengths {
         leaf.stack(w)?; // every wavelength checked before any work
     }
-    let sp = Spectrophotometer::new(source(a.source), a.incidence)?;
-    let request = Request::new(sides(a.side), wavelengths, a.rays, a.seed);
-    output::check_writable(a.out.as_deref())?;
-    output::check_writable(a.plot.as_deref())?;
-    let hist = measure(&leaf, &sp, &request, a.max_events, a.threads)?;
-    let json = interactions_json(&leaf, &sp, a.rays, a.seed, a.max_events, &hist);
-    if let Some(png) = &a.plot {
+    let sp = Spectrophotometer::new(a.source.source(), a.incidence)?;
+    let request = Request::new(a.side.sides(), wavelengths, a.rays, a.run.seed);
+    request.validate().map_err(crate::args::as_options)?;
+    let files = output::check_all(&[
+        ("--out", a.output.out.as_deref(), None),
+        ("--plot", a.output.plot.as_deref(), Some("png")),
+    ])?;
+    let hist = measure(&leaf, &sp, &request, a.max_events, a.run.threads)?;
+    let json = phyllo_core::records::interactions_json(
+        &leaf,
+        &sp,
+        a.rays,
+        a.run.seed,
+        a.max_events,
+        &hist,
+    );
+    if let Some(png) = &files[1] {
         output::plot("interactions", &json, png)?;
-        eprintln!("wrote {}", png.display());
     }
-    let text = match a.format {
-        Format::Csv => interactions_csv(&hist),
-        Format::Json => serde_json::to_string_pretty(&json).expect("json") + "\n",
+    let text = match a.output.format {
+        Format::Csv => phyllo_core::records::interactions_csv(&json)?,
+        Format::Json => phyllo_core::measurement::pretty(&json),
     };
-    output::emit(&text, a.out.as_deref())
+    output::emit(&text, files[0].as_ref())
 }

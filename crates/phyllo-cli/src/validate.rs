@@ -9,7 +9,8 @@
 //! collimated beam (what the authors' reference program uses: the primary comparison)
 //! and the paper's disk emitter (rays spread about +-15 degrees around 8).
 
-use crate::{output, parse_rays, parse_threads, Failure};
+use crate::args::{parse_rays, RunArgs};
+use crate::{output, Failure};
 use clap::Args;
 use phyllo_core::data::lopex_0141_0142;
 use phyllo_core::measured::MeasuredSpectrum;
@@ -42,12 +43,8 @@ pub struct ValidateArgs {
     /// Rays per wavelength and source (integer >= 1).
     #[arg(long, value_name = "N", default_value = "100000", value_parser = parse_rays, allow_hyphen_values = true)]
     rays: u64,
-    /// Seed of the random streams.
-    #[arg(long, value_name = "S", default_value = "0")]
-    seed: u64,
-    /// Worker threads (integer >= 1); default all cores.
-    #[arg(long, value_name = "N", value_parser = parse_threads, allow_hyphen_values = true)]
-    threads: Option<usize>,
+    #[command(flatten)]
+    run: RunArgs,
     /// Do not draw abm-validation.png (no Python needed).
     #[arg(long)]
     no_plot: bool,
@@ -125,7 +122,8 @@ fn make(a: &ValidateArgs) -> Result<String, Failure> {
     let measured = lopex_0141_0142();
     let wavelengths = leaf.default_wavelengths_nm();
     let control = Control {
-        threads: a.threads,
+        threads: a.run.threads,
+        cancel: Some(crate::session::stop_flag()),
         ..Default::default()
     };
     let sources = [
@@ -135,7 +133,7 @@ fn make(a: &ValidateArgs) -> Result<String, Failure> {
     let mut runs = Vec::new();
     for (source, label) in sources {
         let sp = Spectrophotometer::new(source, INCIDENCE_DEG)?;
-        let req = Request::new(vec![Side::Adaxial], wavelengths.clone(), a.rays, a.seed);
+        let req = Request::new(vec![Side::Adaxial], wavelengths.clone(), a.rays, a.run.seed);
         let t0 = Instant::now();
         let s = sp.measure(&leaf, &req, &control)?;
         runs.push((
@@ -163,7 +161,7 @@ fn make(a: &ValidateArgs) -> Result<String, Failure> {
          the near infrared 700-1295 nm, the short-wave infrared 1300-2500 nm). With \
          {} rays a value's Monte Carlo standard error is at most {:.4}.\n",
         a.rays,
-        a.seed,
+        a.run.seed,
         wavelengths.len(),
         a.rays,
         measured.name,
@@ -234,7 +232,7 @@ fn make(a: &ValidateArgs) -> Result<String, Failure> {
         "title": format!("ABM-U {PRESET} against {}", measured.name),
         "leaf": leaf.to_json(),
         "instrument": {"name": "spectrophotometer", "side": "adaxial",
-                       "incidence_deg": INCIDENCE_DEG, "rays": a.rays, "seed": a.seed,
+                       "incidence_deg": INCIDENCE_DEG, "rays": a.rays, "seed": a.run.seed,
                        "estimator": "analog"},
         "measured": {
             "label": measured.name,
@@ -245,25 +243,26 @@ fn make(a: &ValidateArgs) -> Result<String, Failure> {
         "models": runs.iter().map(|(_, label, s, _)| side_json(&format!("ABM-U, {label}"), s)).collect::<Vec<_>>(),
         "regions": regions_json,
     });
-    output::write_atomic(
-        &a.out.join("abm-validation.json"),
+    output::write_file(
+        &a.out,
+        "abm-validation.json",
         (serde_json::to_string_pretty(&data).expect("json") + "\n").as_bytes(),
     )?;
-    output::write_atomic(&a.out.join("abm-validation.md"), md.as_bytes())?;
+    output::write_file(&a.out, "abm-validation.md", md.as_bytes())?;
     if !a.no_plot {
-        output::plot("validation", &data, &a.out.join("abm-validation.png"))?;
+        output::plot(
+            "validation",
+            &data,
+            &output::OutputFile::inside(&a.out, "abm-validation.png"),
+        )?;
     }
     Ok(md)
 }
 
 /// `phyllo validate`.
 pub fn run(a: ValidateArgs) -> Result<(), Failure> {
-    if !a.out.is_dir() {
-        output::check_writable(Some(&a.out))?; // the parent must exist
-        std::fs::create_dir(&a.out).map_err(|e| {
-            Failure::Runtime(format!("cannot create directory {}: {e}", a.out.display()))
-        })?;
-    }
+    output::check_dir("--out", &a.out)?;
+    output::create_dir(&a.out)?;
     make(&a)?;
     eprintln!("wrote {}", a.out.join("abm-validation.md").display());
     Ok(())

@@ -226,9 +226,9 @@ fn interactions_csv_and_json_count_every_ray() {
 #[test]
 fn bad_interactions_values_are_refused_with_one_line() {
     let cases: &[(&[&str], &str)] = &[
-        (&["--max-events", "0"], "max_events"),
-        (&["--max-events", "-1"], "max_events"),
-        (&["--max-events", "2000000"], "max_events"),
+        (&["--max-events", "0"], "--max-events"),
+        (&["--max-events", "-1"], "--max-events"),
+        (&["--max-events", "2000000"], "--max-events"),
         (&["--rays", "0"], "rays"),
         (&["--wavelengths", "350:700:5"], "wavelength"),
         (&["--incidence", "90"], "incidence"),

@@ -19,7 +19,9 @@ impl Control<'_> {
     pub fn install<T: Send>(&self, f: impl FnOnce() -> Result<T> + Send) -> Result<T> {
         match self.threads {
             None => f(),
-            Some(0) => Err(Error::invalid("threads", 0, "an integer >= 1")),
+            Some(n) if crate::options::check_threads(n as u64).is_err() => {
+                Err(crate::options::check_threads(n as u64).unwrap_err())
+            }
             Some(n) => rayon::ThreadPoolBuilder::new()
                 .num_threads(n)
                 .build()

@@ -5,17 +5,52 @@
 //! `1.96 se`, and `N = ceil(1.96^2 / (4 tolerance^2))` rays bound it by `tolerance`
 //! for every fraction (960,400 for 0.001, the paper's 10^6).
 
-use crate::error::{check_range, Error, Result};
+use crate::error::{Error, Result};
 use crate::estimator::{Estimate, Tally};
 use crate::schedule::{Plan, BLOCK_RAYS};
 use crate::source::Side;
 use serde::{Deserialize, Serialize};
 
+/// The most rays one value may ask for (per side and wavelength): at about 3e7 rays
+/// per second on two cores, some ten hours.
+pub const MAX_RAYS: u64 = 1_000_000_000_000;
+
+/// The most rays one request may ask for, all values together.
+pub const MAX_TOTAL_RAYS: u64 = 10_000_000_000_000;
+
+/// The most wavelengths one request may ask for.
+pub const MAX_WAVELENGTHS: usize = 100_000;
+
+/// The smallest tolerance: the one that needs [`MAX_RAYS`] rays,
+/// `1.96 / (2 sqrt(MAX_RAYS))`, rounded up.
+pub const MIN_TOLERANCE: f64 = 1e-6;
+
 /// The number of rays that bounds the 95% half-width of any fraction by `tolerance`
-/// (spec 3.1): `N = ceil(1.96^2 / (4 tolerance^2))`; 960,400 for 0.001.
+/// (spec 3.1): `N = ceil(1.96^2 / (4 tolerance^2))`; 960,400 for 0.001. Tolerances from
+/// [`MIN_TOLERANCE`] to 0.5.
 pub fn rays_for_tolerance(tolerance: f64) -> Result<u64> {
-    check_range("tolerance", tolerance, 0.0, false, 0.5, true)?;
-    Ok((1.96f64 * 1.96 / (4.0 * tolerance * tolerance)).ceil() as u64)
+    if !(tolerance.is_finite() && (MIN_TOLERANCE..=0.5).contains(&tolerance)) {
+        return Err(Error::invalid_number(
+            "tolerance",
+            tolerance,
+            "a number from 1e-6 to 0.5 (a 95% half-width; smaller ones would need more \
+             than 10^12 rays per value)",
+        ));
+    }
+    Ok((Z95 * Z95 / (4.0 * tolerance * tolerance)).ceil() as u64)
+}
+
+/// Check a ray count: from 1 to [`MAX_RAYS`].
+pub fn check_rays(field: &str, rays: u64) -> Result<u64> {
+    if (1..=MAX_RAYS).contains(&rays) {
+        Ok(rays)
+    } else {
+        Err(Error::invalid(
+            field,
+            rays,
+            "an integer from 1 to 10^12 (per side and wavelength)",
+        ))
+    }
 }
 
 /// The normal quantile of a two-sided 95% interval.
@@ -126,22 +161,62 @@ impl Request {
 
     /// Check the request (the wavelengths are checked against the model's data by the
     /// model).
+    ///
+    /// This is where the work a request may ask for is bounded: at most [`MAX_RAYS`]
+    /// rays per value, [`MAX_WAVELENGTHS`] wavelengths and [`MAX_TOTAL_RAYS`] rays in
+    /// all, a tolerance from [`MIN_TOLERANCE`], the exact solver's grid
+    /// ([`crate::exact::check_grid`]). Memory never grows with the ray count.
     pub fn validate(&self) -> Result<()> {
-        if self.rays == 0 {
-            return Err(Error::invalid("rays", 0, "an integer >= 1"));
+        check_rays("rays", self.rays)?;
+        if let Some(t) = self.tolerance {
+            rays_for_tolerance(t)?;
         }
         if self.sides.is_empty() {
             return Err(Error::invalid("side", "(none)", "adaxial, abaxial or both"));
         }
-        if self.wavelengths_nm.is_empty() {
-            return Err(Error::invalid(
+        check_wavelength_count(self.wavelengths_nm.len())?;
+        if let Some(w) = self.wavelengths_nm.iter().find(|w| !w.is_finite()) {
+            return Err(Error::invalid_number(
                 "wavelengths",
-                "(none)",
-                "at least one wavelength",
+                *w,
+                "finite wavelengths, nm",
             ));
+        }
+        let values = (self.sides.len() * self.wavelengths_nm.len()) as u64;
+        if self.estimator != Estimator::Exact && self.rays.saturating_mul(values) > MAX_TOTAL_RAYS {
+            return Err(Error::invalid(
+                "rays",
+                self.rays,
+                &format!(
+                    "at most 10^13 rays in all: {values} values (sides x wavelengths) x {} rays",
+                    self.rays
+                ),
+            ));
+        }
+        if let Some(g) = self.grid {
+            crate::exact::check_grid(g)?;
         }
         Ok(())
     }
+}
+
+/// Check a number of wavelengths: from 1 to [`MAX_WAVELENGTHS`].
+pub fn check_wavelength_count(n: usize) -> Result<usize> {
+    if n == 0 {
+        return Err(Error::invalid(
+            "wavelengths",
+            "(none)",
+            "at least one wavelength",
+        ));
+    }
+    if n > MAX_WAVELENGTHS {
+        return Err(Error::invalid(
+            "wavelengths",
+            format!("{n} wavelengths"),
+            "at most 100000 wavelengths",
+        ));
+    }
+    Ok(n)
 }
 
 /// Reflectance and transmittance for one side over wavelengths.
@@ -234,4 +309,92 @@ impl Spectrum {
     pub fn total_rays(&self) -> u64 {
         self.sides.iter().map(|s| s.walks).sum()
     }
+
+    /// An error unless every value and standard error is finite: a non-finite number
+    /// in a result is a defect of the core, never an answer.
+    pub fn check_finite(&self) -> Result<()> {
+        for s in &self.sides {
+            for (name, v) in [
+                ("reflectance", &s.reflectance),
+                ("reflectance_se", &s.reflectance_se),
+                ("transmittance", &s.transmittance),
+                ("transmittance_se", &s.transmittance_se),
+                ("absorptance", &s.absorptance),
+            ] {
+                if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+                    return Err(Error::Internal(format!(
+                        "{name} {} at {} nm, {} side; please report this leaf and request",
+                        v[i],
+                        crate::error::number(s.wavelength_nm[i]),
+                        s.side.name()
+                    )));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The spectrum as CSV: a header and one row per side and wavelength, `side,
+    /// wavelength_nm, reflectance, reflectance_se, transmittance, transmittance_se,
+    /// absorptance` (numbers in their shortest round-trip form).
+    pub fn to_csv(&self) -> String {
+        let mut out = String::from(CSV_HEADER);
+        out.push('\n');
+        for r in &self.sides {
+            for i in 0..r.wavelength_nm.len() {
+                out.push_str(&format!(
+                    "{},{},{},{},{},{},{}\n",
+                    r.side.name(),
+                    r.wavelength_nm[i],
+                    r.reflectance[i],
+                    r.reflectance_se[i],
+                    r.transmittance[i],
+                    r.transmittance_se[i],
+                    r.absorptance[i]
+                ));
+            }
+        }
+        out
+    }
+
+    /// The spectrum as the JSON object `{"leaf", "instrument", "results"}`, with
+    /// `results` one object per side (`side`, `wavelength_nm`, `reflectance`,
+    /// `reflectance_se`, `transmittance`, `transmittance_se`, `absorptance`, `rays`).
+    pub fn to_json(
+        &self,
+        leaf: &serde_json::Value,
+        instrument: &impl Serialize,
+    ) -> serde_json::Value {
+        let results: Vec<serde_json::Value> = self
+            .sides
+            .iter()
+            .map(|r| {
+                serde_json::json!({
+                    "side": r.side.name(),
+                    "wavelength_nm": r.wavelength_nm,
+                    "reflectance": r.reflectance,
+                    "reflectance_se": r.reflectance_se,
+                    "transmittance": r.transmittance,
+                    "transmittance_se": r.transmittance_se,
+                    "absorptance": r.absorptance,
+                    "rays": r.rays,
+                })
+            })
+            .collect();
+        serde_json::json!({
+            "leaf": leaf,
+            "instrument": serde_json::to_value(instrument).expect("serialisable"),
+            "results": results,
+        })
+    }
 }
+
+/// A JSON result as `phyllo spectrum --format json` prints it: indented, with a final
+/// newline.
+pub fn pretty(value: &serde_json::Value) -> String {
+    serde_json::to_string_pretty(value).expect("a JSON value serialises") + "\n"
+}
+
+/// The header of [`Spectrum::to_csv`].
+pub const CSV_HEADER: &str =
+    "side,wavelength_nm,reflectance,reflectance_se,transmittance,transmittance_se,absorptance";

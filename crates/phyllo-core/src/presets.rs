@@ -61,7 +61,7 @@ pub fn preset(name: &str) -> Result<Leaf> {
         "corn-0141" => Ok(Leaf::Abmu(Abm2006::corn_0141())),
         "soybean-0219" => Ok(Leaf::Abmb(Abm2006::soybean_0219())),
         _ => Err(Error::UnknownPreset {
-            name: name.to_string(),
+            name: crate::error::quoted(name),
             allowed: names(),
         }),
     }

@@ -2,10 +2,10 @@
 //! over flat numpy arrays (the Python wrapper `phyllo.bsdf` checks shapes). Batches
 //! release the interpreter; large ones go through [`run_detached`] (Ctrl-C stops them).
 
+use crate::convert::{Rays, Roulette, Seed, Threads};
 use crate::detach::run_detached;
 use crate::error::{to_py, PyPhylloError};
 use crate::leaf::PyLeaf;
-use crate::spectrophotometer::{parse_seed, parse_threads, positive};
 use numpy::{PyArray1, PyReadonlyArray1};
 use phyllo_core::bsdf::{
     default_table_wavelengths_nm, BsdfTable, LeafBsdf, DEFAULT_INCIDENCE_DEG, DEFAULT_PATCHES,
@@ -80,25 +80,26 @@ impl PyBsdfSampler {
     /// `sample(wi, wavelengths_nm, k, seed, keys, roulette, threads)` -> `(wo, weight,
     /// is_transmission, absorbed)` as flat arrays.
     #[allow(clippy::too_many_arguments, clippy::type_complexity)]
-    #[pyo3(signature = (wi, wavelengths_nm, k, seed = 0, keys = None, roulette = true, threads = None))]
+    #[pyo3(signature = (wi, wavelengths_nm, k, seed = None, keys = None, roulette = None, threads = None))]
     fn sample<'py>(
         &self,
         py: Python<'py>,
         wi: PyReadonlyArray1<'py, f64>,
         wavelengths_nm: PyReadonlyArray1<'py, f64>,
         k: usize,
-        seed: i128,
+        seed: Option<Seed>,
         keys: Option<PyReadonlyArray1<'py, u64>>,
-        roulette: bool,
-        threads: Option<i64>,
+        roulette: Option<Roulette>,
+        threads: Option<Threads>,
     ) -> PyResult<(
         Bound<'py, PyArray1<f64>>,
         Bound<'py, PyArray1<f64>>,
         Bound<'py, PyArray1<bool>>,
         Bound<'py, PyArray1<bool>>,
     )> {
-        let seed = parse_seed(seed).map_err(to_py)?;
-        let threads = parse_threads(threads).map_err(to_py)?;
+        let seed = seed.map_or(0, |s| s.0);
+        let threads = threads.map(|t| t.0);
+        let roulette = roulette.is_none_or(|r| r.0);
         let wi = vectors("wi", wi.as_slice()?)?;
         let lam = wavelengths_nm.as_slice()?.to_vec();
         let keys: Option<Vec<u64>> = keys
@@ -134,19 +135,19 @@ impl PyBsdfTable {
     /// Measure a table (see `phyllo.Bsdf`); `None` arguments take the defaults.
     #[staticmethod]
     #[allow(clippy::too_many_arguments)]
-    #[pyo3(signature = (leaf, wavelengths_nm = None, incidence_deg = None, patches = None, rays = None, seed = 0, threads = None))]
+    #[pyo3(signature = (leaf, wavelengths_nm = None, incidence_deg = None, patches = None, rays = None, seed = None, threads = None))]
     fn build(
         py: Python<'_>,
         leaf: &PyLeaf,
         wavelengths_nm: Option<Vec<f64>>,
         incidence_deg: Option<Vec<f64>>,
         patches: Option<&str>,
-        rays: Option<i64>,
-        seed: i128,
-        threads: Option<i64>,
+        rays: Option<Rays>,
+        seed: Option<Seed>,
+        threads: Option<Threads>,
     ) -> PyResult<Self> {
-        let seed = parse_seed(seed).map_err(to_py)?;
-        let threads = parse_threads(threads).map_err(to_py)?;
+        let seed = seed.map_or(0, |s| s.0);
+        let threads = threads.map(|t| t.0);
         let leaf = leaf.inner.clone();
         let wl = wavelengths_nm.unwrap_or_else(|| default_table_wavelengths_nm(&leaf));
         let inc = incidence_deg.unwrap_or_else(|| DEFAULT_INCIDENCE_DEG.to_vec());
@@ -155,7 +156,7 @@ impl PyBsdfTable {
             Some(p) => Patches::parse(p).map_err(to_py)?,
         };
         let rays = match rays {
-            Some(r) => positive("rays", r).map_err(to_py)?,
+            Some(r) => r.0,
             None if leaf.indices_constant() => DEFAULT_TABLE_RAYS_WHITE,
             None => DEFAULT_TABLE_RAYS_ANALOG,
         };

@@ -1,4 +1,4 @@
-//! The one helper through which every long call runs (style.md: polars' `utils.rs`).
+//! The one helper through which every long call runs (as polars' `utils.rs` has it).
 //!
 //! The core call runs on a scoped worker thread while the calling thread waits with the
 //! interpreter released, in slices of [`SLICE`]; between slices it reattaches to call

@@ -1,8 +1,7 @@
-//! Core errors as Python exceptions, variant by variant (style.md: polars'
-//! `error.rs`). Every message is the core's one line, unchanged.
+//! Core errors as Python exceptions, variant by variant (as polars' `error.rs` does). Every message is the core's one line, unchanged.
 
 use phyllo_core::Error;
-use pyo3::exceptions::{PyKeyboardInterrupt, PyValueError};
+use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyValueError};
 use pyo3::PyErr;
 
 /// A core error on its way to Python; `?` converts it.
@@ -18,6 +17,7 @@ impl From<PyPhylloError> for PyErr {
     fn from(e: PyPhylloError) -> PyErr {
         match e.0 {
             Error::Cancelled => PyKeyboardInterrupt::new_err(e.0.to_string()),
+            Error::Internal(_) => PyRuntimeError::new_err(e.0.to_string()),
             Error::InvalidParameter { .. }
             | Error::UnknownPreset { .. }
             | Error::UnknownModel { .. }

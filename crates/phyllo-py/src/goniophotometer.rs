@@ -4,61 +4,41 @@
 //! `phyllo.interactions` wrap them).
 
 use crate::convert::to_python;
+use crate::convert::{numbers, Rays, Seed, Sides, SourceArg, Threads};
 use crate::detach::run_detached;
 use crate::error::to_py;
 use crate::leaf::PyLeaf;
-use crate::spectrophotometer::{parse_seed, parse_sides, parse_source, parse_threads, positive};
-use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1};
+use numpy::{PyArray1, PyArrayMethods};
 use phyllo_core::goniophotometer::{Goniophotometer, Patches};
 use phyllo_core::interactions::{check_max_events, interactions};
 use phyllo_core::{Error, Request, Spectrophotometer};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyFloat, PyInt, PyList};
+use pyo3::types::{PyDict, PyList};
 use serde_json::json;
-
-/// Numbers from a number, a sequence or a 1-D array; `field` names them in errors.
-fn numbers(field: &str, v: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
-    if v.is_instance_of::<PyFloat>() || v.is_instance_of::<PyInt>() {
-        return Ok(vec![v.extract::<f64>()?]);
-    }
-    if let Ok(a) = v.extract::<PyReadonlyArray1<'_, f64>>() {
-        return Ok(a.as_array().to_vec());
-    }
-    if let Ok(w) = v.extract::<Vec<f64>>() {
-        return Ok(w);
-    }
-    v.extract::<f64>().map(|w| vec![w]).map_err(|_| {
-        to_py(Error::invalid(
-            field,
-            v.repr().map(|r| r.to_string()).unwrap_or_default(),
-            "a number or a 1-D sequence of numbers",
-        ))
-    })
-}
 
 /// Measure BRDF and BTDF with the virtual goniophotometer; the result is a dict of
 /// numpy arrays, one row per (side, wavelength, incidence) in that order
 /// (`phyllo.goniophotometer` wraps it in a `BDF`).
 #[pyfunction]
 #[pyo3(signature = (
-    leaf, side = "adaxial", wavelength_nm = None, incidence_deg = None, patches = None,
-    rays = 1_000_000, seed = 0, threads = None, source = "collimated", azimuth_deg = 0.0
+    leaf, side = None, wavelength_nm = None, incidence_deg = None, patches = None,
+    rays = None, seed = None, threads = None, source = None, azimuth_deg = 0.0
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn measure_bdf<'py>(
     py: Python<'py>,
     leaf: &PyLeaf,
-    side: &str,
+    side: Option<Sides>,
     wavelength_nm: Option<&Bound<'py, PyAny>>,
     incidence_deg: Option<&Bound<'py, PyAny>>,
     patches: Option<&Bound<'py, PyAny>>,
-    rays: i64,
-    seed: i128,
-    threads: Option<i64>,
-    source: &str,
+    rays: Option<Rays>,
+    seed: Option<Seed>,
+    threads: Option<Threads>,
+    source: Option<SourceArg>,
     azimuth_deg: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let sides = parse_sides(side).map_err(to_py)?;
+    let sides = side.map_or_else(|| vec![phyllo_core::Side::Adaxial], |s| s.0);
     let wavelengths = match wavelength_nm {
         Some(v) if !v.is_none() => numbers("wavelength_nm", v)?,
         _ => vec![550.0],
@@ -87,16 +67,17 @@ pub fn measure_bdf<'py>(
     };
     let p = Patches::new(theta, phi).map_err(|_| bad_patches())?;
     let g = Goniophotometer::new(
-        parse_source(source).map_err(to_py)?,
+        source.map_or(phyllo_core::Source::Collimated, |s| s.0),
         incidences,
         azimuth_deg,
         p,
     )
     .map_err(to_py)?;
-    let rays = positive("rays", rays).map_err(to_py)?;
-    let seed = parse_seed(seed).map_err(to_py)?;
-    let threads = parse_threads(threads).map_err(to_py)?;
+    let rays = rays.map_or(1_000_000, |r| r.0);
+    let seed = seed.map_or(0, |s| s.0);
+    let threads = threads.map(|t| t.0);
     let request = Request::new(sides, wavelengths, rays, seed);
+    request.validate().map_err(to_py)?;
     let core_leaf = &leaf.inner;
     let bdfs = run_detached(py, threads, |control| {
         g.measure(core_leaf, &request, control)
@@ -165,25 +146,28 @@ pub fn measure_bdf<'py>(
 /// (`phyllo.interactions` wraps it in an `Interactions`).
 #[pyfunction]
 #[pyo3(signature = (
-    leaf, side = "adaxial", wavelengths_nm = None, rays = 10_000, max_events = 50,
-    incidence_deg = 8.0, source = "disk", seed = 0, threads = None
+    leaf, side = None, wavelengths_nm = None, rays = None, max_events = 50,
+    incidence_deg = 8.0, source = None, seed = None, threads = None
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn measure_interactions<'py>(
     py: Python<'py>,
     leaf: &PyLeaf,
-    side: &str,
+    side: Option<Sides>,
     wavelengths_nm: Option<&Bound<'py, PyAny>>,
-    rays: i64,
+    rays: Option<Rays>,
     max_events: i64,
     incidence_deg: f64,
-    source: &str,
-    seed: i128,
-    threads: Option<i64>,
+    source: Option<SourceArg>,
+    seed: Option<Seed>,
+    threads: Option<Threads>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let sides = parse_sides(side).map_err(to_py)?;
-    let sp = Spectrophotometer::new(parse_source(source).map_err(to_py)?, incidence_deg)
-        .map_err(to_py)?;
+    let sides = side.map_or_else(|| vec![phyllo_core::Side::Adaxial], |s| s.0);
+    let sp = Spectrophotometer::new(
+        source.map_or(phyllo_core::Source::Disk, |s| s.0),
+        incidence_deg,
+    )
+    .map_err(to_py)?;
     let max_events = u32::try_from(max_events)
         .map_err(|_| {
             to_py(Error::invalid(
@@ -197,10 +181,11 @@ pub fn measure_interactions<'py>(
         Some(v) if !v.is_none() => numbers("wavelengths_nm", v)?,
         _ => leaf.inner.default_wavelengths_nm(),
     };
-    let rays = positive("rays", rays).map_err(to_py)?;
-    let seed = parse_seed(seed).map_err(to_py)?;
-    let threads = parse_threads(threads).map_err(to_py)?;
+    let rays = rays.map_or(10_000, |r| r.0);
+    let seed = seed.map_or(0, |s| s.0);
+    let threads = threads.map(|t| t.0);
     let request = Request::new(sides, wavelengths, rays, seed);
+    request.validate().map_err(to_py)?;
     let core_leaf = &leaf.inner;
     let hist = run_detached(py, threads, |control| {
         interactions(&sp, core_leaf, &request, max_events, control)

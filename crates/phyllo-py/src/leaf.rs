@@ -80,27 +80,9 @@ impl PyLeaf {
     #[staticmethod]
     #[pyo3(signature = (path, model = None))]
     fn from_file(path: PathBuf, model: Option<&str>) -> PyResult<Self> {
-        let text = std::fs::read_to_string(&path)?;
-        let source = path.display().to_string();
-        let is_json = path
-            .extension()
-            .is_some_and(|e| e.eq_ignore_ascii_case("json"))
-            || text.trim_start().starts_with('{');
-        let inner = match (is_json, model) {
-            (true, Some(m)) => Leaf::from_sample_json(&text, m, &source),
-            (true, None) => Err(Error::invalid(
-                "model",
-                "None",
-                &format!("\"abmb\" or \"abmu\" for {source}, a reference JSON sample file"),
-            )),
-            (false, Some(m)) => Err(Error::invalid(
-                "model",
-                format!("{m:?}"),
-                &format!("None for {source}, a TOML leaf file, whose `model` key names its model"),
-            )),
-            (false, None) => Leaf::from_toml(&text, &source),
-        }
-        .map_err(PyPhylloError::from)?;
+        let bytes = std::fs::read(&path)?;
+        let inner =
+            Leaf::read(&bytes, &path.display().to_string(), model).map_err(PyPhylloError::from)?;
         Ok(PyLeaf { inner })
     }
 

@@ -1,5 +1,5 @@
 //! `phyllo._phyllo`: the Python bindings of phyllo-core, a thin layer over the core's
-//! calls (style.md 5). Every long call goes through [`detach::run_detached`]; every
+//! calls. Every long call goes through [`detach::run_detached`]; every
 //! core error becomes `ValueError` with the core's one-line text ([`error`]).
 
 mod bsdf;
@@ -22,6 +22,7 @@ fn _phyllo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(leaf::presets, m)?)?;
     m.add_function(wrap_pyfunction!(spectrophotometer::rays_for_tolerance, m)?)?;
     m.add_function(wrap_pyfunction!(spectrophotometer::measure_spectrum, m)?)?;
+    m.add_function(wrap_pyfunction!(spectrophotometer::format_result, m)?)?;
     m.add_class::<spectrophotometer::PyPathSet>()?;
     m.add_function(wrap_pyfunction!(spectrophotometer::walk, m)?)?;
     m.add_function(wrap_pyfunction!(goniophotometer::measure_bdf, m)?)?;

@@ -1,73 +1,24 @@
-//! The spectrophotometer (spec 3.1) from Python: argument checks with the core's
-//! messages, then one core `measure` call through [`run_detached`].
+//! The spectrophotometer (spec 3.1) from Python: typed arguments ([`crate::convert`]),
+//! the core's policy ([`MeasureOptions::resolve`]), one core `measure` call through
+//! [`run_detached`], and the core's CSV and JSON writers for the results.
 
-use crate::convert::to_python;
+use crate::convert::{
+    from_python, numbers, to_python, EstimatorArg, Grid, Rays, Roulette, Seed, Sides, SourceArg,
+    Threads,
+};
 use crate::detach::run_detached;
 use crate::error::{to_py, PyPhylloError};
 use crate::leaf::PyLeaf;
-use numpy::{PyArray1, PyReadonlyArray1};
-use phyllo_core::estimator::white_geometry;
-use phyllo_core::measurement::rays_for_tolerance as core_rays_for_tolerance;
+use numpy::{PyArray1, PyArrayMethods};
+use phyllo_core::measurement::pretty;
 use phyllo_core::pathset::PathSet;
-use phyllo_core::{Error, Estimator, Request, Side, Source, Spectrophotometer};
+use phyllo_core::records;
+use phyllo_core::{Error, MeasureOptions, Provenance, Request, Side, SideSpectrum, Spectrum};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyFloat, PyInt, PyList};
-use serde::Serialize;
-
-/// The `instrument` object of a result, as `phyllo spectrum --format json` writes it.
-#[derive(Serialize)]
-struct Instrument {
-    name: &'static str,
-    source: &'static str,
-    incidence_deg: f64,
-    rays: u64,
-    /// The tolerance the rays came from; `None` when the rays were given.
-    tolerance: Option<f64>,
-    seed: u64,
-    estimator: &'static str,
-    roulette: bool,
-    /// The exact solver's grid (only with `estimator="exact"`).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    grid: Option<usize>,
-}
-
-fn parse_estimator(name: Option<&str>, leaf: &phyllo_core::Leaf) -> phyllo_core::Result<Estimator> {
-    match name {
-        None if leaf.indices_constant() => Ok(Estimator::White),
-        None => Ok(Estimator::Analog),
-        Some("analog") => Ok(Estimator::Analog),
-        Some("white") => Ok(Estimator::White),
-        Some("exact") => Ok(Estimator::Exact),
-        Some(other) => Err(Error::invalid(
-            "estimator",
-            format!("{other:?}"),
-            "analog, white or exact",
-        )),
-    }
-}
-
-pub(crate) fn parse_seed(seed: i128) -> phyllo_core::Result<u64> {
-    u64::try_from(seed).map_err(|_| Error::invalid("seed", seed, "an integer from 0 to 2^64 - 1"))
-}
-
-pub(crate) fn parse_threads(threads: Option<i64>) -> phyllo_core::Result<Option<usize>> {
-    threads
-        .map(|t| positive("threads", t).map(|t| t as usize))
-        .transpose()
-}
-
-fn wavelengths_or_default(
-    leaf: &PyLeaf,
-    wavelengths_nm: Option<&Bound<'_, PyAny>>,
-) -> PyResult<Vec<f64>> {
-    match wavelengths_nm {
-        Some(v) if !v.is_none() => parse_wavelengths(v),
-        _ => Ok(leaf.inner.default_wavelengths_nm()),
-    }
-}
+use pyo3::types::{PyDict, PyList};
 
 /// The results list of a spectrum as dicts of numpy arrays.
-fn results<'py>(py: Python<'py>, spectrum: phyllo_core::Spectrum) -> PyResult<Bound<'py, PyList>> {
+fn results<'py>(py: Python<'py>, spectrum: Spectrum) -> PyResult<Bound<'py, PyList>> {
     let results = PyList::empty(py);
     for s in spectrum.sides {
         let d = PyDict::new(py);
@@ -88,179 +39,186 @@ fn results<'py>(py: Python<'py>, spectrum: phyllo_core::Spectrum) -> PyResult<Bo
     Ok(results)
 }
 
-pub(crate) fn parse_sides(side: &str) -> phyllo_core::Result<Vec<Side>> {
-    match side {
-        "adaxial" => Ok(vec![Side::Adaxial]),
-        "abaxial" => Ok(vec![Side::Abaxial]),
-        "both" => Ok(vec![Side::Adaxial, Side::Abaxial]),
-        other => Err(Error::invalid(
-            "side",
-            format!("{other:?}"),
-            "adaxial, abaxial or both",
-        )),
-    }
-}
-
-pub(crate) fn parse_source(source: &str) -> phyllo_core::Result<Source> {
-    match source {
-        "disk" => Ok(Source::Disk),
-        "collimated" => Ok(Source::Collimated),
-        other => Err(Error::invalid(
-            "source",
-            format!("{other:?}"),
-            "disk or collimated",
-        )),
-    }
-}
-
-/// Wavelengths from a number, a sequence or a 1-D array.
-fn parse_wavelengths(v: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
-    if v.is_instance_of::<PyFloat>() || v.is_instance_of::<PyInt>() {
-        return Ok(vec![v.extract::<f64>()?]);
-    }
-    if let Ok(a) = v.extract::<PyReadonlyArray1<'_, f64>>() {
-        return Ok(a.as_array().to_vec());
-    }
-    if let Ok(w) = v.extract::<Vec<f64>>() {
-        return Ok(w);
-    }
-    // Other scalars: numpy's float32, 0-d arrays, anything with `__float__`.
-    v.extract::<f64>().map(|w| vec![w]).map_err(|_| {
-        to_py(Error::invalid(
-            "wavelengths_nm",
-            v.repr().map(|r| r.to_string()).unwrap_or_default(),
-            "a number or a 1-D sequence of numbers, nm",
-        ))
-    })
-}
-
-pub(crate) fn positive(field: &str, v: i64) -> phyllo_core::Result<u64> {
-    if v >= 1 {
-        Ok(v as u64)
-    } else {
-        Err(Error::invalid(field, v, "an integer >= 1"))
-    }
+/// `{"leaf", "instrument", "results"}` of a spectrum.
+fn result_dict<'py>(
+    py: Python<'py>,
+    leaf: &phyllo_core::Leaf,
+    instrument: &Provenance,
+    spectrum: Spectrum,
+) -> PyResult<Bound<'py, PyDict>> {
+    spectrum.check_finite().map_err(to_py)?;
+    let out = PyDict::new(py);
+    out.set_item("leaf", to_python(py, leaf)?)?;
+    out.set_item("instrument", to_python(py, instrument)?)?;
+    out.set_item("results", results(py, spectrum)?)?;
+    Ok(out)
 }
 
 /// The number of rays that bounds the 95% half-width of any fraction by `tolerance`
 /// (spec 3.1): `ceil(1.96^2 / (4 tolerance^2))`, 960,400 for 0.001.
 #[pyfunction]
 pub fn rays_for_tolerance(tolerance: f64) -> PyResult<u64> {
-    Ok(core_rays_for_tolerance(tolerance).map_err(PyPhylloError::from)?)
+    Ok(phyllo_core::measurement::rays_for_tolerance(tolerance).map_err(PyPhylloError::from)?)
 }
 
 /// Measure reflectance and transmittance with the virtual spectrophotometer; the
 /// result is a dict `{"leaf", "instrument", "results"}` with numpy arrays in
-/// `results` (`phyllo.spectrum` wraps it in a `Spectrum`).
+/// `results` (`phyllo.spectrum` wraps it in a `Spectrum`). `None` takes the core's
+/// default, and the core decides what is allowed ([`MeasureOptions::resolve`]).
 #[pyfunction]
 #[pyo3(signature = (
-    leaf, side = "adaxial", wavelengths_nm = None, incidence_deg = 8.0, source = "disk",
-    rays = None, tolerance = 0.001, seed = 0, threads = None, estimator = None,
-    roulette = true, grid = None
+    leaf, side = None, wavelengths_nm = None, incidence_deg = None, source = None,
+    rays = None, tolerance = None, seed = None, threads = None, estimator = None,
+    roulette = None, grid = None
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn measure_spectrum<'py>(
     py: Python<'py>,
     leaf: &PyLeaf,
-    side: &str,
+    side: Option<Sides>,
     wavelengths_nm: Option<&Bound<'py, PyAny>>,
-    incidence_deg: f64,
-    source: &str,
-    rays: Option<i64>,
-    tolerance: f64,
-    seed: i128,
-    threads: Option<i64>,
-    estimator: Option<&str>,
-    roulette: bool,
-    grid: Option<i64>,
+    incidence_deg: Option<&Bound<'py, PyAny>>,
+    source: Option<SourceArg>,
+    rays: Option<Rays>,
+    tolerance: Option<&Bound<'py, PyAny>>,
+    seed: Option<Seed>,
+    threads: Option<Threads>,
+    estimator: Option<EstimatorArg>,
+    roulette: Option<Roulette>,
+    grid: Option<Grid>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let sides = parse_sides(side).map_err(to_py)?;
-    let estimator = parse_estimator(estimator, &leaf.inner).map_err(to_py)?;
-    let exact = estimator == Estimator::Exact;
-    // As the CLI: a grid only for the exact solver, which shoots no rays.
-    let grid = match grid {
-        None => None,
-        Some(_) if !exact => {
-            return Err(to_py(Error::invalid(
-                "grid",
-                format!("{grid:?}"),
-                "None unless estimator=\"exact\"",
-            )))
-        }
-        Some(g) => Some(
-            phyllo_core::exact::check_grid(usize::try_from(g).unwrap_or(0)).map_err(|_| {
-                to_py(Error::invalid(
-                    "grid",
-                    g,
-                    &format!("a multiple of 4 from 8 to {}", phyllo_core::exact::MAX_GRID),
-                ))
-            })?,
-        ),
+    let number = |field: &str, v: Option<&Bound<'py, PyAny>>, allowed: &str| {
+        v.filter(|v| !v.is_none())
+            .map(|v| crate::convert::number(field, v, allowed))
+            .transpose()
     };
-    if exact && rays.is_some() {
-        return Err(to_py(Error::invalid(
-            "rays",
-            format!("{rays:?}"),
-            "None with estimator=\"exact\" (it shoots no rays; its precision is set by grid)",
-        )));
-    }
-    let instrument = Spectrophotometer::new(parse_source(source).map_err(to_py)?, incidence_deg)
-        .map_err(to_py)?;
-    let seed = parse_seed(seed).map_err(to_py)?;
-    let threads = parse_threads(threads).map_err(to_py)?;
-    let wavelengths_nm = wavelengths_or_default(leaf, wavelengths_nm)?;
-    let mut request = Request::new(sides, wavelengths_nm, 1, seed).with_estimator(estimator);
-    request.roulette = roulette;
-    request.grid = grid;
-    // As the CLI: given rays are exact; otherwise the tolerance drives adaptive
-    // precision (and is only checked then).
-    let request = match rays {
-        Some(n) => Request {
-            rays: positive("rays", n).map_err(to_py)?,
-            ..request
-        },
-        None if exact => request,
-        None => request.with_tolerance(tolerance).map_err(to_py)?,
-    };
-    if estimator == Estimator::White {
-        white_geometry(&leaf.inner, &request.wavelengths_nm).map_err(to_py)?;
-    }
-    let (rays, tolerance) = if exact {
-        (0, None)
-    } else {
-        (request.rays, request.tolerance)
+    let options = MeasureOptions {
+        sides: side.map(|s| s.0),
+        wavelengths_nm: wavelengths_nm
+            .filter(|v| !v.is_none())
+            .map(|v| numbers("wavelengths_nm", v))
+            .transpose()?,
+        incidence_deg: number("incidence_deg", incidence_deg, "degrees in [0, 90)")?,
+        source: source.map(|s| s.0),
+        rays: rays.map(|r| r.0),
+        tolerance: number("tolerance", tolerance, "a number from 1e-6 to 0.5")?,
+        seed: seed.map(|s| s.0),
+        estimator: estimator.map(|e| e.0),
+        roulette: roulette.map(|r| r.0),
+        grid: grid.map(|g| g.0),
     };
     let core_leaf = &leaf.inner;
-    let spectrum = run_detached(py, threads, |control| {
-        instrument.measure(core_leaf, &request, control)
+    let m = options
+        .resolve(core_leaf)
+        .map_err(|e| to_py(crate::convert::rename_user(e)))?;
+    let spectrum = run_detached(py, threads.map(|t| t.0), |control| {
+        m.instrument.measure(core_leaf, &m.request, control)
     })?;
+    result_dict(py, core_leaf, &m.provenance, spectrum)
+}
 
-    let out = PyDict::new(py);
-    out.set_item("leaf", to_python(py, core_leaf)?)?;
-    out.set_item(
-        "instrument",
-        to_python(
-            py,
-            &Instrument {
-                name: "spectrophotometer",
-                source: instrument.source.name(),
-                incidence_deg: instrument.incidence_deg,
-                rays,
-                tolerance,
-                seed,
-                estimator: estimator.name(),
-                roulette: estimator == Estimator::White && request.roulette,
-                grid: exact.then(|| {
-                    request
-                        .grid
-                        .unwrap_or_else(|| phyllo_core::exact::default_grid(core_leaf))
-                }),
-            },
-        )?,
-    )?;
-    let results = results(py, spectrum)?;
-    out.set_item("results", results)?;
-    Ok(out)
+/// A side's arrays from a results dict.
+fn side_of(d: &Bound<'_, PyAny>) -> PyResult<SideSpectrum> {
+    let side: String = d.get_item("side")?.extract()?;
+    let side = match side.as_str() {
+        "adaxial" => Side::Adaxial,
+        "abaxial" => Side::Abaxial,
+        other => {
+            return Err(to_py(Error::invalid(
+                "side",
+                format!("{other:?}"),
+                "adaxial or abaxial",
+            )))
+        }
+    };
+    let arr = |k: &str| -> PyResult<Vec<f64>> {
+        let v = d.get_item(k)?;
+        numbers(k, &v)
+    };
+    let wl = arr("wavelength_nm")?;
+    let n = wl.len();
+    let mut s = SideSpectrum {
+        side,
+        wavelength_nm: wl,
+        reflectance: arr("reflectance")?,
+        reflectance_se: arr("reflectance_se")?,
+        transmittance: arr("transmittance")?,
+        transmittance_se: arr("transmittance_se")?,
+        absorptance: arr("absorptance")?,
+        absorptance_se: vec![0.0; n],
+        rays: vec![0; n],
+        walks: 0,
+        events: 0,
+    };
+    if let Ok(r) = d.get_item("rays") {
+        if let Ok(a) = r.extract::<numpy::PyReadonlyArray1<'_, u64>>() {
+            s.rays = a.to_vec()?;
+        } else if let Ok(v) = r.extract::<Vec<u64>>() {
+            s.rays = v;
+        }
+    }
+    for (k, v) in [
+        ("reflectance", &s.reflectance),
+        ("reflectance_se", &s.reflectance_se),
+        ("transmittance", &s.transmittance),
+        ("transmittance_se", &s.transmittance_se),
+        ("absorptance", &s.absorptance),
+    ] {
+        if v.len() != n {
+            return Err(to_py(Error::invalid(
+                k,
+                format!("{} values", v.len()),
+                &format!("{n}, one per wavelength"),
+            )));
+        }
+    }
+    if s.rays.len() != n {
+        s.rays = vec![0; n];
+    }
+    Ok(s)
+}
+
+/// The text of a result `{"leaf", "instrument", "results"}` as the command line writes
+/// it, by the core's writers (so both front ends write the same bytes): `kind` is
+/// `"spectrum"` (`phyllo spectrum`), `"bdf"` (`phyllo gonio`) or `"interactions"`;
+/// `format` is `"csv"` or `"json"`.
+#[pyfunction]
+pub fn format_result(kind: &str, result: &Bound<'_, PyAny>, format: &str) -> PyResult<String> {
+    let bad_format = || {
+        to_py(Error::invalid(
+            "format",
+            phyllo_core::error::quoted(format),
+            "\"csv\" or \"json\"",
+        ))
+    };
+    if !matches!(format, "csv" | "json") {
+        return Err(bad_format());
+    }
+    if kind == "spectrum" {
+        let sides = result
+            .get_item("results")?
+            .try_iter()?
+            .map(|d| side_of(&d?))
+            .collect::<PyResult<Vec<_>>>()?;
+        let spectrum = Spectrum { sides };
+        if format == "csv" {
+            return Ok(spectrum.to_csv());
+        }
+        let leaf = from_python(&result.get_item("leaf")?)?;
+        let instrument = from_python(&result.get_item("instrument")?)?;
+        return Ok(pretty(&spectrum.to_json(&leaf, &instrument)));
+    }
+    let record = from_python(result)?;
+    match (kind, format) {
+        (_, "json") if matches!(kind, "bdf" | "interactions") => Ok(pretty(&record)),
+        ("bdf", _) => records::bdf_csv(&record).map_err(to_py),
+        ("interactions", _) => records::interactions_csv(&record).map_err(to_py),
+        _ => Err(to_py(Error::invalid(
+            "kind",
+            phyllo_core::error::quoted(kind),
+            "\"spectrum\", \"bdf\" or \"interactions\"",
+        ))),
+    }
 }
 
 /// A reusable set of walks (spec 4.2): `phyllo.walk` shoots once; `spectrum` evaluates
@@ -306,56 +264,55 @@ impl PyPathSet {
     ) -> PyResult<Bound<'py, PyDict>> {
         let walked = self.leaf();
         let leaf = leaf.unwrap_or(&walked);
-        let wl = wavelengths_or_default(leaf, wavelengths_nm)?;
+        let wl = match wavelengths_nm.filter(|v| !v.is_none()) {
+            Some(v) => numbers("wavelengths_nm", v)?,
+            None => leaf.inner.default_wavelengths_nm(),
+        };
         let spectrum = py
             .detach(|| self.inner.spectrum(&leaf.inner, &wl))
             .map_err(to_py)?;
-        let out = PyDict::new(py);
-        out.set_item("leaf", to_python(py, &leaf.inner)?)?;
         let inst = &self.inner.instrument;
-        let instrument = serde_json::json!({
-            "name": "spectrophotometer",
-            "source": inst.source.name(),
-            "incidence_deg": inst.incidence_deg,
-            "rays": self.rays,
-            "tolerance": null,
-            "seed": self.inner.seed,
-            "estimator": "white",
-            "roulette": false,
-            "path_set": true,
-        });
-        out.set_item("instrument", to_python(py, &instrument)?)?;
-        out.set_item("results", results(py, spectrum)?)?;
-        Ok(out)
+        let provenance = Provenance {
+            name: "spectrophotometer",
+            source: inst.source.name(),
+            incidence_deg: inst.incidence_deg,
+            rays: self.rays,
+            tolerance: None,
+            seed: self.inner.seed,
+            estimator: "white",
+            roulette: false,
+            grid: None,
+            path_set: Some(true),
+        };
+        result_dict(py, &leaf.inner, &provenance, spectrum)
     }
 }
 
 /// Walk `rays` rays per side once, for re-evaluation (`PathSet.spectrum`).
 #[pyfunction]
 #[pyo3(signature = (
-    leaf, side = "adaxial", incidence_deg = 8.0, source = "disk", rays = 1_000_000,
-    seed = 0, threads = None
+    leaf, side = None, incidence_deg = 8.0, source = None, rays = None, seed = None,
+    threads = None
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn walk(
     py: Python<'_>,
     leaf: &PyLeaf,
-    side: &str,
+    side: Option<Sides>,
     incidence_deg: f64,
-    source: &str,
-    rays: i64,
-    seed: i128,
-    threads: Option<i64>,
+    source: Option<SourceArg>,
+    rays: Option<Rays>,
+    seed: Option<Seed>,
+    threads: Option<Threads>,
 ) -> PyResult<PyPathSet> {
-    let sides = parse_sides(side).map_err(to_py)?;
-    let instrument = Spectrophotometer::new(parse_source(source).map_err(to_py)?, incidence_deg)
-        .map_err(to_py)?;
-    let rays = positive("rays", rays).map_err(to_py)?;
-    let seed = parse_seed(seed).map_err(to_py)?;
-    let threads = parse_threads(threads).map_err(to_py)?;
+    let sides = side.map_or_else(|| vec![Side::Adaxial], |s| s.0);
+    let source = source.map_or(phyllo_core::Source::Disk, |s| s.0);
+    let instrument = phyllo_core::Spectrophotometer::new(source, incidence_deg).map_err(to_py)?;
+    let rays = rays.map_or(1_000_000, |r| r.0);
+    let seed = seed.map_or(0, |s| s.0);
     let request = Request::new(sides, leaf.inner.default_wavelengths_nm(), rays, seed);
     let core_leaf = &leaf.inner;
-    let inner = run_detached(py, threads, |control| {
+    let inner = run_detached(py, threads.map(|t| t.0), |control| {
         PathSet::walk(core_leaf, &instrument, &request, control)
     })?;
     Ok(PyPathSet { inner, rays })

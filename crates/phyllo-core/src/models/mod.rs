@@ -99,7 +99,7 @@ impl Leaf {
             "abmu" => Leaf::Abmu(parse(value, source)?),
             other => {
                 return Err(Error::UnknownModel {
-                    name: other.to_string(),
+                    name: crate::error::quoted(other),
                     allowed: MODELS.join(", "),
                 })
             }
@@ -129,6 +129,40 @@ impl Leaf {
                 other,
                 "abmb or abmu for a reference JSON sample file",
             )),
+        }
+    }
+
+    /// Read a leaf file's contents: TOML with a `model` key, or a sample file of the
+    /// ABM-B/ABM-U reference program (JSON with its own keys: a `.json` name, or text
+    /// opening with `{`, which TOML cannot), whose model (`"abmb"` or `"abmu"`) must
+    /// then be given as `model`; `source` names the file in messages.
+    pub fn read(bytes: &[u8], source: &str, model: Option<&str>) -> Result<Leaf> {
+        let text = std::str::from_utf8(bytes).map_err(|e| {
+            Error::Parse(format!(
+                "cannot read leaf file {}: not UTF-8 text (invalid byte at offset {})",
+                crate::error::echo(source),
+                e.valid_up_to()
+            ))
+        })?;
+        let is_json =
+            source.to_ascii_lowercase().ends_with(".json") || text.trim_start().starts_with('{');
+        match (is_json, model) {
+            (true, Some(m)) => Leaf::from_sample_json(text, m, source),
+            (true, None) => Err(Error::invalid(
+                "model",
+                "(none)",
+                &format!(
+                    "abmb or abmu for {source}, a reference JSON sample file, which does not say its model"
+                ),
+            )),
+            (false, Some(m)) => Err(Error::invalid(
+                "model",
+                crate::error::quoted(m),
+                &format!(
+                    "none for {source}, a TOML leaf file, whose `model` key names its model"
+                ),
+            )),
+            (false, None) => Leaf::from_toml(text, source),
         }
     }
 
