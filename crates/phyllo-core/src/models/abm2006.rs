@@ -24,25 +24,14 @@
 //! 2.2), whose results for the two sample files are in
 //! `data/npsg/reference-outputs/` and are what the tests compare every estimator with.
 //!
-//! Parameters (leaf files with `model = "abmb"` or `"abmu"`):
-//!
-//! | key | meaning | unit | allowed |
-//! |---|---|---|---|
-//! | `thickness_m` | whole-leaf thickness | m | > 0 |
-//! | `mesophyll_fraction` | `t_m / thickness` | - | (0, 1] |
-//! | `chlorophyll_a_g_cm3`, `chlorophyll_b_g_cm3` | chlorophyll a, b | g/cm^3 | >= 0 |
-//! | `carotenoids_g_cm3`, `protein_g_cm3` | carotenoids, protein | g/cm^3 | >= 0 |
-//! | `cellulose_g_cm3`, `lignin_g_cm3` | cellulose, lignin | g/cm^3 | >= 0 |
-//! | `cuticle_undulations` | `d_cu`, lobe exponent | - | >= 0 |
-//! | `epidermis_cell_caps` | `d_ep`, lobe exponent | - | >= 0 |
-//! | `palisade_cell_caps` | `d_pa`, lobe exponent (ABM-B only) | - | >= 0 |
-//! | `spongy_cell_caps` | `d_sp`, lobe exponent | - | >= 0 |
-//! | `sieve` | sieve and detour effects | bool | default true |
+//! Parameters (leaf files with `model = "abmb"` or `"abmu"`): [`PARAMETERS`] (keys,
+//! units and ranges), and `sieve` (sieve and detour effects, default true).
 //!
 //! The reference program's JSON sample files are read by [`Abm2006::from_sample_json`].
 
 use crate::data;
-use crate::error::{check_range, Error, Result};
+use crate::error::{Error, Result};
+use crate::models::parameters::Parameter;
 use crate::stack::{Absorbing, Interface, Layer, Split, Stack};
 use serde::{Deserialize, Serialize};
 
@@ -68,6 +57,106 @@ impl Kind {
 fn yes() -> bool {
     true
 }
+
+/// The numeric parameters of `abmb` and `abmu` (`palisade_cell_caps` is ABM-B's
+/// only) and the ranges on which the models are tested: leaves from 10 um to 1 cm
+/// thick; concentrations in the mesophyll up to those of a dry leaf's tissue; lobe
+/// exponents up to 1000 (perfectly specular for any purpose beyond).
+pub const PARAMETERS: [Parameter; 12] = [
+    Parameter::new("thickness_m", "whole-leaf thickness", "m", 1e-5, 1e-2),
+    Parameter::new(
+        "mesophyll_fraction",
+        "the mesophyll's share of the thickness",
+        "-",
+        0.01,
+        1.0,
+    ),
+    Parameter::new(
+        "chlorophyll_a_g_cm3",
+        "chlorophyll a in the mesophyll",
+        "g/cm^3",
+        0.0,
+        0.1,
+    ),
+    Parameter::new(
+        "chlorophyll_b_g_cm3",
+        "chlorophyll b in the mesophyll",
+        "g/cm^3",
+        0.0,
+        0.1,
+    ),
+    Parameter::new(
+        "carotenoids_g_cm3",
+        "carotenoids in the mesophyll",
+        "g/cm^3",
+        0.0,
+        0.05,
+    ),
+    Parameter::new(
+        "protein_g_cm3",
+        "protein in the mesophyll",
+        "g/cm^3",
+        0.0,
+        1.0,
+    ),
+    Parameter::new(
+        "cellulose_g_cm3",
+        "cellulose in the mesophyll",
+        "g/cm^3",
+        0.0,
+        1.0,
+    ),
+    Parameter::new(
+        "lignin_g_cm3",
+        "lignin in the mesophyll (absorbs with cellulose's curve)",
+        "g/cm^3",
+        0.0,
+        1.0,
+    ),
+    Parameter::new(
+        "cuticle_undulations",
+        "aspect ratio of the cuticle undulations d_cu (a lobe exponent)",
+        "-",
+        0.0,
+        1000.0,
+    ),
+    Parameter::new(
+        "epidermis_cell_caps",
+        "aspect ratio of the epidermis cell caps d_ep (a lobe exponent)",
+        "-",
+        0.0,
+        1000.0,
+    ),
+    Parameter::new(
+        "palisade_cell_caps",
+        "aspect ratio of the palisade cell caps d_pa (a lobe exponent; abmb only)",
+        "-",
+        0.0,
+        1000.0,
+    ),
+    Parameter::new(
+        "spongy_cell_caps",
+        "aspect ratio of the spongy cell caps d_sp (a lobe exponent)",
+        "-",
+        0.0,
+        1000.0,
+    ),
+];
+
+/// [`PARAMETERS`] without the palisade: those of `abmu`.
+pub const UNIFACIAL_PARAMETERS: [Parameter; 11] = [
+    PARAMETERS[0],
+    PARAMETERS[1],
+    PARAMETERS[2],
+    PARAMETERS[3],
+    PARAMETERS[4],
+    PARAMETERS[5],
+    PARAMETERS[6],
+    PARAMETERS[7],
+    PARAMETERS[8],
+    PARAMETERS[9],
+    PARAMETERS[11],
+];
 
 /// Parameters of ABM-B and ABM-U (spec 2.2), with units in the names.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -237,41 +326,30 @@ impl Abm2006 {
         Ok(p)
     }
 
-    /// Check every parameter for the model `kind`.
+    /// Check every parameter for the model `kind` against [`PARAMETERS`].
     pub fn validate(&self, kind: Kind) -> Result<()> {
-        let inf = f64::INFINITY;
-        check_range("thickness_m", self.thickness_m, 0.0, false, inf, false)?;
-        check_range(
-            "mesophyll_fraction",
-            self.mesophyll_fraction,
-            0.0,
-            false,
-            1.0,
-            true,
-        )?;
-        for (field, v) in [
-            ("chlorophyll_a_g_cm3", self.chlorophyll_a_g_cm3),
-            ("chlorophyll_b_g_cm3", self.chlorophyll_b_g_cm3),
-            ("carotenoids_g_cm3", self.carotenoids_g_cm3),
-            ("protein_g_cm3", self.protein_g_cm3),
-            ("cellulose_g_cm3", self.cellulose_g_cm3),
-            ("lignin_g_cm3", self.lignin_g_cm3),
-            ("cuticle_undulations", self.cuticle_undulations),
-            ("epidermis_cell_caps", self.epidermis_cell_caps),
-            ("spongy_cell_caps", self.spongy_cell_caps),
-        ] {
-            check_range(field, v, 0.0, true, inf, false)?;
-        }
+        let [thickness, fraction, chl_a, chl_b, car, prot, cell, lig, cu, ep, pa, sp] = PARAMETERS;
+        thickness.check(self.thickness_m)?;
+        fraction.check(self.mesophyll_fraction)?;
+        chl_a.check(self.chlorophyll_a_g_cm3)?;
+        chl_b.check(self.chlorophyll_b_g_cm3)?;
+        car.check(self.carotenoids_g_cm3)?;
+        prot.check(self.protein_g_cm3)?;
+        cell.check(self.cellulose_g_cm3)?;
+        lig.check(self.lignin_g_cm3)?;
+        cu.check(self.cuticle_undulations)?;
+        ep.check(self.epidermis_cell_caps)?;
+        sp.check(self.spongy_cell_caps)?;
         match (kind, self.palisade_cell_caps) {
             (Kind::Bifacial, Some(d)) => {
-                check_range("palisade_cell_caps", d, 0.0, true, inf, false)?;
+                pa.check(d)?;
             }
             (Kind::Bifacial, None) => {
-                return Err(Error::Parse(
+                return Err(Error::Parse(format!(
                     "missing field `palisade_cell_caps` (ABM-B needs the palisade cell caps' \
-                     aspect ratio, a lobe exponent >= 0)"
-                        .to_string(),
-                ))
+                     aspect ratio, a lobe exponent, {})",
+                    pa.allowed()
+                )))
             }
             (Kind::Unifacial, Some(d)) => {
                 return Err(Error::invalid(

@@ -6,7 +6,8 @@
 //! interfaces 1 and 2 only (paper section 5).
 
 use crate::data;
-use crate::error::{check_range, Error, Result};
+use crate::error::{Error, Result};
+use crate::models::parameters::Parameter;
 use crate::stack::{Absorbing, Interface, Layer, Split, Stack};
 use serde::{Deserialize, Serialize};
 
@@ -20,6 +21,63 @@ pub enum ChlorophyllSac {
     /// PROSPECT-PRO `SAC_CHL` (cm^2/ug).
     Prospect,
 }
+
+/// The numeric parameters of `abm97` (and `abm97-reduced`, all but `eta_a`) and the ranges on which the model is tested. Refractive indices of plant
+/// cell walls and waxes lie near 1.4-1.6; lobe exponents beyond 1000 are perfectly
+/// specular for any purpose; chlorophyll contents of leaves reach about 100 ug/cm^2;
+/// a mesophyll from 1 um to 1 cm.
+pub const PARAMETERS: [Parameter; 7] = [
+    Parameter::new(
+        "eta_c",
+        "refractive index of the cutinised epidermis wall",
+        "-",
+        1.0,
+        3.0,
+    ),
+    Parameter::new(
+        "ob",
+        "oblateness of the epidermal cells a_r / a_3 (a lobe exponent)",
+        "-",
+        0.0,
+        1000.0,
+    ),
+    Parameter::new(
+        "eta_m",
+        "refractive index of the mesophyll cell wall",
+        "-",
+        1.0,
+        3.0,
+    ),
+    Parameter::new(
+        "chlorophyll_ug_cm2",
+        "chlorophyll a+b per leaf area",
+        "ug/cm^2",
+        0.0,
+        300.0,
+    ),
+    Parameter::new(
+        "mesophyll_thickness_cm",
+        "thickness of the pigmented mesophyll",
+        "cm",
+        1e-4,
+        1.0,
+    ),
+    Parameter::new(
+        "carotenoids_ug_cm2",
+        "carotenoids per leaf area (NPSG curve)",
+        "ug/cm^2",
+        0.0,
+        100.0,
+    )
+    .optional(),
+    Parameter::new(
+        "eta_a",
+        "refractive index of the antidermal wall (abm97 only)",
+        "-",
+        1.0,
+        3.0,
+    ),
+];
 
 /// Parameters of the 1997 model (paper Table 1), with units in the names.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -62,45 +120,33 @@ impl Abm97 {
         }
     }
 
-    /// Check every parameter; `reduced` allows a missing `eta_a`.
+    /// Check every parameter against [`PARAMETERS`]; `reduced` allows a missing
+    /// `eta_a`.
     pub fn validate(&self, reduced: bool) -> Result<()> {
-        let inf = f64::INFINITY;
-        check_range("eta_c", self.eta_c, 1.0, true, inf, false)?;
-        check_range("ob", self.ob, 0.0, true, inf, false)?;
-        check_range("eta_m", self.eta_m, 1.0, true, inf, false)?;
-        check_range(
-            "chlorophyll_ug_cm2",
-            self.chlorophyll_ug_cm2,
-            0.0,
-            true,
-            inf,
-            false,
-        )?;
-        check_range(
-            "mesophyll_thickness_cm",
-            self.mesophyll_thickness_cm,
-            0.0,
-            false,
-            inf,
-            false,
-        )?;
-        check_range(
-            "carotenoids_ug_cm2",
-            self.carotenoids_ug_cm2,
-            0.0,
-            true,
-            inf,
-            false,
-        )?;
+        let [eta_c, ob, eta_m, chl, t_m, car, eta_a] = PARAMETERS;
+        eta_c.check(self.eta_c)?;
+        ob.check(self.ob)?;
+        eta_m.check(self.eta_m)?;
+        chl.check(self.chlorophyll_ug_cm2)?;
+        t_m.check(self.mesophyll_thickness_cm)?;
+        car.check(self.carotenoids_ug_cm2)?;
         match self.eta_a {
+            Some(a) if reduced => {
+                return Err(Error::invalid(
+                    "eta_a",
+                    crate::error::number(a),
+                    "no value for abm97-reduced: it has no antidermal wall (interfaces 1 and 2 \
+                     only); remove the key (or use model abm97)",
+                ))
+            }
             Some(a) => {
-                check_range("eta_a", a, 1.0, true, inf, false)?;
+                eta_a.check(a)?;
             }
             None if !reduced => {
-                return Err(Error::Parse(
-                    "missing field `eta_a` (the antidermal wall's refractive index, >= 1)"
-                        .to_string(),
-                ))
+                return Err(Error::Parse(format!(
+                    "missing field `eta_a` (the antidermal wall's refractive index, {})",
+                    eta_a.allowed()
+                )))
             }
             None => {}
         }
@@ -220,7 +266,14 @@ mod tests {
     #[test]
     fn reduced_stack_has_two_interfaces() {
         let leaf = Abm97::soybean_1997();
-        assert_eq!(leaf.stack(550.0, true).unwrap().len(), 2);
         assert_eq!(leaf.stack(550.0, false).unwrap().len(), 4);
+        let reduced = Abm97 {
+            eta_a: None,
+            ..leaf.clone()
+        };
+        assert_eq!(reduced.stack(550.0, true).unwrap().len(), 2);
+        // The reduced model has no antidermal wall: its index is refused, not ignored.
+        let e = leaf.stack(550.0, true).unwrap_err().to_string();
+        assert!(e.contains("eta_a") && e.contains("abm97-reduced"), "{e}");
     }
 }

@@ -3,6 +3,7 @@
 
 pub mod abm2006;
 pub mod abm97;
+pub mod parameters;
 
 use crate::error::{Error, Result};
 use crate::stack::Stack;
@@ -41,6 +42,18 @@ fn toml_error(source: &str, text: &str, e: &toml::de::Error) -> Error {
             Error::Parse(format!("{source}: line {line}: {msg}"))
         }
         None => Error::Parse(format!("{source}: {msg}")),
+    }
+}
+
+/// The numeric parameters of `model` with their units and tested ranges
+/// ([`parameters::Parameter`]); `None` for an unknown model.
+pub fn parameters(model: &str) -> Option<&'static [parameters::Parameter]> {
+    match model {
+        "abm97" => Some(&abm97::PARAMETERS[..]),
+        "abm97-reduced" => Some(&abm97::PARAMETERS[..6]),
+        "abmb" => Some(&abm2006::PARAMETERS[..]),
+        "abmu" => Some(&abm2006::UNIFACIAL_PARAMETERS[..]),
+        _ => None,
     }
 }
 
