@@ -24,6 +24,7 @@ pub mod measured;
 pub mod measurement;
 pub mod models;
 pub mod options;
+pub mod patches;
 pub mod pathset;
 pub mod presets;
 pub mod records;

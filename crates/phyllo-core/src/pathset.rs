@@ -252,6 +252,14 @@ impl PathSet {
         control: &Control,
     ) -> Result<PathSet> {
         request.validate()?;
+        if !leaf.indices_constant() {
+            return Err(Error::invalid(
+                "leaf",
+                leaf.model(),
+                "a model whose refractive indices do not vary with wavelength (abm97, \
+                 abm97-reduced): a path set re-weights one set of walks for every wavelength",
+            ));
+        }
         let (geometry, _) = white_geometry(leaf, &request.wavelengths_nm)?;
         let t = medium_thickness_cm(&geometry);
         let empty = |side| SidePaths {

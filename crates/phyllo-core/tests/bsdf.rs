@@ -374,20 +374,27 @@ fn bad_queries_are_one_line_errors_naming_the_field() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("keys"), "{e}");
-    // Grazing or degenerate directions are absorbed samples, not errors.
+    // A grazing direction is an absorbed sample (it enters no side); a direction that
+    // is not one (zero, NaN, infinite) is refused, naming its row.
     let b = bsdf
-        .sample_batch(
-            &[[1.0, 0.0, 0.0], [0.0, 0.0, 0.0]],
-            &[500.0],
-            1,
-            0,
-            None,
-            true,
-            &c,
-        )
+        .sample_batch(&[[1.0, 0.0, 0.0]], &[500.0], 1, 0, None, true, &c)
         .unwrap();
-    assert_eq!(b.absorbed, vec![true, true]);
-    assert_eq!(b.weight, vec![0.0, 0.0]);
+    assert_eq!(b.absorbed, vec![true]);
+    assert_eq!(b.weight, vec![0.0]);
+    for bad in [
+        [0.0, 0.0, 0.0],
+        [f64::NAN, 0.0, 1.0],
+        [0.0, f64::INFINITY, 1.0],
+    ] {
+        let e = bsdf
+            .sample_batch(&[[0.0, 0.0, 1.0], bad], &[500.0], 1, 0, None, true, &c)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("wi") && e.contains("row 1") && !e.contains('\n'),
+            "{e}"
+        );
+    }
     let e = BsdfTable::build(&leaf, &[600.0, 500.0], &[0.0], DEFAULT_PATCHES, 10, 0, &c)
         .unwrap_err()
         .to_string();

@@ -3,7 +3,7 @@
 
 use super::{check_pairs, wavelength_layout, BsdfTable};
 use crate::error::{Error, Result};
-use crate::goniophotometer::Patches;
+use crate::patches::Patches;
 use crate::vec3::Vec3;
 use rayon::prelude::*;
 use std::f64::consts::{FRAC_PI_2, TAU};

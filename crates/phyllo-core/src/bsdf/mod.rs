@@ -50,8 +50,8 @@ pub use sampler::{BsdfSample, LeafBsdf, SampleBatch};
 pub use table::BsdfTable;
 
 use crate::error::{Error, Result};
-use crate::goniophotometer::Patches;
 use crate::models::Leaf;
+use crate::patches::Patches;
 
 /// The default incidence angles of a table, degrees.
 pub const DEFAULT_INCIDENCE_DEG: [f64; 11] = [

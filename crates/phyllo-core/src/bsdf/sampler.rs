@@ -264,6 +264,16 @@ impl LeafBsdf {
             }
         }
         self.check_wavelengths(wavelengths_nm)?;
+        if let Some((i, v)) = wi.iter().enumerate().find(|(_, v)| {
+            let l2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+            !(l2.is_finite() && l2 > 0.0)
+        }) {
+            return Err(Error::invalid(
+                "wi",
+                format!("row {i}: {v:?}"),
+                "finite, non-zero directions toward the light (they are normalised)",
+            ));
+        }
         let mut out = SampleBatch {
             wo: vec![[0.0; 3]; n],
             weight: vec![0.0; n * k],
