@@ -1,4 +1,4 @@
-//! The CLI for ABM-B and ABM-U (issue 4): presets, leaf files, the reference's JSON
+//! The CLI for ABM-B and ABM-U: presets, leaf files, the reference's JSON
 //! sample files with --model, the default 400-2500 nm grid, bad input (one line, exit
 //! 2, no file) and `phyllo validate`.
 

@@ -1,4 +1,4 @@
-//! The leaf as a BSDF (issue 7): the walk as a sampler against the spectrophotometer
+//! The leaf as a BSDF: the walk as a sampler against the spectrophotometer
 //! (white-furnace style: the mean weight of `sample` is the albedo, reflection and
 //! transmission separately), the table (its `pdf` integrates to 1, `eval * cos`
 //! integrates to R and T, sampled directions follow `pdf` by a chi-square test), and

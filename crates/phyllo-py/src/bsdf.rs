@@ -1,4 +1,4 @@
-//! The leaf as a BSDF from Python (issue 7): the walk's sampler and the tabulated BSDF,
+//! The leaf as a BSDF from Python: the walk's sampler and the tabulated BSDF,
 //! over flat numpy arrays (the Python wrapper `phyllo.bsdf` checks shapes). Batches
 //! release the interpreter; large ones go through [`run_detached`] (Ctrl-C stops them).
 
