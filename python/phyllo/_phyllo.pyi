@@ -44,8 +44,9 @@ class Leaf:
         """Parse a TOML leaf description; ``source`` names it in error messages."""
     @staticmethod
     def from_file(path: str | PathLike[str], model: str | None = None) -> Leaf:
-        """Read a leaf file (``OSError`` if it cannot be read): TOML with a ``model``
-        key, or a reference ABM-B/ABM-U JSON sample file with ``model="abmb"`` or
+        """Read a leaf file (``OSError`` if it cannot be read; ``ValueError`` naming
+        the file if it is not UTF-8 text or not a leaf): TOML with a ``model`` key,
+        or a reference ABM-B/ABM-U JSON sample file with ``model="abmb"`` or
         ``"abmu"`` (for ``"abmu"`` the file's palisade ratio is ignored)."""
     def replace(self, **changes: float | str | None) -> Leaf:
         """The same leaf with some parameters changed; ``None`` removes one."""
@@ -86,19 +87,29 @@ class _Measurement(TypedDict):
 
 def measure_spectrum(
     leaf: Leaf,
-    side: Literal["adaxial", "abaxial", "both"] = "adaxial",
-    wavelengths_nm: float | Sequence[float] | npt.ArrayLike | None = None,
-    incidence_deg: float = 8.0,
-    source: Literal["disk", "collimated"] = "disk",
+    side: Literal["adaxial", "abaxial", "both"] | None = None,
+    wavelengths_nm: float | Sequence[float] | npt.ArrayLike | str | None = None,
+    incidence_deg: float | None = None,
+    source: Literal["disk", "collimated"] | None = None,
     rays: int | None = None,
-    tolerance: float = 0.001,
-    seed: int = 0,
+    tolerance: float | None = None,
+    seed: int | None = None,
     threads: int | None = None,
     estimator: Literal["analog", "white", "exact"] | None = None,
-    roulette: bool = True,
+    roulette: bool | np.bool_ | None = None,
     grid: int | None = None,
 ) -> _Measurement:
-    """The spectrophotometer's raw result; ``phyllo.spectrum`` wraps it."""
+    """The spectrophotometer's raw result; ``phyllo.spectrum`` wraps it. ``None``
+    takes the core's default; the core refuses options that would do nothing."""
+
+def format_result(
+    kind: Literal["spectrum", "bdf", "interactions"],
+    result: dict[str, Any],
+    format: Literal["csv", "json"],
+) -> str:
+    """The command line's text of a result ``{"leaf", "instrument", "results"}`` in
+    the JSON layout of ``phyllo spectrum`` / ``gonio`` / ``interactions`` (numpy
+    arrays allowed inside): CSV, or JSON indented with a final newline."""
 
 class PathSet:
     """A reusable set of walks (spec 4.2); ``phyllo.walk`` makes it."""
@@ -122,11 +133,11 @@ class PathSet:
 
 def walk(
     leaf: Leaf,
-    side: Literal["adaxial", "abaxial", "both"] = "adaxial",
+    side: Literal["adaxial", "abaxial", "both"] | None = None,
     incidence_deg: float = 8.0,
-    source: Literal["disk", "collimated"] = "disk",
-    rays: int = 1_000_000,
-    seed: int = 0,
+    source: Literal["disk", "collimated"] | None = None,
+    rays: int | None = None,
+    seed: int | None = None,
     threads: int | None = None,
 ) -> PathSet:
     """Walk once for ``PathSet.spectrum``; ``phyllo.walk`` wraps it."""
@@ -154,14 +165,14 @@ class _BdfMeasurement(TypedDict):
 
 def measure_bdf(
     leaf: Leaf,
-    side: Literal["adaxial", "abaxial", "both"] = "adaxial",
+    side: Literal["adaxial", "abaxial", "both"] | None = None,
     wavelength_nm: float | Sequence[float] | npt.ArrayLike | None = None,
     incidence_deg: float | Sequence[float] | npt.ArrayLike | None = None,
     patches: tuple[int, int] | Sequence[int] | None = None,
-    rays: int = 1_000_000,
-    seed: int = 0,
+    rays: int | None = None,
+    seed: int | None = None,
     threads: int | None = None,
-    source: Literal["disk", "collimated"] = "collimated",
+    source: Literal["disk", "collimated"] | None = None,
     azimuth_deg: float = 0.0,
 ) -> _BdfMeasurement:
     """The goniophotometer's raw result; ``phyllo.goniophotometer`` wraps it."""
@@ -186,13 +197,13 @@ class _InteractionsMeasurement(TypedDict):
 
 def measure_interactions(
     leaf: Leaf,
-    side: Literal["adaxial", "abaxial", "both"] = "adaxial",
+    side: Literal["adaxial", "abaxial", "both"] | None = None,
     wavelengths_nm: float | Sequence[float] | npt.ArrayLike | None = None,
-    rays: int = 10_000,
+    rays: int | None = None,
     max_events: int = 50,
     incidence_deg: float = 8.0,
-    source: Literal["disk", "collimated"] = "disk",
-    seed: int = 0,
+    source: Literal["disk", "collimated"] | None = None,
+    seed: int | None = None,
     threads: int | None = None,
 ) -> _InteractionsMeasurement:
     """The interaction histograms' raw result; ``phyllo.interactions`` wraps it."""
@@ -210,9 +221,9 @@ class BsdfSampler:
         wi: npt.NDArray[np.float64],
         wavelengths_nm: npt.NDArray[np.float64],
         k: int,
-        seed: int = 0,
+        seed: int | None = None,
         keys: npt.NDArray[np.uint64] | None = None,
-        roulette: bool = True,
+        roulette: bool | np.bool_ | None = None,
         threads: int | None = None,
     ) -> tuple[
         npt.NDArray[np.float64],
@@ -232,7 +243,7 @@ class BsdfTableData:
         incidence_deg: Sequence[float] | None = None,
         patches: str | None = None,
         rays: int | None = None,
-        seed: int = 0,
+        seed: int | None = None,
         threads: int | None = None,
     ) -> BsdfTableData: ...
     @staticmethod

@@ -16,8 +16,19 @@ import os
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
-from phyllo.plot import BAND_SE, _figure, _matplotlib, _write_figure
-from phyllo.spectrophotometer import Spectrum, _checked, _key, _numbers
+import numpy as np
+
+from phyllo._utils import (
+    BAND_SE,
+    checked,
+    figure,
+    key,
+    need_matplotlib,
+    numbers,
+    plot_file,
+    png_bytes,
+)
+from phyllo.spectrophotometer import Spectrum
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -40,37 +51,36 @@ def plot_figure5(
         ``reflectance``, ``transmittance``), as ``phyllo figures`` writes to
         ``figure5.json``.
     path
-        If given, save the figure there (format from the suffix) through a temporary
-        file and a rename, off-screen.
+        If given, save the figure there as a PNG (a ``.png`` path, checked before
+        drawing), off-screen.
 
     Returns
     -------
     matplotlib.figure.Figure
     """
-    _matplotlib()
-    import numpy as np
-
-    data = _checked(data, Mapping, "figure 5 data", "a JSON object")
+    out = plot_file(path)
+    need_matplotlib()
+    data = checked(data, Mapping, "figure 5 data", "a JSON object")
     spectrum = Spectrum.from_json(data)
     if "adaxial" not in spectrum:
         raise ValueError(
             "invalid results: no adaxial side (allowed: one adaxial result)"
         )
     face = spectrum["adaxial"]
-    measured = _checked(
-        _key(data, "measured", "figure 5 data"), Mapping, "measured", "an object"
+    measured = checked(
+        key(data, "measured", "figure 5 data"), Mapping, "measured", "an object"
     )
     wm = np.array(
-        _numbers(_key(measured, "wavelength_nm", "measured"), "measured.wavelength_nm")
+        numbers(key(measured, "wavelength_nm", "measured"), "measured.wavelength_nm")
     )
     rm = np.array(
-        _numbers(_key(measured, "reflectance", "measured"), "measured.reflectance")
+        numbers(key(measured, "reflectance", "measured"), "measured.reflectance")
     )
     tm = np.array(
-        _numbers(_key(measured, "transmittance", "measured"), "measured.transmittance")
+        numbers(key(measured, "transmittance", "measured"), "measured.transmittance")
     )
     name = str(measured.get("name", "measured"))
-    fig, axes = _figure(path, 1, 2, (10.0, 4.2))
+    fig, axes = figure(out is not None, 1, 2, (10.0, 4.2))
     w = face.wavelength_nm
     curves = (
         (axes[0], "R", face.reflectance, face.reflectance_se, rm),
@@ -111,6 +121,6 @@ def plot_figure5(
         f"against {name} (not the paper's leaf: a qualitative comparison)",
         fontsize="small",
     )
-    if path is not None:
-        _write_figure(fig, path)
+    if out is not None:
+        out.write(png_bytes(fig))
     return fig

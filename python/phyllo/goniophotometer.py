@@ -28,13 +28,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from phyllo import _phyllo
-from phyllo.spectrophotometer import (
-    _checked,
-    _format_number,
-    _key,
-    _numbers,
-    write_atomic,
-)
+from phyllo._result import Result
+from phyllo._utils import checked, frozen, key, numbers
 
 if TYPE_CHECKING:
     import numpy.typing as npt
@@ -68,13 +63,7 @@ _ROW_FLOATS = (
 _ROW_INTS = ("rays", "events")
 
 
-def _frozen(values: Any, dtype: Any = np.float64) -> np.ndarray:
-    a = np.array(values, dtype=dtype)
-    a.flags.writeable = False
-    return a
-
-
-class BDF:
+class BDF(Result):
     """A goniophotometer measurement: BRDF and BTDF per patch.
 
     One *row* per (side, wavelength, incidence), in that order; with one side and
@@ -92,34 +81,38 @@ class BDF:
       the patches' totals), their ``*_se``, ``absorptance``, ``rays``, ``events``
       (interface visits).
 
-    ``leaf`` and ``instrument`` are the dicts of the JSON form.
+    ``leaf`` and ``instrument`` are the dicts of the JSON form; :meth:`to_json`,
+    :meth:`to_text`, :meth:`to_csv` and :meth:`save` give ``phyllo gonio``'s JSON
+    and CSV.
     """
+
+    KIND = "bdf"
+    WHAT = "gonio result"
 
     def __init__(
         self, leaf: Mapping[str, Any], instrument: Mapping[str, Any], **arrays: Any
     ):
-        self._leaf = dict(leaf)
-        self._instrument = dict(instrument)
+        super().__init__(leaf, instrument)
         self.side: tuple[str, ...] = tuple(str(s) for s in arrays["side"])
         rows = len(self.side)
-        self.theta_edges_deg = _frozen(arrays["theta_edges_deg"])
-        self.phi_edges_deg = _frozen(arrays["phi_edges_deg"])
-        self.projected_solid_angle_sr = _frozen(arrays["projected_solid_angle_sr"])
+        self.theta_edges_deg = frozen(arrays["theta_edges_deg"])
+        self.phi_edges_deg = frozen(arrays["phi_edges_deg"])
+        self.projected_solid_angle_sr = frozen(arrays["projected_solid_angle_sr"])
         shape = (rows, len(self.theta_edges_deg) - 1, len(self.phi_edges_deg) - 1)
         for name in _PATCH_ARRAYS:
-            a = _frozen(arrays[name])
+            a = frozen(arrays[name])
             if a.shape != shape:
                 raise ValueError(f"invalid {name}: shape {a.shape} (allowed: {shape})")
             setattr(self, name, a)
         for name in _ROW_FLOATS:
-            a = _frozen(arrays[name])
+            a = frozen(arrays[name])
             if a.shape != (rows,):
                 raise ValueError(
                     f"invalid {name}: shape {a.shape} (allowed: ({rows},))"
                 )
             setattr(self, name, a)
         for name in _ROW_INTS:
-            setattr(self, name, _frozen(arrays[name], np.int64))
+            setattr(self, name, frozen(arrays[name], np.int64))
 
     # Declared for type checkers; set in __init__.
     brdf: npt.NDArray[np.float64]
@@ -137,20 +130,15 @@ class BDF:
     events: npt.NDArray[np.int64]
 
     @property
-    def leaf(self) -> dict[str, Any]:
-        """The leaf's parameters, with its ``model`` (a copy)."""
-        return dict(self._leaf)
-
-    @property
     def instrument(self) -> dict[str, Any]:
         """The instrument's settings: name, source, incidence_deg, azimuth_deg,
         patches, rays, seed, estimator (a copy)."""
-        return dict(self._instrument)
+        return super().instrument
 
     @property
     def azimuth_deg(self) -> float:
         """Azimuth of the source, degrees (0 unless set)."""
-        return float(self._instrument.get("azimuth_deg", 0.0))
+        return float(self.instrument.get("azimuth_deg", 0.0))
 
     def __len__(self) -> int:
         return len(self.side)
@@ -222,34 +210,22 @@ class BDF:
     def from_json(cls, obj: Mapping[str, Any] | str) -> BDF:
         """A BDF from the JSON object (or its text) of ``phyllo gonio --format json``
         or :meth:`to_json`; ``ValueError`` if it is not one."""
-        if isinstance(obj, str):
-            import json
+        return super().from_json(obj)
 
-            try:
-                obj = json.loads(obj)
-            except json.JSONDecodeError as e:
-                raise ValueError(f"not JSON: {e}") from None
-        obj = _checked(obj, Mapping, "gonio result", "a JSON object")
-        leaf = _checked(_key(obj, "leaf", "gonio result"), Mapping, "leaf", "an object")
-        instrument = _checked(
-            _key(obj, "instrument", "gonio result"), Mapping, "instrument", "an object"
-        )
-        results = _checked(
-            _key(obj, "results", "gonio result"), list, "results", "a list"
-        )
-        if not results:
-            raise ValueError("invalid results: empty (allowed: at least one)")
+    @classmethod
+    def _from_object(cls, obj: Mapping[str, Any]) -> BDF:
+        leaf, instrument, results = cls._parts(obj, nonempty=True)
         arrays: dict[str, Any] = {"side": []}
         for name in (*_PATCH_ARRAYS, *_ROW_FLOATS, *_ROW_INTS):
             arrays[name] = []
         for k, r in enumerate(results):
             where = f"results[{k}]"
-            r = _checked(r, Mapping, where, "an object")
+            r = checked(r, Mapping, where, "an object")
             if k == 0:
                 for name in ("theta_edges_deg", "phi_edges_deg"):
-                    arrays[name] = _numbers(_key(r, name, where), f"{where}.{name}")
+                    arrays[name] = numbers(key(r, name, where), f"{where}.{name}")
                 if "projected_solid_angle_sr" in r:
-                    arrays["projected_solid_angle_sr"] = _numbers(
+                    arrays["projected_solid_angle_sr"] = numbers(
                         r["projected_solid_angle_sr"],
                         f"{where}.projected_solid_angle_sr",
                     )
@@ -259,14 +235,11 @@ class BDF:
                     arrays["projected_solid_angle_sr"] = (
                         0.5 * np.diff(np.sin(t) ** 2) * dphi
                     )
-            arrays["side"].append(_key(r, "side", where))
+            arrays["side"].append(key(r, "side", where))
             for name in _PATCH_ARRAYS:
-                rows = _checked(_key(r, name, where), list, f"{where}.{name}", "a list")
+                rows = checked(key(r, name, where), list, f"{where}.{name}", "a list")
                 arrays[name].append(
-                    [
-                        _numbers(row, f"{where}.{name}[{i}]")
-                        for i, row in enumerate(rows)
-                    ]
+                    [numbers(row, f"{where}.{name}[{i}]") for i, row in enumerate(rows)]
                 )
             for name in _ROW_FLOATS:
                 v = r.get(name, math.nan)
@@ -280,52 +253,27 @@ class BDF:
         then transmission, for each row of the measurement), columns
         ``incidence_deg, side, wavelength_nm, hemisphere, theta_lo_deg, theta_hi_deg,
         phi_lo_deg, phi_hi_deg, bdf, bdf_se``. Returns the text; with ``path``, also
-        writes it there atomically."""
-        th = [_format_number(x) for x in self.theta_edges_deg]
-        ph = [_format_number(x) for x in self.phi_edges_deg]
-        lines = [",".join(CSV_COLUMNS)]
-        for r in range(len(self)):
-            head = ",".join(
-                [
-                    _format_number(self.incidence_deg[r]),
-                    self.side[r],
-                    _format_number(self.wavelength_nm[r]),
-                ]
-            )
-            for hemisphere, f, se in (
-                ("reflection", self.brdf[r], self.brdf_se[r]),
-                ("transmission", self.btdf[r], self.btdf_se[r]),
-            ):
-                for i in range(f.shape[0]):
-                    for j in range(f.shape[1]):
-                        lines.append(
-                            f"{head},{hemisphere},{th[i]},{th[i + 1]},{ph[j]},{ph[j + 1]},"
-                            f"{_format_number(f[i, j])},{_format_number(se[i, j])}"
-                        )
-        text = "\n".join(lines) + "\n"
-        if path is not None:
-            write_atomic(path, text.encode())
-        return text
+        writes it there as the CLI writes its ``--out`` (:meth:`save`)."""
+        return super().to_csv(path)
 
     def plot(self, path: str | os.PathLike[str] | None = None, ax: Any = None) -> Any:
         """Draw the paper's Figure 7: BRDF (top) and BTDF (bottom) in the plane of
         incidence as polar curves, one per row, with +-2 standard error bands and the
-        Lambertian level. See :func:`phyllo.plot.plot_gonio`; returns the Figure."""
-        from phyllo.plot import plot_gonio
-
-        return plot_gonio(self, path=path, ax=ax)
+        Lambertian level; with ``path`` (a ``.png``), also save it. See
+        :func:`phyllo.plot.plot_gonio`; returns the Figure."""
+        return super().plot(path, ax=ax)
 
 
 def goniophotometer(
     leaf: Leaf,
-    side: str = "adaxial",
-    wavelength_nm: float | Sequence[float] | npt.ArrayLike = 550.0,
-    incidence_deg: float | Sequence[float] | npt.ArrayLike = (15.0, 30.0, 45.0),
-    patches: tuple[int, int] = (20, 40),
-    rays: int = 1_000_000,
-    seed: int = 0,
+    side: str | None = None,
+    wavelength_nm: float | Sequence[float] | npt.ArrayLike | None = None,
+    incidence_deg: float | Sequence[float] | npt.ArrayLike | None = None,
+    patches: tuple[int, int] | None = None,
+    rays: int | None = None,
+    seed: int | None = None,
     threads: int | None = None,
-    source: str = "collimated",
+    source: str | None = None,
     azimuth_deg: float = 0.0,
 ) -> BDF:
     """Measure a leaf's BRDF and BTDF with the virtual goniophotometer (spec 3.2).
@@ -335,9 +283,10 @@ def goniophotometer(
     leaf
         The :class:`~phyllo.Leaf`.
     side
-        The side facing the light: ``"adaxial"``, ``"abaxial"`` or ``"both"``.
+        The side facing the light: ``"adaxial"`` (default), ``"abaxial"`` or
+        ``"both"``.
     wavelength_nm
-        Wavelength(s), nm: a number or a 1-D sequence.
+        Wavelength(s), nm: a number or a 1-D sequence (default 550).
     incidence_deg
         Angle(s) of incidence from the normal, degrees, each in [0, 90); default the
         paper's Figure 7, 15, 30 and 45.
@@ -345,10 +294,11 @@ def goniophotometer(
         ``(theta, phi)``: polar bands over the whole sphere (even; half per
         hemisphere) and azimuth bins; default the paper's ``(20, 40)``.
     rays
-        Rays per side, wavelength and incidence (the paper's Figure 7: 10**7).
+        Rays per side, wavelength and incidence (default 10**6; the paper's Figure
+        7: 10**7).
     seed
-        Seed of every random stream; the same seed gives the same numbers whatever
-        the thread count.
+        Seed of every random stream (default 0); the same seed gives the same
+        numbers whatever the thread count.
     threads
         Worker threads; default all cores.
     source

@@ -18,7 +18,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from phyllo import _phyllo
-from phyllo.spectrophotometer import _checked, _format_number, _key, write_atomic
+from phyllo._result import Result
+from phyllo._utils import checked, frozen, key
 
 if TYPE_CHECKING:
     import numpy.typing as npt
@@ -39,13 +40,7 @@ _FLOATS = (
 _INTS = ("overflow", "mode", "max_seen")
 
 
-def _frozen(values: Any, dtype: Any = np.float64) -> np.ndarray:
-    a = np.array(values, dtype=dtype)
-    a.flags.writeable = False
-    return a
-
-
-class Interactions:
+class Interactions(Result):
     """Histograms of interface visits per ray, one *row* per (side, wavelength).
 
     Arrays (read-only): ``counts`` (``(rows, max_events + 1)``, int64: rays with
@@ -54,29 +49,33 @@ class Interactions:
     ``mode``, ``max_seen``, and the shares ``reflected``, ``transmitted``,
     ``absorbed`` with their ``*_se``; ``side`` (a tuple) and ``wavelength_nm`` label
     the rows. ``events`` is ``0..max_events`` and ``share`` is ``counts / rays``.
+    :meth:`to_json`, :meth:`to_text`, :meth:`to_csv` and :meth:`save` give
+    ``phyllo interactions``' JSON and CSV.
     """
+
+    KIND = "interactions"
+    WHAT = "interactions result"
 
     def __init__(
         self, leaf: Mapping[str, Any], instrument: Mapping[str, Any], **arrays: Any
     ):
-        self._leaf = dict(leaf)
-        self._instrument = dict(instrument)
+        super().__init__(leaf, instrument)
         self.side: tuple[str, ...] = tuple(str(s) for s in arrays["side"])
         rows = len(self.side)
-        self.counts = _frozen(arrays["counts"], np.int64)
+        self.counts = frozen(arrays["counts"], np.int64)
         if self.counts.ndim != 2 or self.counts.shape[0] != rows:
             raise ValueError(
                 f"invalid counts: shape {self.counts.shape} (allowed: ({rows}, bins))"
             )
         for name in _FLOATS:
-            a = _frozen(arrays[name])
+            a = frozen(arrays[name])
             if a.shape != (rows,):
                 raise ValueError(
                     f"invalid {name}: shape {a.shape} (allowed: ({rows},))"
                 )
             setattr(self, name, a)
         for name in _INTS:
-            setattr(self, name, _frozen(arrays[name], np.int64))
+            setattr(self, name, frozen(arrays[name], np.int64))
 
     counts: npt.NDArray[np.int64]
     overflow: npt.NDArray[np.int64]
@@ -93,20 +92,15 @@ class Interactions:
     absorbed_se: npt.NDArray[np.float64]
 
     @property
-    def leaf(self) -> dict[str, Any]:
-        """The leaf's parameters, with its ``model`` (a copy)."""
-        return dict(self._leaf)
-
-    @property
     def instrument(self) -> dict[str, Any]:
         """The instrument's settings: name, source, incidence_deg, rays, seed,
         estimator, max_events (a copy)."""
-        return dict(self._instrument)
+        return super().instrument
 
     @property
     def rays(self) -> int:
         """Rays per side and wavelength."""
-        return int(self._instrument["rays"])
+        return int(self.instrument["rays"])
 
     @property
     def max_events(self) -> int:
@@ -156,40 +150,27 @@ class Interactions:
     def from_json(cls, obj: Mapping[str, Any] | str) -> Interactions:
         """From the JSON object (or its text) of ``phyllo interactions --format
         json`` or :meth:`to_json`; ``ValueError`` if it is not one."""
-        if isinstance(obj, str):
-            import json
+        return super().from_json(obj)
 
-            try:
-                obj = json.loads(obj)
-            except json.JSONDecodeError as e:
-                raise ValueError(f"not JSON: {e}") from None
-        what = "interactions result"
-        obj = _checked(obj, Mapping, what, "a JSON object")
-        leaf = _checked(_key(obj, "leaf", what), Mapping, "leaf", "an object")
-        instrument = _checked(
-            _key(obj, "instrument", what), Mapping, "instrument", "an object"
-        )
+    @classmethod
+    def _from_object(cls, obj: Mapping[str, Any]) -> Interactions:
+        leaf, instrument, results = cls._parts(obj, nonempty=True)
         if "rays" not in instrument:
             raise ValueError("invalid instrument: missing key 'rays'")
-        results = _checked(_key(obj, "results", what), list, "results", "a list")
-        if not results:
-            raise ValueError("invalid results: empty (allowed: at least one)")
         arrays: dict[str, list[Any]] = {
             n: [] for n in ("side", "counts", *_FLOATS, *_INTS)
         }
         for k, r in enumerate(results):
             where = f"results[{k}]"
-            r = _checked(r, Mapping, where, "an object")
-            arrays["side"].append(_key(r, "side", where))
-            counts = _checked(
-                _key(r, "counts", where), list, f"{where}.counts", "a list"
-            )
+            r = checked(r, Mapping, where, "an object")
+            arrays["side"].append(key(r, "side", where))
+            counts = checked(key(r, "counts", where), list, f"{where}.counts", "a list")
             arrays["counts"].append([int(c) for c in counts])
             for n in _FLOATS:
-                v = _key(r, n, where)
+                v = key(r, n, where)
                 arrays[n].append(math.nan if v is None else float(v))
             for n in _INTS:
-                arrays[n].append(int(_key(r, n, where)))
+                arrays[n].append(int(key(r, n, where)))
         if len({len(c) for c in arrays["counts"]}) != 1:
             raise ValueError("invalid counts: rows of different lengths")
         return cls(leaf, instrument, **arrays)
@@ -197,59 +178,27 @@ class Interactions:
     def to_csv(self, path: str | os.PathLike[str] | None = None) -> str:
         """The CSV of ``phyllo interactions``: one row per side and wavelength, the
         summary columns then ``n_0 ... n_<max>`` and ``n_over_<max>``. Returns the
-        text; with ``path``, also writes it there atomically."""
-        m = self.max_events
-        head = [
-            "side",
-            "wavelength_nm",
-            "rays",
-            "mean",
-            "mean_se",
-            "mode",
-            "max_seen",
-            "reflected",
-            "reflected_se",
-            "transmitted",
-            "transmitted_se",
-            "absorbed",
-            "absorbed_se",
-        ]
-        head += [f"n_{n}" for n in range(m + 1)] + [f"n_over_{m}"]
-        lines = [",".join(head)]
-        for r in range(len(self)):
-            f = _format_number
-            cols = [self.side[r], f(self.wavelength_nm[r]), str(self.rays)]
-            cols += [f(self.mean[r]), f(self.mean_se[r])]
-            cols += [str(int(self.mode[r])), str(int(self.max_seen[r]))]
-            for n in _FLOATS[3:]:
-                cols.append(f(getattr(self, n)[r]))
-            cols += [str(int(c)) for c in self.counts[r]]
-            cols.append(str(int(self.overflow[r])))
-            lines.append(",".join(cols))
-        text = "\n".join(lines) + "\n"
-        if path is not None:
-            write_atomic(path, text.encode())
-        return text
+        text; with ``path``, also writes it there as the CLI writes its ``--out``
+        (:meth:`save`)."""
+        return super().to_csv(path)
 
     def plot(self, path: str | os.PathLike[str] | None = None, ax: Any = None) -> Any:
         """Draw the paper's Figure 8: the share of rays against interactions per ray
         over every bin (log scale) and a zoom on the frequent ones, and, with several
-        wavelengths, the mean against wavelength. See
-        :func:`phyllo.plot.plot_interactions`; returns the Figure."""
-        from phyllo.plot import plot_interactions
-
-        return plot_interactions(self, path=path, ax=ax)
+        wavelengths, the mean against wavelength; with ``path`` (a ``.png``), also
+        save it. See :func:`phyllo.plot.plot_interactions`; returns the Figure."""
+        return super().plot(path, ax=ax)
 
 
 def interactions(
     leaf: Leaf,
-    side: str = "adaxial",
+    side: str | None = None,
     wavelengths_nm: float | Sequence[float] | npt.ArrayLike | None = None,
-    rays: int = 10_000,
+    rays: int | None = None,
     max_events: int = 50,
     incidence_deg: float = 8.0,
-    source: str = "disk",
-    seed: int = 0,
+    source: str | None = None,
+    seed: int | None = None,
     threads: int | None = None,
 ) -> Interactions:
     """Histogram the interface visits per ray of the spectrophotometer's rays
@@ -260,16 +209,16 @@ def interactions(
     leaf
         The :class:`~phyllo.Leaf`.
     side
-        ``"adaxial"``, ``"abaxial"`` or ``"both"``.
+        ``"adaxial"`` (default), ``"abaxial"`` or ``"both"``.
     wavelengths_nm
         Wavelength(s), nm; default the model's grid.
     rays
-        Rays per side and wavelength.
+        Rays per side and wavelength (default 10,000).
     max_events
         The highest bin (rays with more visits are counted in ``overflow``).
     incidence_deg, source
         The spectrophotometer's nominal angle of incidence (degrees, [0, 90)) and
-        source (``"disk"`` or ``"collimated"``).
+        source (``"disk"``, the default, or ``"collimated"``).
     seed, threads
         As for :func:`phyllo.spectrum`.
 

@@ -8,10 +8,8 @@ are those of ``phyllo spectrum --format json|csv``.
 
 from __future__ import annotations
 
-import json
 import math
 import os
-import secrets
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -19,6 +17,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from phyllo import _phyllo
+from phyllo._result import Result
+from phyllo._utils import checked, frozen, key, numbers
 
 if TYPE_CHECKING:
     import numpy.typing as npt
@@ -49,14 +49,6 @@ _ARRAYS = (
     "absorptance",
     "absorptance_se",
 )
-
-
-def _frozen(values: Any, name: str) -> np.ndarray:
-    a = np.array(values, dtype=np.float64)
-    if a.ndim != 1:
-        raise ValueError(f"invalid {name}: an array of shape {a.shape} (allowed: 1-D)")
-    a.flags.writeable = False
-    return a
 
 
 @dataclass(frozen=True, eq=False)
@@ -94,7 +86,7 @@ class SideSpectrum:
             )
         n = None
         for name in _ARRAYS:
-            a = _frozen(getattr(self, name), name)
+            a = frozen(getattr(self, name), name=name, ndim=1)
             object.__setattr__(self, name, a)
             if n is None:
                 n = len(a)
@@ -103,12 +95,11 @@ class SideSpectrum:
                     f"invalid {name}: {len(a)} values (allowed: {n}, one per wavelength)"
                 )
         if self.rays is not None:
-            r = np.array(self.rays, dtype=np.int64)
+            r = frozen(self.rays, np.int64)
             if r.shape != (n,):
                 raise ValueError(
                     f"invalid rays: shape {r.shape} (allowed: ({n},), one per wavelength)"
                 )
-            r.flags.writeable = False
             object.__setattr__(self, "rays", r)
 
     def __len__(self) -> int:
@@ -120,13 +111,17 @@ class SideSpectrum:
         return f"<SideSpectrum {self.side}: {len(w)} wavelengths, {span}>"
 
 
-class Spectrum:
+class Spectrum(Result):
     """A spectrophotometer measurement: one :class:`SideSpectrum` per side.
 
     Index it by side (``spec["adaxial"]``), iterate over its sides, or export it:
-    :meth:`to_json` (the CLI's JSON object), :meth:`to_csv`, :meth:`to_pandas`,
-    :meth:`plot`. ``leaf`` and ``instrument`` are the dicts of the JSON form.
+    :meth:`to_json` (the CLI's JSON object), :meth:`to_text`, :meth:`to_csv`,
+    :meth:`save` (the CLI's texts), :meth:`to_pandas`, :meth:`plot`. ``leaf`` and
+    ``instrument`` are the dicts of the JSON form.
     """
+
+    KIND = "spectrum"
+    WHAT = "spectrum"
 
     def __init__(
         self,
@@ -134,8 +129,7 @@ class Spectrum:
         instrument: Mapping[str, Any],
         sides: Sequence[SideSpectrum],
     ) -> None:
-        self._leaf = dict(leaf)
-        self._instrument = dict(instrument)
+        super().__init__(leaf, instrument)
         self._sides = {s.side: s for s in sides}
         if len(self._sides) != len(sides):
             raise ValueError(
@@ -150,29 +144,23 @@ class Spectrum:
         That form has no absorptance standard error; it is rebuilt from the rays as
         ``sqrt(a (1 - a) / (rays - 1))`` (the analog estimator's), or NaN without them.
         """
-        if isinstance(obj, str):
-            try:
-                obj = json.loads(obj)
-            except json.JSONDecodeError as e:
-                raise ValueError(f"not JSON: {e}") from None
-        obj = _checked(obj, Mapping, "spectrum", "a JSON object")
-        leaf = _checked(_key(obj, "leaf", "spectrum"), Mapping, "leaf", "an object")
-        instrument = _checked(
-            _key(obj, "instrument", "spectrum"), Mapping, "instrument", "an object"
-        )
-        results = _checked(_key(obj, "results", "spectrum"), list, "results", "a list")
+        return super().from_json(obj)
+
+    @classmethod
+    def _from_object(cls, obj: Mapping[str, Any]) -> Spectrum:
+        leaf, instrument, results = cls._parts(obj)
         rays = instrument.get("rays")
         sides = []
         for i, r in enumerate(results):
             where = f"results[{i}]"
-            r = _checked(r, Mapping, where, "an object")
-            fields: dict[str, Any] = {"side": _key(r, "side", where)}
+            r = checked(r, Mapping, where, "an object")
+            fields: dict[str, Any] = {"side": key(r, "side", where)}
             for name in _ARRAYS[:-1]:
-                fields[name] = _numbers(_key(r, name, where), f"{where}.{name}")
+                fields[name] = numbers(key(r, name, where), f"{where}.{name}")
             if "rays" in r:
-                fields["rays"] = [int(x) for x in _numbers(r["rays"], f"{where}.rays")]
+                fields["rays"] = [int(x) for x in numbers(r["rays"], f"{where}.rays")]
             if "absorptance_se" in r:
-                fields["absorptance_se"] = _numbers(
+                fields["absorptance_se"] = numbers(
                     r["absorptance_se"], f"{where}.absorptance_se"
                 )
             else:
@@ -185,20 +173,15 @@ class Spectrum:
         return cls(leaf, instrument, sides)
 
     @property
-    def leaf(self) -> dict[str, Any]:
-        """The leaf's parameters, with its ``model`` (a copy)."""
-        return dict(self._leaf)
-
-    @property
     def instrument(self) -> dict[str, Any]:
         """The instrument's settings: name, source, incidence_deg, rays, tolerance,
         seed, estimator (a copy)."""
-        return dict(self._instrument)
+        return super().instrument
 
     @property
     def rays(self) -> int:
         """Rays per side and wavelength."""
-        return int(self._instrument["rays"])
+        return int(self.instrument["rays"])
 
     @property
     def sides(self) -> tuple[str, ...]:
@@ -223,7 +206,7 @@ class Spectrum:
         return len(self._sides)
 
     def __repr__(self) -> str:
-        inst = self._instrument
+        inst = self.instrument
         sides = ", ".join(f"{s.side} ({len(s)} wavelengths)" for s in self)
         return (
             f"<Spectrum of {self._leaf.get('model', '?')} leaf: {sides}; "
@@ -234,8 +217,9 @@ class Spectrum:
     def to_json(self) -> dict[str, Any]:
         """The object ``phyllo spectrum --format json`` prints: ``{"leaf": {...},
         "instrument": {...}, "results": [{"side", "wavelength_nm", "reflectance",
-        "reflectance_se", "transmittance", "transmittance_se", "absorptance"}, ...]}``
-        with lists of floats (``json.dumps`` it to write it)."""
+        "reflectance_se", "transmittance", "transmittance_se", "absorptance",
+        "rays"}, ...]}`` with lists of floats (``rays`` of ints, where known);
+        :meth:`to_text` gives its text."""
         return {
             "leaf": self.leaf,
             "instrument": self.instrument,
@@ -254,13 +238,10 @@ class Spectrum:
         reflectance, reflectance_se, transmittance, transmittance_se, absorptance``,
         one row per side and wavelength, numbers as the CLI writes them).
 
-        Returns the text; with ``path``, also writes it there atomically (a temporary
-        file in the same directory, then a rename).
+        Returns the text; with ``path``, also writes it there as the CLI writes its
+        ``--out`` (:meth:`save`).
         """
-        text = _phyllo.format_result("spectrum", self.to_json(), "csv")
-        if path is not None:
-            write_atomic(path, text.encode())
-        return text
+        return super().to_csv(path)
 
     def to_pandas(self) -> pandas.DataFrame:
         """A long-format DataFrame: one row per side and wavelength, with columns
@@ -285,77 +266,20 @@ class Spectrum:
     def plot(self, path: str | os.PathLike[str] | None = None, ax: Any = None) -> Any:
         """Draw the paper's Figure 5/6: reflectance and transmittance (two panels)
         against wavelength (nm), adaxial solid, abaxial dashed, with +-2 standard
-        error bands. See :func:`phyllo.plot.plot_spectrum`; returns the Figure."""
-        from phyllo.plot import plot_spectrum
-
-        return plot_spectrum(self, path=path, ax=ax)
-
-
-def _checked(value: Any, kind: type, what: str, allowed: str) -> Any:
-    """``value`` if it is a ``kind``, else a ``ValueError`` (bad data, not a bad call)."""
-    if not isinstance(value, kind):
-        raise ValueError(f"invalid {what}: {type(value).__name__} (allowed: {allowed})")  # noqa: TRY004
-    return value
-
-
-def _key(obj: Mapping[str, Any], key: str, where: str) -> Any:
-    if key not in obj:
-        raise ValueError(f"invalid {where}: missing key {key!r}")
-    return obj[key]
-
-
-def _numbers(values: Any, what: str) -> list[float]:
-    """A JSON list of numbers; ``null`` is NaN (serde_json writes NaN as ``null``)."""
-    values = _checked(values, list, what, "a list of numbers")
-    try:
-        return [math.nan if v is None else float(v) for v in values]
-    except (TypeError, ValueError):
-        raise ValueError(f"invalid {what}: not a list of numbers") from None
-
-
-def _format_number(x: float) -> str:
-    """A float as Rust's ``Display`` writes it (the CLI's CSV): the shortest text
-    that reads back exactly, never in exponent form, no trailing ``.0``."""
-    if math.isnan(x):
-        return "NaN"
-    if math.isinf(x):
-        return "inf" if x > 0 else "-inf"
-    return np.format_float_positional(x, unique=True, trim="-")
-
-
-def write_atomic(path: str | os.PathLike[str], data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same directory and
-    a rename, so that a failure never leaves a partial file. The file gets the usual
-    permissions (0666 less the umask), as a plain ``open`` would give it."""
-    path = os.fspath(path)
-    directory, name = os.path.split(path)
-    while True:
-        tmp = os.path.join(directory, f".{name}.{secrets.token_hex(4)}.tmp")
-        try:
-            flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0)
-            fd = os.open(tmp, flags, 0o666)
-            break
-        except FileExistsError:
-            continue
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+        error bands; with ``path`` (a ``.png``), also save it. See
+        :func:`phyllo.plot.plot_spectrum`; returns the Figure."""
+        return super().plot(path, ax=ax)
 
 
 def spectrum(
     leaf: Leaf,
-    side: str = "adaxial",
-    wavelengths_nm: float | Sequence[float] | npt.ArrayLike | None = None,
-    incidence_deg: float = 8.0,
-    source: str = "disk",
+    side: str | None = None,
+    wavelengths_nm: float | Sequence[float] | npt.ArrayLike | str | None = None,
+    incidence_deg: float | None = None,
+    source: str | None = None,
     rays: int | None = None,
     tolerance: float | None = None,
-    seed: int = 0,
+    seed: int | None = None,
     threads: int | None = None,
     estimator: str | None = None,
     roulette: bool | None = None,
@@ -363,46 +287,54 @@ def spectrum(
 ) -> Spectrum:
     """Measure a leaf with the virtual spectrophotometer (spec 3.1).
 
+    Every argument left ``None`` takes the core's default (the command line's), and
+    the core refuses options that would do nothing: ``rays`` together with
+    ``tolerance``, ``rays`` or ``tolerance`` with ``estimator="exact"``, ``grid``
+    without it, ``roulette=False`` outside the white estimator.
+
     Parameters
     ----------
     leaf
         The :class:`~phyllo.Leaf`.
     side
-        The side facing the light: ``"adaxial"`` (the face), ``"abaxial"`` (the back)
-        or ``"both"`` (each measured separately).
+        The side facing the light: ``"adaxial"`` (the face; default), ``"abaxial"``
+        (the back) or ``"both"`` (each measured separately).
     wavelengths_nm
-        Wavelengths, nm: a number or a 1-D sequence; default the model's grid
+        Wavelengths, nm: a number, a 1-D sequence, or the command line's text
+        (``"400:700:5"``, end included, or ``"450,550"``); default the model's grid
         (``leaf.default_wavelengths_nm()``, 400-700 nm every 5 nm for ``abm97``).
     incidence_deg
-        Nominal angle of incidence from the normal, degrees, in [0, 90).
+        Nominal angle of incidence from the normal, degrees, in [0, 90) (default 8,
+        the paper's).
     source
-        ``"disk"`` (the paper's disk emitter and specimen, about +-15 degrees of
-        spread) or ``"collimated"`` (every ray along the nominal direction).
+        ``"disk"`` (default: the paper's disk emitter and specimen, about +-15
+        degrees of spread) or ``"collimated"`` (every ray along the nominal
+        direction).
     rays
-        Exactly this many rays per side and wavelength; default: adaptive, from
-        ``tolerance``.
+        Exactly this many rays per side and wavelength (1 to 10**12); default:
+        adaptive, from ``tolerance``.
     tolerance
-        When ``rays`` is not given, adaptive precision: rays are shot in batches
-        until 1.96 standard errors of every reflectance, transmittance and
+        Adaptive precision (default 0.001, from 1e-6 to 0.5): rays are shot in
+        batches until 1.96 standard errors of every reflectance, transmittance and
         absorptance are below ``tolerance``, at most
         ``ceil(1.96**2 / (4 tolerance**2))`` per value (960,400 for the paper's
         0.001). ``SideSpectrum.rays`` says how many each value used.
     seed
-        Seed of every random stream (an integer in [0, 2**64)); the same seed gives
-        the same numbers whatever the thread count.
+        Seed of every random stream (an integer in [0, 2**64), default 0); the same
+        seed gives the same numbers whatever the thread count.
     threads
-        Worker threads; default all cores.
+        Worker threads (1 to 1024); default all cores.
     estimator
         ``"analog"`` (one walk per ray and wavelength, the paper's; the definition),
         ``"white"`` (spectral path reuse, spec 4.2: one walk per ray for every
         wavelength; only for models whose refractive indices do not vary with
         wavelength) or ``"exact"`` (no rays: the walk's expected values solved as a
         linear transport problem on a grid of direction cosines, milliseconds per
-        spectrum; ``rays`` must be ``None`` and ``tolerance`` is ignored). Default:
+        spectrum; ``rays`` and ``tolerance`` must be ``None``). Default:
         ``"white"`` where it applies (``abm97``), else ``"analog"``.
     roulette
-        Russian roulette in the white estimator (unbiased; off, walks run until they
-        leave the leaf).
+        Russian roulette in the white estimator (default on; unbiased; off, walks
+        run until they leave the leaf). ``True``/``False`` or numpy booleans.
     grid
         Cells of the exact solver's grid in ``mu = |cos theta|`` (a multiple of 4
         from 8 to 256; default 32 for ``abmb`` and ``abmu``, 24 for ``abm97`` and
@@ -422,6 +354,8 @@ def spectrum(
     ValueError
         For any bad value, with one line naming the field, the value and what is
         allowed.
+    RuntimeError
+        For a result that is not finite (an internal error; please report it).
     KeyboardInterrupt
         On Ctrl-C (the run stops within one block of rays).
     """
@@ -501,17 +435,19 @@ class PathSet:
 
 def walk(
     leaf: Leaf,
-    side: str = "adaxial",
+    side: str | None = None,
     incidence_deg: float = 8.0,
-    source: str = "disk",
-    rays: int = 1_000_000,
-    seed: int = 0,
+    source: str | None = None,
+    rays: int | None = None,
+    seed: int | None = None,
     threads: int | None = None,
 ) -> PathSet:
-    """Walk ``rays`` rays per side into ``leaf`` once, for :meth:`PathSet.spectrum`.
+    """Walk ``rays`` rays per side (default 1,000,000) into ``leaf`` once, for
+    :meth:`PathSet.spectrum`.
 
-    The model's refractive indices must not vary with wavelength (``abm97``). The
-    arguments are those of :func:`spectrum`.
+    Path sets need a model whose refractive indices do not vary with wavelength
+    (``abm97``, ``abm97-reduced``). The other arguments are those of
+    :func:`spectrum`, ``None`` taking the same defaults.
 
     >>> import phyllo
     >>> paths = phyllo.walk(phyllo.Leaf.preset("soybean-1997"), rays=20_000)

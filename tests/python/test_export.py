@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import phyllo
-from phyllo.spectrophotometer import CSV_COLUMNS, _format_number
+from phyllo.spectrophotometer import CSV_COLUMNS
 
 CLI_RESULT_KEYS = [
     "side",
@@ -28,9 +28,7 @@ def test_csv_round_trips_exactly(small_spectrum, tmp_path):
     text = small_spectrum.to_csv(path)
     assert path.read_text() == text
     assert [p.name for p in tmp_path.iterdir()] == ["soy.csv"]  # no temporary left
-    umask = os.umask(0)
-    os.umask(umask)
-    assert path.stat().st_mode & 0o777 == 0o666 & ~umask
+    assert path.stat().st_mode & 0o777 == 0o644  # a new file, as the CLI makes it
     rows = list(csv.DictReader(io.StringIO(text)))
     assert list(rows[0]) == list(CSV_COLUMNS)
     assert len(rows) == 10
@@ -45,10 +43,26 @@ def test_csv_round_trips_exactly(small_spectrum, tmp_path):
 def test_csv_numbers_are_written_as_the_cli_writes_them(small_spectrum):
     first = small_spectrum.to_csv().splitlines()[1]
     assert first.startswith("adaxial,450,")  # Rust's Display: no ".0"
-    assert _format_number(400.0) == "400"
-    assert _format_number(0.1) == "0.1"
-    assert _format_number(1e-7) == "0.0000001"
-    assert _format_number(float("nan")) == "NaN"
+    values = [400.0, 0.1, 1e-7, float("nan")]
+    side = phyllo.SideSpectrum(
+        "adaxial", values, values, values, values, values, values, values
+    )
+    spec = phyllo.Spectrum(small_spectrum.leaf, small_spectrum.instrument, [side])
+    cells = [row.split(",")[1] for row in spec.to_csv().splitlines()[1:]]
+    assert cells == ["400", "0.1", "0.0000001", "NaN"]
+
+
+def test_texts_are_the_core_writers(small_spectrum, tmp_path):
+    assert small_spectrum.to_text("csv") == small_spectrum.to_csv()
+    text = small_spectrum.to_text("json")
+    assert text.endswith("}\n") and text.startswith('{\n  "leaf": {')
+    assert json.loads(text) == small_spectrum.to_json()
+    small_spectrum.save(tmp_path / "s.json")
+    small_spectrum.save(tmp_path / "s.txt", format="csv")
+    assert (tmp_path / "s.json").read_text() == text
+    assert (tmp_path / "s.txt").read_text() == small_spectrum.to_csv()
+    with pytest.raises(ValueError, match="format"):
+        small_spectrum.to_text("xml")
 
 
 def test_json_is_the_clis_object(small_spectrum):

@@ -149,8 +149,8 @@ def test_wavelengths_accept_numbers_lists_and_arrays(soybean):
     "kwargs, words",
     [
         ({"side": "top"}, ["side", "top", "adaxial, abaxial or both"]),
-        ({"rays": 0}, ["rays", "0", ">= 1"]),
-        ({"rays": -5}, ["rays", "-5", ">= 1"]),
+        ({"rays": 0}, ["rays", "0", "from 1 to 10^12"]),
+        ({"rays": -5}, ["rays", "-5", "from 1 to 10^12"]),
         ({"incidence_deg": 90.0}, ["incidence_deg", "90", "< 90"]),
         ({"incidence_deg": math.nan}, ["incidence_deg", "NaN"]),
         ({"incidence_deg": -1.0}, ["incidence_deg", "-1"]),
@@ -158,11 +158,11 @@ def test_wavelengths_accept_numbers_lists_and_arrays(soybean):
         ({"wavelengths_nm": [550, math.nan]}, ["wavelength", "NaN"]),
         ({"wavelengths_nm": []}, ["wavelengths"]),
         ({"wavelengths_nm": "red"}, ["wavelengths_nm", "red"]),
-        ({"tolerance": 0.0, "rays": None}, ["tolerance", "0", "> 0"]),
+        ({"tolerance": 0.0, "rays": None}, ["tolerance", "0", "from 1e-6 to 0.5"]),
         ({"tolerance": math.nan, "rays": None}, ["tolerance", "NaN"]),
         ({"source": "laser"}, ["source", "laser", "disk or collimated"]),
         ({"seed": -1}, ["seed", "-1"]),
-        ({"threads": 0}, ["threads", "0", ">= 1"]),
+        ({"threads": 0}, ["threads", "0", "from 1 to 1024"]),
     ],
 )
 def test_bad_argument_is_a_one_line_value_error_naming_the_field(

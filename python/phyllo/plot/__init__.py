@@ -14,55 +14,64 @@ measured spectrum; :func:`plot_gonio` and :func:`plot_interactions` the paper's
 Figures 7 and 8 from ``phyllo gonio`` and ``phyllo interactions``;
 :func:`phyllo.figures.plot_figure5` the paper's Figure 5 for ``phyllo figures``.)
 
-It writes OUT (PNG, or any format matplotlib knows by OUT's suffix) through a
-temporary file in the same directory and a rename; on bad input it prints one line
-on stderr and exits with status 2.
+It writes the PNG OUT as the command line writes its files (a regular file through a
+temporary file in the same directory and a rename; a named pipe or a device in
+place); on bad input it prints one line on stderr and exits with status 2.
+
+Each result's ``.plot()`` (:meth:`phyllo.Spectrum.plot`, ...) draws with the function
+of this module for its kind, registered with :func:`phyllo._result.draw`.
 """
 
 from __future__ import annotations
 
-import io
 import json
 import os
 import sys
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
-from phyllo.spectrophotometer import (
-    Spectrum,
-    _checked,
-    _key,
-    _numbers,
-    write_atomic,
+import numpy as np
+
+from phyllo._result import draw
+from phyllo._utils import (
+    BAND_SE,
+    OutputFile,
+    checked,
+    figure,
+    key,
+    need_matplotlib,
+    numbers,
+    plot_file,
+    png_bytes,
 )
+from phyllo.figures import plot_figure5
+from phyllo.goniophotometer import BDF
+from phyllo.interactions import Interactions
+from phyllo.spectrophotometer import Spectrum
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-    from phyllo.goniophotometer import BDF
-    from phyllo.interactions import Interactions
+__all__ = [
+    "BAND_SE",
+    "KINDS",
+    "LINESTYLES",
+    "main",
+    "plot_figure5",
+    "plot_gonio",
+    "plot_interactions",
+    "plot_spectrum",
+    "plot_validation",
+]
 
 #: Line style per side: the paper's Figure 6 draws the face solid, the back dashed.
 LINESTYLES = {"adaxial": "-", "abaxial": "--"}
-
-#: Half-width of the shaded bands, in standard errors (about 95%).
-BAND_SE = 2.0
 
 #: The kinds ``python -m phyllo.plot`` draws.
 KINDS = ("spectrum", "validation", "gonio", "interactions", "figure5")
 
 USAGE = f"usage: python -m phyllo.plot {{{','.join(KINDS)}}} IN.json OUT.png"
-
-
-def _matplotlib() -> None:
-    try:
-        import matplotlib  # noqa: F401
-    except ImportError:
-        raise ImportError(
-            "plotting needs matplotlib: pip install matplotlib "
-            "(or pip install 'phyllo[plot]')"
-        ) from None
 
 
 def plot_spectrum(
@@ -81,9 +90,9 @@ def plot_spectrum(
     spectrum
         A :class:`~phyllo.Spectrum` (``Spectrum.from_json`` reads the CLI's JSON).
     path
-        If given, save the figure there (format from the suffix, PNG by default)
-        through a temporary file and a rename. Without ``ax`` the figure is then made
-        off-screen (Agg), leaving pyplot's state alone.
+        If given, save the figure there as a PNG (a ``.png`` path, checked before
+        drawing; written as the command line writes its files). Without ``ax`` the
+        figure is then made off-screen (Agg), leaving pyplot's state alone.
     ax
         Two matplotlib Axes ``(reflectance, transmittance)`` to draw into; default a
         new figure.
@@ -92,17 +101,10 @@ def plot_spectrum(
     -------
     matplotlib.figure.Figure
     """
-    _matplotlib()
+    out = plot_file(path)
+    need_matplotlib()
     if ax is None:
-        if path is None:
-            import matplotlib.pyplot as plt
-
-            fig, axes = plt.subplots(1, 2, figsize=(10.0, 4.0), layout="constrained")
-        else:
-            from matplotlib.figure import Figure
-
-            fig = Figure(figsize=(10.0, 4.0), layout="constrained")
-            axes = fig.subplots(1, 2)
+        fig, axes = figure(out is not None, 1, 2, (10.0, 4.0))
     else:
         axes = list(ax)
         if len(axes) != 2:
@@ -131,11 +133,8 @@ def plot_spectrum(
         a.grid(True, alpha=0.3)
         a.legend(title="side facing the light", fontsize="small")
     axes[0].set_title(_title(spectrum), fontsize="small", loc="left")
-    if path is not None:
-        buf = io.BytesIO()
-        suffix = os.path.splitext(os.fspath(path))[1].lstrip(".").lower() or "png"
-        fig.savefig(buf, format=suffix, dpi=150)
-        write_atomic(path, buf.getvalue())
+    if out is not None:
+        out.write(png_bytes(fig))
     return fig
 
 
@@ -148,25 +147,6 @@ def _title(spectrum: Spectrum) -> str:
     if "rays" in inst:
         parts.append(f"{inst['rays']:,} rays")
     return ", ".join(p for p in parts if p)
-
-
-def _new_figure(path: object) -> tuple[Figure, Any]:
-    """A figure with two panels side by side: off-screen (Agg) when saved to a file."""
-    if path is None:
-        import matplotlib.pyplot as plt
-
-        return plt.subplots(1, 2, figsize=(10.0, 4.5), layout="constrained")
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(10.0, 4.5), layout="constrained")
-    return fig, fig.subplots(1, 2)
-
-
-def _save(fig: Figure, path: str | os.PathLike[str]) -> None:
-    buf = io.BytesIO()
-    suffix = os.path.splitext(os.fspath(path))[1].lstrip(".").lower() or "png"
-    fig.savefig(buf, format=suffix, dpi=150)
-    write_atomic(path, buf.getvalue())
 
 
 def plot_validation(
@@ -187,31 +167,29 @@ def plot_validation(
         (a list of the same with ``reflectance_se`` and ``transmittance_se``), and
         optionally ``title`` and ``regions`` (dicts with ``lo_nm`` and ``hi_nm``).
     path
-        If given, save the figure there (format from the suffix, PNG by default)
-        through a temporary file and a rename, off-screen.
+        If given, save the figure there as a PNG (a ``.png`` path), off-screen.
 
     Returns
     -------
     matplotlib.figure.Figure
     """
-    _matplotlib()
-    import numpy as np
-
-    data = _checked(data, Mapping, "validation", "a JSON object")
-    measured = _checked(
-        _key(data, "measured", "validation"), Mapping, "measured", "an object"
+    out = plot_file(path)
+    need_matplotlib()
+    data = checked(data, Mapping, "validation", "a JSON object")
+    measured = checked(
+        key(data, "measured", "validation"), Mapping, "measured", "an object"
     )
-    models = _checked(_key(data, "models", "validation"), list, "models", "a list")
-    fig, axes = _new_figure(path)
+    models = checked(key(data, "models", "validation"), list, "models", "a list")
+    fig, axes = figure(out is not None, 1, 2, (10.0, 4.5))
     quantities = (("reflectance", "Reflectance"), ("transmittance", "Transmittance"))
     w_meas = np.array(
-        _numbers(_key(measured, "wavelength_nm", "measured"), "measured.wavelength_nm")
+        numbers(key(measured, "wavelength_nm", "measured"), "measured.wavelength_nm")
     )
     edges = sorted(
         {float(r[k]) for r in data.get("regions", []) for k in ("lo_nm", "hi_nm")}
     )
     for a, (name, label) in zip(axes, quantities):
-        v = np.array(_numbers(_key(measured, name, "measured"), f"measured.{name}"))
+        v = np.array(numbers(key(measured, name, "measured"), f"measured.{name}"))
         a.plot(
             w_meas,
             v,
@@ -221,12 +199,12 @@ def plot_validation(
         )
         for i, m in enumerate(models):
             where = f"models[{i}]"
-            m = _checked(m, Mapping, where, "an object")
+            m = checked(m, Mapping, where, "an object")
             w = np.array(
-                _numbers(_key(m, "wavelength_nm", where), f"{where}.wavelength_nm")
+                numbers(key(m, "wavelength_nm", where), f"{where}.wavelength_nm")
             )
-            y = np.array(_numbers(_key(m, name, where), f"{where}.{name}"))
-            se = np.array(_numbers(_key(m, f"{name}_se", where), f"{where}.{name}_se"))
+            y = np.array(numbers(key(m, name, where), f"{where}.{name}"))
+            se = np.array(numbers(key(m, f"{name}_se", where), f"{where}.{name}_se"))
             (line,) = a.plot(w, y, linewidth=1.0, label=str(m.get("label", where)))
             a.fill_between(
                 w,
@@ -246,28 +224,9 @@ def plot_validation(
     fig.legend(handles, labels, loc="outside lower center", ncols=3, fontsize="small")
     if "title" in data:
         axes[0].set_title(str(data["title"]), fontsize="small", loc="left")
-    if path is not None:
-        _save(fig, path)
+    if out is not None:
+        out.write(png_bytes(fig))
     return fig
-
-
-def _figure(path: object, nrows: int, ncols: int, size: tuple[float, float], **kw: Any):
-    """A figure and its axes: off-screen (Agg) when saved to a file, else pyplot's."""
-    if path is None:
-        import matplotlib.pyplot as plt
-
-        return plt.subplots(nrows, ncols, figsize=size, layout="constrained", **kw)
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=size, layout="constrained")
-    return fig, fig.subplots(nrows, ncols, **kw)
-
-
-def _write_figure(fig: Figure, path: str | os.PathLike[str]) -> None:
-    buf = io.BytesIO()
-    suffix = os.path.splitext(os.fspath(path))[1].lstrip(".").lower() or "png"
-    fig.savefig(buf, format=suffix, dpi=150)
-    write_atomic(path, buf.getvalue())
 
 
 def plot_gonio(
@@ -291,8 +250,7 @@ def plot_gonio(
     bdf
         A :class:`~phyllo.BDF` (``BDF.from_json`` reads ``phyllo gonio``'s JSON).
     path
-        If given, save the figure there (format from the suffix, PNG by default)
-        through a temporary file and a rename, off-screen.
+        If given, save the figure there as a PNG (a ``.png`` path), off-screen.
     ax
         Two matplotlib polar Axes ``(brdf, btdf)`` to draw into; default a new figure.
 
@@ -300,11 +258,12 @@ def plot_gonio(
     -------
     matplotlib.figure.Figure
     """
-    _matplotlib()
-    import numpy as np
-
+    out = plot_file(path)
+    need_matplotlib()
     if ax is None:
-        fig, axes = _figure(path, 2, 1, (7.5, 6.5), subplot_kw={"projection": "polar"})
+        fig, axes = figure(
+            out is not None, 2, 1, (7.5, 6.5), subplot_kw={"projection": "polar"}
+        )
     else:
         axes = list(ax)
         if len(axes) != 2 or any(getattr(a, "name", "") != "polar" for a in axes):
@@ -386,8 +345,8 @@ def plot_gonio(
         transform=axes[1].transAxes,
         fontsize="x-small",
     )
-    if path is not None:
-        _write_figure(fig, path)
+    if out is not None:
+        out.write(png_bytes(fig))
     return fig
 
 
@@ -409,8 +368,7 @@ def plot_interactions(
     inter
         An :class:`~phyllo.Interactions` (``Interactions.from_json`` reads the CLI's).
     path
-        If given, save the figure there through a temporary file and a rename,
-        off-screen.
+        If given, save the figure there as a PNG (a ``.png`` path), off-screen.
     ax
         Two or three matplotlib Axes to draw into (three when there are several
         wavelengths); default a new figure.
@@ -419,13 +377,12 @@ def plot_interactions(
     -------
     matplotlib.figure.Figure
     """
-    _matplotlib()
-    import numpy as np
-
+    out = plot_file(path)
+    need_matplotlib()
     several = len(set(inter.wavelength_nm.tolist())) > 1
     n_axes = 3 if several else 2
     if ax is None:
-        fig, axes = _figure(path, 1, n_axes, (4.2 * n_axes, 4.0))
+        fig, axes = figure(out is not None, 1, n_axes, (4.2 * n_axes, 4.0))
         axes = list(axes)
     else:
         axes = list(ax)
@@ -504,9 +461,15 @@ def plot_interactions(
         f"{inst.get('rays', 0):,} rays per wavelength",
         fontsize="small",
     )
-    if path is not None:
-        _write_figure(fig, path)
+    if out is not None:
+        out.write(png_bytes(fig))
     return fig
+
+
+# What each result's ``.plot()`` draws.
+draw.register(Spectrum, plot_spectrum)
+draw.register(BDF, plot_gonio)
+draw.register(Interactions, plot_interactions)
 
 
 def _fail(path: str, why: object) -> int:
@@ -523,41 +486,27 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     kind, src, out = args
     try:
+        OutputFile("OUT", out, ".png")
+    except ValueError as e:
+        return _fail(out, e)
+    readers = {"spectrum": Spectrum, "gonio": BDF, "interactions": Interactions}
+    try:
         with open(src, encoding="utf-8") as f:
             obj = json.load(f)
-        if kind == "spectrum":
-            obj = Spectrum.from_json(obj)
-        elif kind == "gonio":
-            from phyllo.goniophotometer import BDF
-
-            obj = BDF.from_json(obj)
-        elif kind == "interactions":
-            from phyllo.interactions import Interactions
-
-            obj = Interactions.from_json(obj)
+        if kind in readers:
+            obj = readers[kind].from_json(obj)
     except (OSError, ValueError) as e:
         # json.JSONDecodeError is a ValueError that names the line and column.
         return _fail(src, e)
-    out_dir = os.path.dirname(out) or "."
-    if not os.path.isdir(out_dir):
-        return _fail(out, f"directory {out_dir} does not exist")
+    drawers = {
+        "spectrum": plot_spectrum,
+        "gonio": plot_gonio,
+        "interactions": plot_interactions,
+        "figure5": plot_figure5,
+        "validation": plot_validation,
+    }
     try:
-        if kind == "spectrum":
-            plot_spectrum(obj, path=out)
-        elif kind == "gonio":
-            plot_gonio(obj, path=out)
-        elif kind == "interactions":
-            plot_interactions(obj, path=out)
-        elif kind == "figure5":
-            from phyllo.figures import plot_figure5
-
-            plot_figure5(obj, path=out)
-        else:
-            plot_validation(obj, path=out)
+        drawers[kind](obj, path=out)
     except (OSError, ValueError, ImportError) as e:
         return _fail(out, e)
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
