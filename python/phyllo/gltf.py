@@ -59,33 +59,28 @@ one of the materials.
 from __future__ import annotations
 
 import argparse
-import functools
 import json
 import math
 import os
 import re
-import secrets
 import struct
 import sys
-import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-import phyllo
+from phyllo._phyllo import Leaf, __version__
+from phyllo._utils import OutputFile, check_output_dir, run_command, write_files
+from phyllo.colours import OBSERVER, encode_srgb, linear_srgb, xyz
+from phyllo.spectrophotometer import spectrum as measure_spectrum
 
 EXTENSION = "KHR_materials_diffuse_transmission"
 
 #: glTF's dielectric: IOR 1.5, so its specular layer reflects F0 at normal incidence.
 IOR = 1.5
 F0 = ((IOR - 1.0) / (IOR + 1.0)) ** 2
-
-#: The colorimetry (the same as ``phyllo export``'s colours).
-OBSERVER = "CIE 1931 2 Degree Standard Observer"
-ILLUMINANT = "D65"
-COLOUR_RANGE_NM = (360.0, 780.0)
 
 #: The faces: name -> (side toward the light for R, side toward the light for T).
 FACES = {"adaxial": ("adaxial", "abaxial"), "abaxial": ("abaxial", "adaxial")}
@@ -98,31 +93,10 @@ _FLOAT, _UNSIGNED_SHORT = 5126, 5123
 _ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963
 
 
-def _colour() -> Any:
-    try:
-        with warnings.catch_warnings():
-            warnings.filterwarnings("ignore", message=".*SciPy")
-            import colour
-    except ImportError:
-        raise ImportError(
-            "glTF colours need colour-science: pip install 'colour-science>=0.4'"
-        ) from None
-    return colour
-
-
-@functools.lru_cache(maxsize=1)
-def _colorimetry() -> tuple[Any, Any, Any]:
-    colour = _colour()
-    shape = colour.SpectralShape(*COLOUR_RANGE_NM, 1)
-    cmfs = colour.MSDS_CMFS[OBSERVER].copy().align(shape)
-    d65 = colour.SDS_ILLUMINANTS[ILLUMINANT].copy()
-    d65.interpolator = colour.LinearInterpolator
-    return shape, cmfs, d65.align(shape)
-
-
 def srgb_linear(wavelength_nm: Any, values: Any) -> np.ndarray:
     """Linear sRGB (not clipped) of a reflectance or transmittance spectrum under
-    D65; the spectrum must cover 400-700 nm (``ValueError`` otherwise)."""
+    D65 (:func:`phyllo.colours.xyz`, :func:`phyllo.colours.linear_srgb`); the
+    spectrum must cover 400-700 nm (``ValueError`` otherwise)."""
     w = np.asarray(wavelength_nm, dtype=np.float64)
     v = np.asarray(values, dtype=np.float64)
     if w.ndim != 1 or v.shape != w.shape or len(w) < 2:
@@ -137,29 +111,12 @@ def srgb_linear(wavelength_nm: Any, values: Any) -> np.ndarray:
             f"invalid spectrum for colours: {w.min():g}-{w.max():g} nm (allowed: a "
             "spectrum covering 400-700 nm)"
         )
-    colour = _colour()
-    shape, cmfs, d65 = _colorimetry()
-    order = np.argsort(w)
-    sd = colour.SpectralDistribution(
-        v[order],
-        w[order],
-        interpolator=colour.LinearInterpolator,
-        extrapolator=colour.Extrapolator,
-        extrapolator_kwargs={"method": "Constant", "left": None, "right": None},
-    ).align(shape)
-    xyz = np.asarray(colour.sd_to_XYZ(sd, cmfs, d65, method="Integration")) / 100.0
-    return np.asarray(colour.XYZ_to_sRGB(xyz, apply_cctf_encoding=False))
+    return linear_srgb(xyz(w, v))
 
 
 def _encoded(linear: np.ndarray) -> dict[str, Any]:
-    clipped = np.clip(linear, 0.0, 1.0)
-    encoded = np.asarray(_colour().models.eotf_inverse_sRGB(clipped))
-    eight = np.rint(encoded * 255.0).astype(int)
-    return {
-        "srgb_linear": [float(x) for x in linear],
-        "srgb": [float(x) for x in encoded],
-        "hex": "#" + "".join(f"{x:02x}" for x in eight),
-    }
+    e = encode_srgb(linear)
+    return {k: e[k] for k in ("srgb_linear", "srgb", "hex")}
 
 
 def material_factors(
@@ -190,10 +147,10 @@ def material_factors(
     }
 
 
-def leaf_spectrum(leaf: phyllo.Leaf) -> Any:
+def leaf_spectrum(leaf: Leaf) -> Any:
     """Both sides of ``leaf``'s hemispherical R and T on its model's default grid,
     by the exact estimator (the spectrophotometer's disk emitter at 8 degrees)."""
-    return phyllo.spectrum(leaf, side="both", estimator="exact")
+    return measure_spectrum(leaf, side="both", estimator="exact")
 
 
 def materials(
@@ -261,7 +218,7 @@ def materials(
                         ),
                         "leaf": spectrum.leaf,
                         "instrument": spectrum.instrument,
-                        "phyllo_version": phyllo.__version__,
+                        "phyllo_version": __version__,
                     }
                 },
             }
@@ -275,7 +232,7 @@ def _rounded(a: Any) -> list[float]:
 
 
 def _asset() -> dict[str, Any]:
-    return {"version": "2.0", "generator": f"phyllo {phyllo.__version__}"}
+    return {"version": "2.0", "generator": f"phyllo {__version__}"}
 
 
 def materials_gltf(mats: Sequence[Mapping[str, Any]]) -> bytes:
@@ -377,7 +334,7 @@ def quad_glb(
 
 
 def gltf_files(
-    leaf: phyllo.Leaf,
+    leaf: Leaf,
     *,
     name: str = "leaf",
     spectrum: Any = None,
@@ -405,27 +362,11 @@ def gltf_files(
     }
 
 
-def _write_atomic(path: str | os.PathLike[str], data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same directory and
-    a rename, so that a failure never leaves a partial file."""
-    path = os.fspath(path)
-    directory, base = os.path.split(path)
-    tmp = os.path.join(directory, f".{base}.{secrets.token_hex(4)}.tmp")
-    try:
-        with open(tmp, "xb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 _NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9._-]*")
 
 
 def export_gltf(
-    leaf: phyllo.Leaf,
+    leaf: Leaf,
     out: str | os.PathLike[str],
     *,
     name: str | None = None,
@@ -448,30 +389,18 @@ def export_gltf(
             f"invalid name: {name!r} (allowed: letters, digits, '.', '_' and '-', not "
             "starting with '.' or '-')"
         )
-    directory = p.absolute().parent if single else p
-    if single and not directory.is_dir():
-        raise ValueError(
-            f"invalid output: {p} (its directory {directory} does not exist)"
-        )
-    if not single:
-        if p.exists() and not p.is_dir():
-            raise ValueError(f"invalid output directory: {p} is not a directory")
-        if not p.exists() and not p.absolute().parent.is_dir():
-            raise ValueError(
-                f"invalid output directory: {p} (allowed: a directory in an existing "
-                "one)"
-            )
-    files = gltf_files(leaf, name=name, roughness=roughness)
-    written = []
     if single:
-        _write_atomic(p, files[f"{name}.glb"][0])
-        written.append(str(p))
+        target = OutputFile("output", p, ".glb")
     else:
-        p.mkdir(exist_ok=True)
-        for f, (data, _) in files.items():
-            _write_atomic(p / f, data)
-            written.append(str(p / f))
-    return written
+        check_output_dir("output directory", p)
+    files = gltf_files(leaf, name=name, roughness=roughness)
+    if single:
+        target.write(files[f"{name}.glb"][0])
+        return [str(p)]
+    p.mkdir(exist_ok=True)
+    outputs = [(OutputFile("output", p / f), data) for f, (data, _) in files.items()]
+    write_files(outputs)
+    return [o.shown for o, _ in outputs]
 
 
 # --- the command line -------------------------------------------------------------
@@ -521,20 +450,21 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m phyllo.gltf ARGS``: 0, 2 for bad input (one line on stderr,
-    nothing written), 1 if writing failed."""
+    nothing written), 1 if writing failed, 130 or 143 for SIGINT or SIGTERM."""
     args = _parser().parse_args(argv)
-    try:
+
+    def run() -> int:
         if args.preset is not None:
             if args.model is not None:
                 raise ValueError(
                     "invalid --model: it applies only to a JSON sample file given "
                     "with --leaf"
                 )
-            leaf = phyllo.Leaf.preset(args.preset)
+            leaf = Leaf.preset(args.preset)
             default = args.preset
         else:
             try:
-                leaf = phyllo.Leaf.from_file(args.leaf, model=args.model)
+                leaf = Leaf.from_file(args.leaf, model=args.model)
             except OSError as e:
                 raise ValueError(
                     f"cannot read leaf file {args.leaf}: {e.strerror or e}"
@@ -545,14 +475,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not math.isfinite(args.roughness):
             raise ValueError(f"invalid roughness: {args.roughness} (allowed: [0, 1])")
         written = export_gltf(leaf, out, name=name, roughness=args.roughness)
-    except ValueError as e:
-        print(f"phyllo gltf: {' '.join(str(e).split())}", file=sys.stderr)
-        return 2
-    except (OSError, ImportError) as e:
-        print(f"phyllo gltf: {' '.join(str(e).split())}", file=sys.stderr)
-        return 1
-    print(f"wrote {', '.join(written)}", file=sys.stderr)
-    return 0
+        print(f"wrote {', '.join(written)}", file=sys.stderr)
+        return 0
+
+    return run_command("phyllo gltf", run)
 
 
 __all__ = [

@@ -32,9 +32,9 @@ from typing import Any
 
 import numpy as np
 
-import phyllo
 from phyllo import _llvm
-from phyllo.spectrophotometer import write_atomic
+from phyllo._phyllo import Leaf, presets
+from phyllo._utils import OutputFile, run_command
 
 __all__ = ["VARIANTS", "default_variant", "main", "render", "scene"]
 
@@ -172,9 +172,7 @@ def _placed(mi: Any, vertices: np.ndarray, leaflet: tuple) -> np.ndarray:
 def _leaf_props(leaf: str | os.PathLike[str], model: str | None) -> dict[str, Any]:
     """The ``phyllo_leaf`` parameters of a preset name or a leaf file (checked here,
     so that a bad one gets phyllo's one-line error, not Mitsuba's wrapped one)."""
-    if not isinstance(leaf, os.PathLike) and leaf in {
-        p["name"] for p in phyllo.presets()
-    }:
+    if not isinstance(leaf, os.PathLike) and leaf in {p["name"] for p in presets()}:
         if model is not None:
             raise ValueError(
                 f"invalid model: {model!r} (allowed: only with a leaf file)"
@@ -182,11 +180,11 @@ def _leaf_props(leaf: str | os.PathLike[str], model: str | None) -> dict[str, An
         return {"preset": str(leaf)}
     path = os.fspath(leaf)
     if not os.path.isfile(path):
-        names = ", ".join(p["name"] for p in phyllo.presets())
+        names = ", ".join(p["name"] for p in presets())
         raise ValueError(
             f"invalid leaf: {path!r} (allowed: a preset, {names}, or a readable file)"
         )
-    phyllo.Leaf.from_file(path, model=model)
+    Leaf.from_file(path, model=model)
     props: dict[str, Any] = {"leaf": os.path.abspath(path)}
     if model is not None:
         props["model"] = model
@@ -271,8 +269,11 @@ def render(
     seed: int = 0,
     model: str | None = None,
 ) -> Path:
-    """Render the demo scene to the PNG ``out`` (written atomically) and return its
-    absolute path.
+    """Render the demo scene to the PNG ``out`` and return its absolute path.
+
+    ``out`` is checked before anything starts and written as the command line
+    writes its files (a regular file atomically, keeping its permissions; a named
+    pipe or a device in place).
 
     ``leaf``: a preset name (``phyllo.presets()``) or the path of a leaf file
     (``model`` for a reference JSON file); ``spp``: samples per pixel;
@@ -283,7 +284,7 @@ def render(
     cannot render, it renders in ``scalar_spectral`` with a ``RuntimeWarning`` saying
     why.
     """
-    out_path = _checked(leaf, out, spp, resolution_px, seed, model)
+    target = _checked(leaf, out, spp, resolution_px, seed, model)
     variant, note = _variant(variant)
     if note is not None:
         warnings.warn(note, RuntimeWarning, stacklevel=2)
@@ -318,8 +319,8 @@ def render(
     )
     stream = mi.MemoryStream()
     bitmap.write(stream, mi.Bitmap.FileFormat.PNG)
-    write_atomic(out_path, bytes(stream.raw_buffer()))
-    return out_path.absolute()
+    target.write(bytes(stream.raw_buffer()))
+    return Path(target.shown).absolute()
 
 
 def _checked(
@@ -329,8 +330,8 @@ def _checked(
     resolution_px: Any,
     seed: Any,
     model: str | None,
-) -> Path:
-    """:func:`render`'s arguments checked before anything starts; the PNG's path."""
+) -> OutputFile:
+    """:func:`render`'s arguments checked before anything starts; the PNG file."""
     _check_int("spp", spp, 1, 1 << 16)
     if len(resolution_px) != 2:
         raise ValueError(
@@ -339,15 +340,9 @@ def _checked(
     for name, value in zip(("width_px", "height_px"), resolution_px):
         _check_int(name, value, 8, 8192)
     _check_int("seed", seed, 0, (1 << 32) - 1)
-    out_path = Path(out)
-    if out_path.suffix.lower() != ".png":
-        raise ValueError(f"invalid out: {os.fspath(out)!r} (allowed: a .png path)")
-    if not out_path.absolute().parent.is_dir():
-        raise ValueError(
-            f"invalid out: {os.fspath(out)!r} (allowed: a path in an existing directory)"
-        )
+    target = OutputFile("out", out, ".png")
     _leaf_props(leaf, model)  # checks the leaf before Mitsuba starts
-    return out_path
+    return target
 
 
 def _check_int(name: str, value: Any, lo: int, hi: int) -> None:
@@ -429,12 +424,14 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """The command line; returns the exit code (2 for bad input)."""
+    """The command line; returns the exit code: 0, 2 for bad input (one line), 1
+    without Mitsuba, 130 or 143 for SIGINT or SIGTERM (one line, no file)."""
     args = _parser().parse_args(argv)
     leaf = args.preset if args.preset is not None else Path(args.leaf)
-    try:
+
+    def run() -> int:
         if args.preset is not None:
-            phyllo.Leaf.preset(args.preset)  # phyllo's own message for a bad name
+            Leaf.preset(args.preset)  # phyllo's own message for a bad name
         _checked(leaf, args.out, args.spp, args.resolution, args.seed, args.model)
         variant, note = _variant(args.variant)
         if note is not None:
@@ -449,21 +446,17 @@ def main(argv: Sequence[str] | None = None) -> int:
             seed=args.seed,
             model=args.model,
         )
-    except (ImportError, ValueError, OSError) as e:
-        print(f"phyllo render: {e}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("phyllo render: interrupted", file=sys.stderr)
-        return 130
-    width, height = args.resolution
-    seconds = time.perf_counter() - start
-    print(
-        f"rendered {args.preset or args.leaf}: {width}x{height} px, {args.spp} spp, "
-        f"{variant}, {seconds:.1f} s",
-        file=sys.stderr,
-    )
-    print(path)
-    return 0
+        width, height = args.resolution
+        seconds = time.perf_counter() - start
+        print(
+            f"rendered {args.preset or args.leaf}: {width}x{height} px, {args.spp} "
+            f"spp, {variant}, {seconds:.1f} s",
+            file=sys.stderr,
+        )
+        print(path)
+        return 0
+
+    return run_command("phyllo render", run)
 
 
 if __name__ == "__main__":

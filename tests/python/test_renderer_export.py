@@ -75,6 +75,8 @@ def test_export_writes_the_files_its_index_lists_and_nothing_else(exported):
         "soy-pbrt.txt",
         "soy-colours.json",
         "soy-bdf.npz",
+        "soy.glb",
+        "soy-materials.gltf",
     }
 
 
