@@ -1,6 +1,7 @@
-"""`phyllo render` and `phyllo export` hand their arguments to `python -m
-phyllo.render` / `python -m phyllo.export` with the package's interpreter, and pass
-its exit status and streams through unchanged (skipped without the CLI)."""
+"""`phyllo render`, `phyllo export` and `phyllo canopy` become `python -m
+phyllo.render` / `phyllo.export` / `phyllo.canopy` with the package's interpreter
+and their arguments, so the exit status and streams are the module's (skipped
+without the CLI)."""
 
 import os
 import subprocess
@@ -23,7 +24,7 @@ def run(*args: str, tmp_path=None) -> subprocess.CompletedProcess:
     )
 
 
-@pytest.mark.parametrize("command", ["render", "export"])
+@pytest.mark.parametrize("command", ["render", "export", "canopy"])
 def test_help_is_the_python_modules(command):
     r = run(command, "--help")
     assert r.returncode == 0, r.stderr
@@ -31,10 +32,11 @@ def test_help_is_the_python_modules(command):
     assert "--preset" in r.stdout and "--out" in r.stdout
 
 
-@pytest.mark.parametrize("command", ["render", "export"])
+@pytest.mark.parametrize("command", ["render", "export", "canopy"])
 def test_bad_input_is_one_line_and_exit_2(command, tmp_path):
-    out = tmp_path / ("x.png" if command == "render" else "out")
-    r = run(command, "--preset", "no-such-leaf", "--out", str(out))
+    out = tmp_path / {"render": "x.png", "export": "out", "canopy": "c.csv"}[command]
+    more = ["--lai", "3"] if command == "canopy" else []
+    r = run(command, "--preset", "no-such-leaf", "--out", str(out), *more)
     assert r.returncode == 2
     lines = [line for line in r.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and "no-such-leaf" in lines[0] and "soybean-1997" in lines[0]
