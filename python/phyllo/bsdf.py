@@ -55,6 +55,8 @@ SIDES = ("adaxial", "abaxial")
 
 
 def _vectors(values: npt.ArrayLike, name: str) -> np.ndarray:
+    """Directions, shape ``(n, 3)``: finite and not of length 0 (they need not be
+    unit vectors); one-line ``ValueError`` naming ``name`` and the first bad row."""
     a = np.ascontiguousarray(values, dtype=np.float64)
     if a.ndim == 1 and a.shape == (3,):
         a = a.reshape(1, 3)
@@ -62,7 +64,35 @@ def _vectors(values: npt.ArrayLike, name: str) -> np.ndarray:
         raise ValueError(
             f"invalid {name}: shape {a.shape} (allowed: unit vectors, shape (n, 3))"
         )
+    bad = np.flatnonzero(~np.all(np.isfinite(a), axis=1) | ~np.any(a != 0.0, axis=1))
+    if len(bad):
+        i = int(bad[0])
+        row = ", ".join(f"{x:g}" for x in a[i])
+        raise ValueError(
+            f"invalid {name}: row {i} is ({row}) (allowed: finite directions of "
+            "nonzero length)"
+        )
     return a
+
+
+def _keys(values: npt.ArrayLike) -> np.ndarray:
+    """Walk keys, integers from 0 to 2^64 - 1; one-line ``ValueError`` otherwise."""
+    a = np.asarray(values)
+    if a.dtype.kind == "O":
+        items = a.ravel().tolist()
+        if all(isinstance(x, int) and not isinstance(x, bool) for x in items) and all(
+            0 <= x < 2**64 for x in items
+        ):
+            a = np.array(items, dtype=np.uint64)
+    ok = a.dtype.kind == "u" or (a.dtype.kind == "i" and not np.any(a < 0))
+    if not ok:
+        shown = repr(values)
+        shown = shown if len(shown) <= 80 else shown[:77] + "..."
+        raise ValueError(
+            f"invalid keys: {shown} (allowed: integers from 0 to 2^64 - 1, one per "
+            "query)"
+        )
+    return np.ascontiguousarray(a, dtype=np.uint64).reshape(-1)
 
 
 def _wavelengths(values: npt.ArrayLike, n: int) -> tuple[np.ndarray, int]:
@@ -314,10 +344,24 @@ class Bsdf:
 
     @classmethod
     def from_table(cls, leaf: Leaf, table: BsdfTable) -> Bsdf:
-        """A BSDF whose :meth:`eval` and :meth:`pdf` read ``table`` (no rebuild)."""
+        """A BSDF whose :meth:`eval` and :meth:`pdf` read ``table`` (no rebuild).
+
+        The table must have been built for ``leaf`` (its ``leaf`` field, which
+        :func:`phyllo.export.write_bdf_npz` keeps, equals ``leaf.to_dict()``);
+        ``ValueError`` in one line otherwise."""
         if not isinstance(table, BsdfTable):
             raise TypeError(f"invalid table: {table!r} (allowed: a phyllo.BsdfTable)")
         b = cls(leaf)
+        mine = leaf.to_dict()
+        if dict(table.leaf) != mine:
+            names = [
+                k for k in {**mine, **table.leaf} if table.leaf.get(k) != mine.get(k)
+            ]
+            k = names[0]
+            raise ValueError(
+                f"invalid table: built for another leaf ({k} {table.leaf.get(k)!r}, "
+                f"not {mine.get(k)!r}; allowed: a table of this leaf)"
+            )
         b._raw_table = table._to_raw()
         b._table = table
         return b
@@ -357,26 +401,26 @@ class Bsdf:
         wi: npt.ArrayLike,
         wavelengths_nm: npt.ArrayLike,
         *,
-        seed: int = 0,
+        seed: int | None = None,
         keys: npt.ArrayLike | None = None,
-        roulette: bool = True,
+        roulette: bool | np.bool_ | None = None,
         threads: int | None = None,
     ) -> BsdfSample:
         """Sample exits for light from ``wi`` (``(n, 3)``) at ``wavelengths_nm``
         (``(k,)`` shared, or ``(n, k)``, nm, within :attr:`wavelength_range_nm`).
 
         Query ``i`` walks on the random stream keyed by ``(seed, keys[i])`` (``i``
-        without ``keys``): reproducible whatever the thread count. ``roulette``:
-        Russian roulette on the largest weight (``abm97``; unbiased). A grazing ``wi``
-        (``wi[2] == 0``) gives an absorbed sample. The interpreter is released.
+        without ``keys``): reproducible whatever the thread count. ``roulette``
+        (``True`` or ``False``, numpy booleans too): Russian roulette on the largest
+        weight (``abm97``; unbiased). ``wi`` must be finite and of nonzero length; a
+        grazing ``wi`` (``wi[2] == 0``) gives an absorbed sample. The interpreter is
+        released.
         """
         w = _vectors(wi, "wi")
         lam, k = _wavelengths(wavelengths_nm, w.shape[0])
-        key_arr = None
-        if keys is not None:
-            key_arr = np.ascontiguousarray(keys, dtype=np.uint64).reshape(-1)
+        key_arr = None if keys is None else _keys(keys)
         wo, weight, tr, ab = self._sampler.sample(
-            w.reshape(-1), lam, k, seed, key_arr, bool(roulette), threads
+            w.reshape(-1), lam, k, seed, key_arr, roulette, threads
         )
         return BsdfSample(
             wo=wo.reshape(-1, 3),
@@ -389,13 +433,17 @@ class Bsdf:
         self, wi: npt.ArrayLike, wo: npt.ArrayLike, wavelengths_nm: npt.ArrayLike
     ) -> np.ndarray:
         """The BSDF ``f(wi, wo)``, 1/sr, without the cosine factor, ``(n, k)``
-        (from the table; 0 for grazing directions)."""
+        (from the table; 0 for grazing directions). The wavelengths must lie in
+        :attr:`wavelength_range_nm`, as for :meth:`sample`."""
         a, b = _vectors(wi, "wi"), _vectors(wo, "wo")
         if a.shape != b.shape:
             raise ValueError(
                 f"invalid wo: shape {b.shape} (allowed: the shape of wi, {a.shape})"
             )
         lam, k = _wavelengths(wavelengths_nm, a.shape[0])
+        # The sampler's own check of the wavelengths, on an empty batch.
+        distinct = np.unique(lam)
+        self._sampler.sample(np.zeros(0), distinct, distinct.size)
         return self._raw().eval(a.reshape(-1), b.reshape(-1), lam, k).reshape(-1, k)
 
     def pdf(self, wi: npt.ArrayLike, wo: npt.ArrayLike) -> np.ndarray:

@@ -1,0 +1,160 @@
+"""Hostile input to the Python API: integers beyond 64 bits, numpy booleans, strings
+for booleans, NaN and zero directions, wavelengths outside the data, files that are
+not UTF-8, models a function cannot take. Each is refused with one line naming the
+field (``ValueError``), or accepted where it is a fine value."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import phyllo
+
+HUGE = 2**64  # one more than the largest 64-bit unsigned integer
+
+
+@pytest.fixture(scope="module")
+def leaf():
+    return phyllo.Leaf.preset("soybean-1997")
+
+
+@pytest.fixture(scope="module")
+def bsdf(leaf):
+    return phyllo.Bsdf(
+        leaf, wavelengths_nm=[450.0, 550.0], incidence_deg=[0.0, 45.0, 89.0],
+        patches="6x8", rays=2_000,
+    )  # fmt: skip
+
+
+def _one_line_naming(call, field: str) -> str:
+    with pytest.raises(ValueError) as e:
+        call()
+    msg = str(e.value)
+    assert "\n" not in msg and field in msg, msg
+    return msg
+
+
+@pytest.mark.parametrize("value", [HUGE, 2**70, 10**30])
+@pytest.mark.parametrize(
+    "field, call",
+    [
+        ("seed", lambda leaf, v: phyllo.spectrum(leaf, rays=100, seed=v)),
+        ("rays", lambda leaf, v: phyllo.spectrum(leaf, rays=v)),
+        ("threads", lambda leaf, v: phyllo.spectrum(leaf, rays=100, threads=v)),
+        ("seed", lambda leaf, v: phyllo.goniophotometer(leaf, rays=100, seed=v)),
+        ("rays", lambda leaf, v: phyllo.goniophotometer(leaf, rays=v)),
+        ("patches", lambda leaf, v: phyllo.goniophotometer(leaf, patches=(v, 40))),
+        ("seed", lambda leaf, v: phyllo.interactions(leaf, rays=100, seed=v)),
+        ("rays", lambda leaf, v: phyllo.interactions(leaf, rays=v)),
+        ("seed", lambda leaf, v: phyllo.walk(leaf, rays=100, seed=v)),
+        ("rays", lambda leaf, v: phyllo.walk(leaf, rays=v)),
+        ("seed", lambda leaf, v: phyllo.Bsdf(leaf, seed=v, rays=100).table),
+        ("rays", lambda leaf, v: phyllo.Bsdf(leaf, rays=v).table),
+        ("ob", lambda leaf, v: leaf.replace(ob=v)),
+    ],
+)
+def test_an_integer_beyond_64_bits_is_a_value_error_naming_the_field(
+    leaf, field, call, value
+):
+    _one_line_naming(lambda: call(leaf, value), field)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="the extension converts max_events as a C long (OverflowError)",
+)
+def test_max_events_beyond_64_bits_is_a_value_error(leaf):
+    _one_line_naming(lambda: phyllo.interactions(leaf, max_events=HUGE), "max_events")
+
+
+@pytest.mark.parametrize("field", ["seed", "threads"])
+def test_sample_integers_beyond_64_bits_are_value_errors(bsdf, field):
+    wi = np.array([[0.0, 0.0, 1.0]])
+    _one_line_naming(lambda: bsdf.sample(wi, [550.0], **{field: HUGE}), field)
+
+
+@pytest.mark.parametrize("keys", [[HUGE], [-1], [True], [0.5], ["a"]])
+def test_sample_keys_beyond_64_bits_or_not_integers_are_value_errors(bsdf, keys):
+    wi = np.array([[0.0, 0.0, 1.0]])
+    msg = _one_line_naming(lambda: bsdf.sample(wi, [550.0], keys=keys), "keys")
+    assert "2^64" in msg
+
+
+def test_numpy_booleans_are_booleans(leaf, bsdf):
+    abmb = phyllo.Leaf.preset("soybean-0219")
+    assert abmb.replace(sieve=np.bool_(False)).to_dict()["sieve"] is False
+    params = {**abmb.to_dict(), "sieve": np.bool_(False)}
+    assert phyllo.Leaf(**params) == abmb.replace(sieve=False)
+    a = phyllo.spectrum(leaf, wavelengths_nm=[550.0], rays=1000, roulette=np.bool_(1))
+    b = phyllo.spectrum(leaf, wavelengths_nm=[550.0], rays=1000, roulette=True)
+    assert np.array_equal(a["adaxial"].reflectance, b["adaxial"].reflectance)
+    wi = np.array([[0.0, 0.0, 1.0]] * 10)
+    s1 = bsdf.sample(wi, [550.0], roulette=np.bool_(False), seed=3)
+    s2 = bsdf.sample(wi, [550.0], roulette=False, seed=3)
+    assert np.array_equal(s1.weight, s2.weight)
+
+
+@pytest.mark.parametrize("value", ["x", "True", 1, 0.0, None])
+def test_sample_roulette_must_be_a_boolean(bsdf, value):
+    wi = np.array([[0.0, 0.0, 1.0]])
+    if value is None:  # the default
+        bsdf.sample(wi, [550.0], roulette=value)
+        return
+    msg = _one_line_naming(lambda: bsdf.sample(wi, [550.0], roulette=value), "roulette")
+    assert "True or False" in msg
+
+
+@pytest.mark.parametrize(
+    "row", [[np.nan, 0.0, 1.0], [0.0, np.inf, 1.0], [0.0, 0.0, -np.inf], [0, 0, 0]]
+)
+def test_a_direction_that_is_not_finite_or_has_no_length_is_refused(bsdf, row):
+    good = [0.0, 0.6, 0.8]
+    wi = np.array([good, good, row])
+    msg = _one_line_naming(lambda: bsdf.sample(wi, [550.0]), "wi")
+    assert "row 2" in msg
+    msg = _one_line_naming(lambda: bsdf.eval(wi, np.array([good] * 3), [550.0]), "wi")
+    assert "row 2" in msg
+    msg = _one_line_naming(lambda: bsdf.pdf(np.array([good] * 3), wi), "wo")
+    assert "row 2" in msg
+
+
+@pytest.mark.parametrize("wavelength_nm", [399.0, 2600.0, 350.0])
+def test_eval_refuses_the_wavelengths_sample_refuses(bsdf, wavelength_nm):
+    wi = np.array([[0.0, 0.0, 1.0]])
+    by_sample = _one_line_naming(
+        lambda: bsdf.sample(wi, [wavelength_nm]), "wavelengths_nm"
+    )
+    by_eval = _one_line_naming(
+        lambda: bsdf.eval(wi, wi, [550.0, wavelength_nm]), "wavelengths_nm"
+    )
+    assert by_eval == by_sample
+    per_query = np.array([[550.0, wavelength_nm]])
+    assert (
+        _one_line_naming(lambda: bsdf.eval(wi, wi, per_query), "wavelengths_nm")
+        == by_sample
+    )
+
+
+def test_from_table_refuses_a_table_of_another_leaf(leaf, bsdf):
+    other = leaf.replace(eta_c=1.5)
+    msg = _one_line_naming(lambda: phyllo.Bsdf.from_table(other, bsdf.table), "table")
+    assert "another leaf" in msg and "eta_c" in msg
+    assert phyllo.Bsdf.from_table(leaf, bsdf.table).table == bsdf.table
+
+
+def test_a_leaf_file_that_is_not_utf8_is_named(tmp_path):
+    path = tmp_path / "latin1.toml"
+    path.write_bytes(b'model = "abm97"\n# r\xe9sum\xe9\n')
+    msg = _one_line_naming(lambda: phyllo.Leaf.from_file(path), str(path))
+    assert "UTF-8" in msg
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="the extension's message for a path set of abmb speaks of an estimator",
+)
+def test_walk_on_abmb_says_path_sets_need_constant_indices():
+    abmb = phyllo.Leaf.preset("soybean-0219")
+    msg = _one_line_naming(lambda: phyllo.walk(abmb, rays=100), "abmb")
+    assert "path set" in msg and "vary with wavelength" in msg
+    assert "estimator" not in msg
