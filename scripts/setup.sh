@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Set-up shared by run.sh and test.sh: creates .venv/, installs the Python tools from
 # PyPI, builds the Rust workspace, installs the `phyllo` binary into .venv/bin and the
-# `phyllo` Python package into .venv, and Debian's libllvm19 where Mitsuba's LLVM variant
-# cannot render without it (see below). Idempotent: a second run only rebuilds what changed.
+# `phyllo` Python package into .venv, the glTF validator of the tests where npm is, and
+# Debian's libllvm19 where Mitsuba's LLVM variant cannot render without it (see below).
+# Idempotent: a second run only rebuilds what changed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -26,6 +27,18 @@ cargo build --release --locked -p phyllo-cli
 install -m 755 target/release/phyllo .venv/bin/phyllo
 .venv/bin/maturin develop --release --locked --quiet -m crates/phyllo-py/Cargo.toml 2>&1 | grep -vE '^(📦|🔗|🐍|⚠️|💻|📖|✏️|🛠|🍹|Looking in links|Ignoring |Requirement already satisfied)' || true
 .venv/bin/python -c "import phyllo" 
+
+# The Khronos glTF validator that the tests of phyllo.gltf run (tools/gltf-validator,
+# pinned by its lock file), where npm is; installed again only when the lock file is
+# newer than what npm last installed.
+GLTF_VALIDATOR=tools/gltf-validator
+if command -v npm >/dev/null 2>&1; then
+  installed="$GLTF_VALIDATOR/node_modules/.package-lock.json"
+  if [ ! -e "$installed" ] || [ "$GLTF_VALIDATOR/package-lock.json" -nt "$installed" ]; then
+    npm ci --no-audit --no-fund --silent --prefix "$GLTF_VALIDATOR" >/dev/null 2>&1 \
+      || echo "setup: npm ci --prefix $GLTF_VALIDATOR failed: the glTF validator tests will fail" >&2
+  fi
+fi
 
 # Mitsuba's LLVM variant (phyllo.mitsuba, `phyllo render`) needs a libLLVM that Dr.Jit can
 # compile with: an older one (Debian 12's libLLVM-15) loads, so Dr.Jit reports an LLVM
