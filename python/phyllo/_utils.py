@@ -19,11 +19,13 @@
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import io
 import json
 import math
 import os
+import re
 import signal
 import stat
 import sys
@@ -133,6 +135,10 @@ def csv_table(columns: Mapping[str, Any]) -> str:
     return "\n".join(rows) + "\n"
 
 
+def _reason(e: OSError) -> str:
+    return e.strerror or str(e) or type(e).__name__
+
+
 def wavelength_span(w: Any) -> str:
     """Wavelengths in words for a message: a few listed, or their count and range."""
     w = np.asarray(w, dtype=np.float64)
@@ -143,15 +149,38 @@ def wavelength_span(w: Any) -> str:
     return f"{len(w)} wavelengths, {w.min():g}-{w.max():g} nm"
 
 
+def load_leaf(
+    preset: str | None, path: str | os.PathLike[str] | None, model: str | None
+) -> tuple[_phyllo.Leaf, str]:
+    """The leaf of a command line's ``--preset NAME`` or ``--leaf FILE`` (TOML, or a
+    reference JSON sample file with ``--model``), by the rules of ``phyllo
+    spectrum``, and its default name (the preset's, or the file's stem); one-line
+    ``ValueError`` naming the option or the file."""
+    if preset is not None:
+        if model is not None:
+            raise ValueError(
+                "invalid --model: it applies only to a reference JSON sample file "
+                "given with --leaf (a preset has its model)"
+            )
+        return _phyllo.Leaf.preset(preset), preset
+    shown = os.fspath(path)
+    try:
+        leaf = _phyllo.Leaf.from_file(shown, model=model)
+    except OSError as e:
+        raise ValueError(f"cannot read leaf file {shown}: {_reason(e)}") from None
+    except ValueError as e:
+        message = str(e)
+        if message.startswith("invalid model:"):
+            message = "invalid --model:" + message[len("invalid model:") :]
+        raise ValueError(message) from None
+    return leaf, os.path.splitext(os.path.basename(shown))[0]
+
+
 # --- output files -----------------------------------------------------------------
 
 
 def _parent(path: str) -> str:
     return os.path.dirname(path) or "."
-
-
-def _reason(e: OSError) -> str:
-    return e.strerror or type(e).__name__
 
 
 class OutputFile:
@@ -336,6 +365,21 @@ def png_bytes(fig: Figure) -> bytes:
 def plot_file(path: str | os.PathLike[str] | None) -> OutputFile | None:
     """The checked PNG file of a plot function's ``path`` (``None`` for none)."""
     return None if path is None else OutputFile("path", path, ".png")
+
+
+# --- command lines ----------------------------------------------------------------
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse with the command line's one-line errors (``PROG: message``, exit
+    2): an option's own message that names it (``invalid seed: -1 (allowed: ...)``)
+    without argparse's ``argument --seed:`` before it."""
+
+    def error(self, message: str) -> Any:
+        m = re.match(r"argument (-*)([^:/ ]+)[^:]*: (.*)", message, re.DOTALL)
+        if m and m.group(3).startswith(f"invalid {m.group(2)}"):
+            message = m.group(3)
+        self.exit(2, f"{self.prog}: {' '.join(message.split())}\n")
 
 
 # --- signals ----------------------------------------------------------------------

@@ -72,7 +72,14 @@ from typing import Any
 import numpy as np
 
 from phyllo._phyllo import Leaf, __version__
-from phyllo._utils import OutputFile, check_output_dir, run_command, write_files
+from phyllo._utils import (
+    ArgumentParser,
+    OutputFile,
+    check_output_dir,
+    load_leaf,
+    run_command,
+    write_files,
+)
 from phyllo.colours import OBSERVER, encode_srgb, linear_srgb, xyz
 from phyllo.spectrophotometer import spectrum as measure_spectrum
 
@@ -406,16 +413,13 @@ def export_gltf(
 # --- the command line -------------------------------------------------------------
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse that reports bad input in one line (exit 2), like the Rust CLI."""
-
-    def error(self, message: str) -> Any:
-        message = re.sub(r"^argument [^:]+: ", "", message)
-        self.exit(2, f"phyllo gltf: {' '.join(message.split())}\n")
+def error(self, message: str) -> Any:
+    message = re.sub(r"^argument [^:]+: ", "", message)
+    self.exit(2, f"phyllo gltf: {' '.join(message.split())}\n")
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(
+    p = ArgumentParser(
         prog="phyllo gltf",
         description=(
             f"glTF 2.0 leaf materials ({EXTENSION}): sRGB base and transmission "
@@ -454,22 +458,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
 
     def run() -> int:
-        if args.preset is not None:
-            if args.model is not None:
-                raise ValueError(
-                    "invalid --model: it applies only to a JSON sample file given "
-                    "with --leaf"
-                )
-            leaf = Leaf.preset(args.preset)
-            default = args.preset
-        else:
-            try:
-                leaf = Leaf.from_file(args.leaf, model=args.model)
-            except OSError as e:
-                raise ValueError(
-                    f"cannot read leaf file {args.leaf}: {e.strerror or e}"
-                ) from None
-            default = Path(args.leaf).stem
+        leaf, default = load_leaf(args.preset, args.leaf, args.model)
         out = Path(args.out)
         name = args.name or (out.stem if out.suffix.lower() == ".glb" else default)
         if not math.isfinite(args.roughness):

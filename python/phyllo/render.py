@@ -34,7 +34,7 @@ import numpy as np
 
 from phyllo import _llvm
 from phyllo._phyllo import Leaf, presets
-from phyllo._utils import OutputFile, run_command
+from phyllo._utils import ArgumentParser, OutputFile, run_command
 
 __all__ = ["VARIANTS", "default_variant", "main", "render", "scene"]
 
@@ -356,11 +356,8 @@ def _check_int(name: str, value: Any, lo: int, hi: int) -> None:
         )
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse with errors as one line (``phyllo render: error: ...``), exit 2."""
-
-    def error(self, message: str) -> Any:
-        self.exit(2, f"{self.prog}: error: {message}\n")
+def error(self, message: str) -> Any:
+    self.exit(2, f"{self.prog}: error: {message}\n")
 
 
 def _resolution(text: str) -> tuple[int, int]:
@@ -373,7 +370,7 @@ def _resolution(text: str) -> tuple[int, int]:
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(
+    p = ArgumentParser(
         prog="phyllo render",
         description=(
             "Render a few leaves under a sun-like emitter (CIE D65, directional) and a "

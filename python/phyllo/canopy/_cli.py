@@ -7,11 +7,16 @@ import argparse
 import re
 import sys
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any
 
-from phyllo._phyllo import Leaf
-from phyllo._utils import OutputFile, png_bytes, run_command, write_files
+from phyllo._utils import (
+    ArgumentParser,
+    OutputFile,
+    load_leaf,
+    png_bytes,
+    run_command,
+    write_files,
+)
 from phyllo.canopy._inputs import LEAF_SIDES
 from phyllo.canopy._result import canopy_figure
 from phyllo.canopy._sail import sail
@@ -44,16 +49,13 @@ def _cli_message(message: str) -> str:
     return message
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse that reports bad input in one line (exit 2), like the Rust CLI."""
-
-    def error(self, message: str) -> Any:
-        message = re.sub(r"^argument [^:]+: ", "", message)
-        self.exit(2, f"phyllo canopy: {' '.join(message.split())}\n")
+def error(self, message: str) -> Any:
+    message = re.sub(r"^argument [^:]+: ", "", message)
+    self.exit(2, f"phyllo canopy: {' '.join(message.split())}\n")
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(
+    p = ArgumentParser(
         prog="phyllo canopy",
         description=(
             "Canopy reflectance of a phyllo leaf through 4SAIL (prosail.run_sail): "
@@ -171,22 +173,6 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _load_leaf(args: argparse.Namespace) -> tuple[Leaf, str]:
-    if args.preset is not None:
-        if args.model is not None:
-            raise ValueError(
-                "invalid --model: it applies only to a reference JSON sample file "
-                "given with --leaf (a preset has its model)"
-            )
-        return Leaf.preset(args.preset), args.preset
-    path = Path(args.leaf)
-    try:
-        leaf = Leaf.from_file(path, model=args.model)
-    except OSError as e:
-        raise ValueError(f"cannot read leaf file {path}: {e.strerror or e}") from None
-    return leaf, path.stem
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m phyllo.canopy ARGS`` (``phyllo canopy ARGS``); returns the exit
     status: 0, 2 for bad input (one line on stderr, nothing written), 1 if writing
@@ -203,7 +189,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
         if args.band_names is not None and args.bands is None:
             raise ValueError("invalid --band-names: it needs --bands SENSOR")
-        leaf, name = _load_leaf(args)
+        leaf, name = load_leaf(args.preset, args.leaf, args.model)
         canopy = sail(
             leaf,
             lai=args.lai,

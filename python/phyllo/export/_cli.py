@@ -7,11 +7,9 @@ import math
 import re
 import sys
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any
 
-from phyllo._phyllo import Leaf
-from phyllo._utils import run_command
+from phyllo._utils import ArgumentParser, load_leaf, run_command
 from phyllo.export._directory import WHAT, export
 
 
@@ -83,16 +81,13 @@ def _grid(field: str) -> Any:
     return parse
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse that reports bad input in one line (exit 2), like the Rust CLI."""
-
-    def error(self, message: str) -> Any:
-        message = re.sub(r"^argument [^:]+: ", "", message)
-        self.exit(2, f"phyllo export: {message}\n")
+def error(self, message: str) -> Any:
+    message = re.sub(r"^argument [^:]+: ", "", message)
+    self.exit(2, f"phyllo export: {message}\n")
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(
+    p = ArgumentParser(
         prog="phyllo export",
         description=(
             "Export a leaf for renderers without a phyllo plugin: its hemispherical "
@@ -201,39 +196,6 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _load_leaf(args: argparse.Namespace) -> tuple[Leaf, str]:
-    """The leaf and its default name, by the rules of ``phyllo spectrum``."""
-    if args.preset is not None:
-        if args.model is not None:
-            raise ValueError(
-                "invalid --model: it applies only to a reference JSON sample file "
-                "given with --leaf (a preset has its model)"
-            )
-        return Leaf.preset(args.preset), args.preset
-    path = Path(args.leaf)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as e:
-        why = e.strerror if isinstance(e, OSError) and e.strerror else str(e)
-        raise ValueError(f"cannot read leaf file {path}: {why}") from None
-    is_json = path.suffix.lower() == ".json" or text.lstrip().startswith("{")
-    if is_json and args.model is None:
-        raise ValueError(
-            f"missing --model for {path}: a reference JSON sample file does not say "
-            "its model (allowed: --model abmb or --model abmu)"
-        )
-    if not is_json and args.model is not None:
-        raise ValueError(
-            f"invalid --model: it applies only to a reference JSON sample file; {path} "
-            "is a TOML leaf file, whose `model` key names its model"
-        )
-    if is_json:
-        leaf = Leaf.from_file(path, model=args.model)
-    else:
-        leaf = Leaf.from_toml(text, source=str(path))
-    return leaf, path.stem
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m phyllo.export ARGS`` (``phyllo export ARGS``); returns the exit
     status: 0, 2 for bad input (one line on stderr), 1 if writing failed, 130 or
@@ -241,7 +203,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
 
     def run() -> int:
-        leaf, default_name = _load_leaf(args)
+        leaf, default_name = load_leaf(args.preset, args.leaf, args.model)
         index = export(
             leaf,
             args.out,
