@@ -3,7 +3,7 @@
 - read-only arrays (:func:`frozen`) and the checks of JSON data read back
   (:func:`json_object`, :func:`checked`, :func:`key`, :func:`numbers`);
 - the text of numbers as the core's writers put them in every CSV
-  (:func:`number_texts`);
+  (:func:`number_texts`, :func:`csv_table`);
 - the one writer of output files (:class:`OutputFile`), with the rules of the
   command line's (crates/phyllo-cli/src/output.rs): a regular file (or a new path)
   is written atomically, through a temporary file in its directory and a rename,
@@ -13,8 +13,10 @@
   before any work, with one-line ``ValueError``;
 - figures off-screen or through pyplot, and their PNG bytes (matplotlib, an optional
   dependency, imported when drawing);
-- SIGINT and SIGTERM for the package's command lines: one line, exit status 130 or
-  143, nothing written (:func:`run_command`).
+- what the package's command lines share: the leaf of ``--preset``/``--leaf``
+  (:func:`load_leaf`), one-line argument errors (:class:`ArgumentParser`), and
+  SIGINT and SIGTERM stopping them with one line, exit status 130 or 143 and
+  nothing written (:func:`run_command`).
 """
 
 from __future__ import annotations
@@ -147,33 +149,6 @@ def wavelength_span(w: Any) -> str:
     if len(w) <= 6:
         return ", ".join(f"{x:g}" for x in w) + " nm"
     return f"{len(w)} wavelengths, {w.min():g}-{w.max():g} nm"
-
-
-def load_leaf(
-    preset: str | None, path: str | os.PathLike[str] | None, model: str | None
-) -> tuple[_phyllo.Leaf, str]:
-    """The leaf of a command line's ``--preset NAME`` or ``--leaf FILE`` (TOML, or a
-    reference JSON sample file with ``--model``), by the rules of ``phyllo
-    spectrum``, and its default name (the preset's, or the file's stem); one-line
-    ``ValueError`` naming the option or the file."""
-    if preset is not None:
-        if model is not None:
-            raise ValueError(
-                "invalid --model: it applies only to a reference JSON sample file "
-                "given with --leaf (a preset has its model)"
-            )
-        return _phyllo.Leaf.preset(preset), preset
-    shown = os.fspath(path)
-    try:
-        leaf = _phyllo.Leaf.from_file(shown, model=model)
-    except OSError as e:
-        raise ValueError(f"cannot read leaf file {shown}: {_reason(e)}") from None
-    except ValueError as e:
-        message = str(e)
-        if message.startswith("invalid model:"):
-            message = "invalid --model:" + message[len("invalid model:") :]
-        raise ValueError(message) from None
-    return leaf, os.path.splitext(os.path.basename(shown))[0]
 
 
 # --- output files -----------------------------------------------------------------
@@ -368,6 +343,33 @@ def plot_file(path: str | os.PathLike[str] | None) -> OutputFile | None:
 
 
 # --- command lines ----------------------------------------------------------------
+
+
+def load_leaf(
+    preset: str | None, path: str | os.PathLike[str] | None, model: str | None
+) -> tuple[_phyllo.Leaf, str]:
+    """The leaf of a command line's ``--preset NAME`` or ``--leaf FILE`` (TOML, or a
+    reference JSON sample file with ``--model``), by the rules of ``phyllo
+    spectrum``, and its default name (the preset's, or the file's stem); one-line
+    ``ValueError`` naming the option or the file."""
+    if preset is not None:
+        if model is not None:
+            raise ValueError(
+                "invalid --model: it applies only to a reference JSON sample file "
+                "given with --leaf (a preset has its model)"
+            )
+        return _phyllo.Leaf.preset(preset), preset
+    shown = os.fspath(path)
+    try:
+        leaf = _phyllo.Leaf.from_file(shown, model=model)
+    except OSError as e:
+        raise ValueError(f"cannot read leaf file {shown}: {_reason(e)}") from None
+    except ValueError as e:
+        message = str(e)
+        if message.startswith("invalid model:"):
+            message = "invalid --model:" + message[len("invalid model:") :]
+        raise ValueError(message) from None
+    return leaf, os.path.splitext(os.path.basename(shown))[0]
 
 
 class ArgumentParser(argparse.ArgumentParser):

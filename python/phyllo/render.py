@@ -378,7 +378,8 @@ def _parser() -> argparse.ArgumentParser:
             "phyllo_leaf): some leaflets front-lit (the camera sees reflectance), "
             "some back-lit (it sees transmittance). Writes a PNG (sRGB, atomically) "
             "and prints its path. Needs the mitsuba package: pip install "
-            "'phyllo[mitsuba]'."
+            "'phyllo[mitsuba]'. SIGINT or SIGTERM: one line, exit code 130 or 143, no "
+            "file written."
         ),
     )
     which = p.add_mutually_exclusive_group(required=True)

@@ -325,3 +325,16 @@ def test_main_prints_band_csv_to_stdout(capsys):
     out = capsys.readouterr().out.splitlines()
     assert out[0] == "sensor,band,centre_nm,fwhm_nm,SDR"
     assert len(out) == 10 and out[1].startswith("landsat9,B1,")
+
+
+def test_the_json_text_reads_back_to_the_same_canopy(soybean_0219, tmp_path):
+    got = sail(soybean_0219, factor="SDR,BHR", **CANOPY)
+    got.save(tmp_path / "c.json")
+    again = phyllo.CanopySpectrum.from_json((tmp_path / "c.json").read_text())
+    assert list(again.factors) == ["SDR", "BHR"]
+    assert np.array_equal(again["BHR"], got["BHR"])
+    assert np.array_equal(again.soil_reflectance, got.soil_reflectance)
+    assert again.leaf == got.leaf and again.instrument == got.instrument
+    assert again.to_csv() == got.to_csv()
+    with pytest.raises(ValueError, match="canopy_parameters"):
+        phyllo.CanopySpectrum.from_json({"leaf": {}, "instrument": None})

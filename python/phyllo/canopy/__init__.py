@@ -67,7 +67,14 @@ for bands inside 400-700 nm (:mod:`phyllo.bands` refuses the others). A precompu
 
 Bad input raises :class:`ValueError` with one line naming the field, its value and
 what is allowed. From the shell: ``python -m phyllo.canopy`` (``phyllo canopy``),
-``--help`` for its options.
+``--help`` for its options; its ``--out`` and ``--plot`` are checked before the work
+and written together at the end, and SIGINT or SIGTERM stop it with one line, exit
+status 130 or 143 and nothing written.
+
+The parts: :mod:`phyllo.canopy._inputs` (the canopy's parameters, the leaf and soil
+spectra on the grid), :mod:`phyllo.canopy._sail` (the call of 4SAIL),
+:mod:`phyllo.canopy._result` (:class:`CanopySpectrum` and its figure) and
+:mod:`phyllo.canopy._cli` (the command line).
 """
 
 from phyllo.canopy._cli import main

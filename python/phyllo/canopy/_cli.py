@@ -70,7 +70,8 @@ def _parser() -> argparse.ArgumentParser:
             "leaf_spectrum as handed to 4SAIL, soil_spectrum, canopy, bands) on "
             "stdout or to --out. Files are written atomically, only after every "
             "computation succeeded. Bad input: one line on stderr, exit code 2, no "
-            "file written."
+            "file written; SIGINT or SIGTERM: one line, exit code 130 or 143, no file "
+            "written."
         ),
     )
     leaf = p.add_mutually_exclusive_group(required=True)

@@ -16,6 +16,7 @@ from phyllo._utils import (
     checked,
     csv_table,
     figure,
+    frozen,
     key,
     numbers,
     plot_file,
@@ -25,12 +26,6 @@ from phyllo.bands import BandValues, bands
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
-
-
-def _frozen(a: Any) -> np.ndarray:
-    a = np.array(a, dtype=np.float64)
-    a.flags.writeable = False
-    return a
 
 
 class CanopySpectrum(Result):
@@ -62,11 +57,11 @@ class CanopySpectrum(Result):
         seconds: float = math.nan,
     ) -> None:
         super().__init__(leaf, instrument)
-        self.wavelength_nm = _frozen(wavelength_nm)
-        self.factors = {k: _frozen(v) for k, v in factors.items()}
-        self.leaf_reflectance = _frozen(leaf_reflectance)
-        self.leaf_transmittance = _frozen(leaf_transmittance)
-        self.soil_reflectance = _frozen(soil_reflectance)
+        self.wavelength_nm = frozen(wavelength_nm)
+        self.factors = {k: frozen(v) for k, v in factors.items()}
+        self.leaf_reflectance = frozen(leaf_reflectance)
+        self.leaf_transmittance = frozen(leaf_transmittance)
+        self.soil_reflectance = frozen(soil_reflectance)
         self.parameters = dict(parameters)
         self.label = label
         self.seconds = seconds

@@ -105,7 +105,8 @@ def _parser() -> argparse.ArgumentParser:
             "NAME-materials.gltf (gltf); index.json. The spectra "
             "are directional-hemispherical, from the spectrophotometer's disk emitter "
             "at 8 degrees, solved by the exact estimator (milliseconds). Bad input: "
-            "one line on stderr, exit code 2, no file written."
+            "one line on stderr, exit code 2, no file written; SIGINT or SIGTERM: one "
+            "line, exit code 130 or 143, no file written."
         ),
     )
     leaf = p.add_mutually_exclusive_group(required=True)
