@@ -25,7 +25,7 @@ impl Control<'_> {
             Some(n) => rayon::ThreadPoolBuilder::new()
                 .num_threads(n)
                 .build()
-                .map_err(|e| Error::Parse(format!("cannot start {n} threads: {e}")))?
+                .map_err(|e| Error::parse(format!("cannot start {n} threads: {e}")))?
                 .install(f),
         }
     }

@@ -51,6 +51,14 @@ pub fn echo(text: &str) -> String {
     format!("{cut}...")
 }
 
+/// `text` on one line: control characters (a newline in a key read from a file, say)
+/// become spaces.
+pub fn one_line(text: &str) -> String {
+    text.chars()
+        .map(|c| if c.is_control() { ' ' } else { c })
+        .collect()
+}
+
 /// A string as a message quotes it: `"text"`, cut to [`MAX_ECHO`] characters.
 pub fn quoted(text: &str) -> String {
     echo(&format!("{text:?}"))
@@ -76,6 +84,11 @@ impl Error {
             value: echo(&value.to_string()),
             allowed: allowed.to_string(),
         }
+    }
+
+    /// An [`Error::Parse`] of `text` made one line.
+    pub fn parse(text: impl AsRef<str>) -> Self {
+        Error::Parse(one_line(text.as_ref()))
     }
 
     /// [`Error::invalid`] for a number.

@@ -40,16 +40,16 @@ impl MeasuredSpectrum {
                 .split(',')
                 .map(|x| x.trim().parse::<f64>())
                 .collect::<std::result::Result<_, _>>()
-                .map_err(|_| Error::Parse(format!("{name}: line {}: not numbers", n + 1)))?;
+                .map_err(|_| Error::parse(format!("{name}: line {}: not numbers", n + 1)))?;
             if v.len() != 3 {
-                return Err(Error::Parse(format!(
+                return Err(Error::parse(format!(
                     "{name}: line {}: {} columns (allowed: 3)",
                     n + 1,
                     v.len()
                 )));
             }
             if w.last().is_some_and(|&l| v[0] <= l) {
-                return Err(Error::Parse(format!(
+                return Err(Error::parse(format!(
                     "{name}: line {}: wavelengths must increase",
                     n + 1
                 )));
@@ -59,7 +59,7 @@ impl MeasuredSpectrum {
             t.push(v[2]);
         }
         if w.is_empty() {
-            return Err(Error::Parse(format!("{name}: no data")));
+            return Err(Error::parse(format!("{name}: no data")));
         }
         Ok(MeasuredSpectrum {
             name,

@@ -124,7 +124,7 @@ pub fn interactions_json(
 pub const BDF_CSV_HEADER: &str = "incidence_deg,side,wavelength_nm,hemisphere,theta_lo_deg,theta_hi_deg,phi_lo_deg,phi_hi_deg,bdf,bdf_se";
 
 fn bad(what: &str) -> Error {
-    Error::Parse(format!("invalid result: {what}"))
+    Error::parse(format!("invalid result: {what}"))
 }
 
 /// A JSON number as the CSV writes it: an integer as such, any other number in its

@@ -269,9 +269,9 @@ impl Abm2006 {
             let path = e.path().to_string();
             let msg = e.inner().to_string().replace('\n', " ");
             if path == "." || path.is_empty() {
-                Error::Parse(format!("{source}: {msg}"))
+                Error::parse(format!("{source}: {msg}"))
             } else {
-                Error::Parse(format!("{source}: {path}: {msg}"))
+                Error::parse(format!("{source}: {path}: {msg}"))
             }
         })?;
         if let Some(b) = s.bifacial {
@@ -289,7 +289,7 @@ impl Abm2006 {
         }
         let palisade = match kind {
             Kind::Bifacial => Some(s.palisade_cell_caps_aspect_ratio.ok_or_else(|| {
-                Error::Parse(format!(
+                Error::parse(format!(
                     "{source}: missing key `palisadeCellCapsAspectRatio` (ABM-B needs the \
                      palisade cell caps' aspect ratio, >= 0)"
                 ))
@@ -317,7 +317,7 @@ impl Abm2006 {
                 field,
                 value,
                 allowed,
-            } => Error::Parse(format!(
+            } => Error::parse(format!(
                 "{source}: {}",
                 Error::invalid(sample_key(&field), value, &allowed)
             )),
@@ -345,7 +345,7 @@ impl Abm2006 {
                 pa.check(d)?;
             }
             (Kind::Bifacial, None) => {
-                return Err(Error::Parse(format!(
+                return Err(Error::parse(format!(
                     "missing field `palisade_cell_caps` (ABM-B needs the palisade cell caps' \
                      aspect ratio, a lobe exponent, {})",
                     pa.allowed()

@@ -143,7 +143,7 @@ impl Abm97 {
                 eta_a.check(a)?;
             }
             None if !reduced => {
-                return Err(Error::Parse(format!(
+                return Err(Error::parse(format!(
                     "missing field `eta_a` (the antidermal wall's refractive index, {})",
                     eta_a.allowed()
                 )))

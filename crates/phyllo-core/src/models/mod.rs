@@ -39,9 +39,9 @@ fn toml_error(source: &str, text: &str, e: &toml::de::Error) -> Error {
     match e.span() {
         Some(span) => {
             let line = text[..span.start.min(text.len())].matches('\n').count() + 1;
-            Error::Parse(format!("{source}: line {line}: {msg}"))
+            Error::parse(format!("{source}: line {line}: {msg}"))
         }
-        None => Error::Parse(format!("{source}: {msg}")),
+        None => Error::parse(format!("{source}: {msg}")),
     }
 }
 
@@ -83,7 +83,7 @@ impl Leaf {
                 ))
             }
             None => {
-                return Err(Error::Parse(format!(
+                return Err(Error::parse(format!(
                     "{source}: missing key `model` (one of {})",
                     MODELS.join(", ")
                 )))
@@ -99,9 +99,9 @@ impl Leaf {
                 let path = e.path().to_string();
                 let msg = e.inner().message().trim().replace('\n', " ");
                 if path == "." || path.is_empty() {
-                    Error::Parse(format!("{source}: {msg}"))
+                    Error::parse(format!("{source}: {msg}"))
                 } else {
-                    Error::Parse(format!("{source}: {path}: {msg}"))
+                    Error::parse(format!("{source}: {path}: {msg}"))
                 }
             })
         }
@@ -151,7 +151,7 @@ impl Leaf {
     /// then be given as `model`; `source` names the file in messages.
     pub fn read(bytes: &[u8], source: &str, model: Option<&str>) -> Result<Leaf> {
         let text = std::str::from_utf8(bytes).map_err(|e| {
-            Error::Parse(format!(
+            Error::parse(format!(
                 "cannot read leaf file {}: not UTF-8 text (invalid byte at offset {})",
                 crate::error::echo(source),
                 e.valid_up_to()
