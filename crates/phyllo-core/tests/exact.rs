@@ -9,10 +9,13 @@
 //! the other angles), `abmb` and `abmu` with the analog estimator (spec 4.1) at 3 x
 //! 10^5 rays: the tests are sized to run in well under a minute on two cores.
 
+mod common;
+
+use common::{incoherent_slab, plain, slab};
 use phyllo_core::exact::{self, check_grid};
 use phyllo_core::fresnel::fresnel;
 use phyllo_core::models::abm97::Abm97;
-use phyllo_core::stack::{Absorbing, Interface, Layer, Split, Stack};
+use phyllo_core::stack::Stack;
 use phyllo_core::{
     presets, Control, Estimator, Leaf, Request, Side, Source, Spectrophotometer, Spectrum,
 };
@@ -243,17 +246,6 @@ fn default_grids_are_within_1e_4_of_fine_grids() {
     }
 }
 
-fn plain(n_above: f64, n_below: f64) -> Interface {
-    Interface {
-        n_above,
-        n_below,
-        down_r: None,
-        down_t: None,
-        up_r: None,
-        up_t: None,
-    }
-}
-
 #[test]
 fn one_interface_reflects_the_fresnel_fraction() {
     for (n1, n2, lobes) in [(1.0, 1.5, false), (1.0, 1.6, true), (1.33, 1.0, true)] {
@@ -300,25 +292,9 @@ fn unperturbed_slab_matches_the_incoherent_series() {
         (80.0, 40.0),
         (70.0, 0.0),
     ] {
-        let stack = Stack::new(
-            vec![plain(1.0, n), plain(n, 1.0)],
-            vec![Layer::Absorbing(Absorbing {
-                thickness_cm: t_cm,
-                absorption_per_cm: a_per_cm,
-                split: Split::None,
-                sieve: false,
-            })],
-        )
-        .unwrap();
+        let stack = slab(n, t_cm, a_per_cm);
         let mu0 = f64::cos(f64::to_radians(deg));
-        let f1 = fresnel(mu0, 1.0, n);
-        let mu = f1.cos_t;
-        let r1 = f1.reflectance;
-        let r2 = fresnel(mu, n, 1.0).reflectance;
-        let tau = (-a_per_cm * t_cm / mu).exp();
-        let denom = 1.0 - r2 * r2 * tau * tau;
-        let r_exact = r1 + (1.0 - r1) * (1.0 - r2) * r2 * tau * tau / denom;
-        let t_exact = (1.0 - r1) * (1.0 - r2) * tau / denom;
+        let (r_exact, t_exact) = incoherent_slab(n, t_cm, a_per_cm, mu0);
         for side in BOTH {
             let (r, t) = exact::collimated(&stack, side, mu0, 4);
             assert!((r - r_exact).abs() < 1e-13, "{deg}: R {r} vs {r_exact}");

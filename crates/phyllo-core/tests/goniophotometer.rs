@@ -2,6 +2,9 @@
 //! they must satisfy, each test named for the fact. Statistical checks are within 4
 //! standard errors, with fixed seeds.
 
+mod common;
+
+use common::within;
 use phyllo_core::fresnel::fresnel;
 use phyllo_core::goniophotometer::{lambertian, Bdf, Goniophotometer, Patches};
 use phyllo_core::interactions::interactions;
@@ -36,15 +39,6 @@ fn soybean_bdf(side: Side, incidences: Vec<f64>, rays: u64, seed: u64) -> Vec<Bd
         &threads(2),
     )
     .unwrap()
-}
-
-/// |x - y| < 4 sigma
-fn within(x: f64, y: f64, se: f64, what: &str) {
-    assert!(
-        (x - y).abs() < 4.0 * se,
-        "{what}: {x} vs {y} (se {se}, {:.1} sigma)",
-        (x - y).abs() / se
-    );
 }
 
 #[test]

@@ -1,37 +1,20 @@
 //! Physical facts the engine must satisfy (spec 5 and closed forms), each test named
 //! for the fact it checks. Statistical checks are within 4 standard errors.
 
+mod common;
+
+use common::{incoherent_slab, plain, slab, within};
 use phyllo_core::estimator::{analog_block, analog_block_one_ray, Estimate, Tally};
 use phyllo_core::fresnel::fresnel;
 use phyllo_core::rng::stream;
-use phyllo_core::stack::{Absorbing, Interface, Layer, Split, Stack};
+use phyllo_core::stack::Stack;
 use phyllo_core::vec3::Vec3;
 use phyllo_core::walk::{walk, Exit, NoAbsorption};
 use phyllo_core::{presets, Control, Request, Side, Source, Spectrophotometer};
 
-fn plain(n_above: f64, n_below: f64) -> Interface {
-    Interface {
-        n_above,
-        n_below,
-        down_r: None,
-        down_t: None,
-        up_r: None,
-        up_t: None,
-    }
-}
-
 fn collimated(theta_deg: f64) -> Vec3 {
     let t = theta_deg.to_radians();
     Vec3::new(-t.sin(), 0.0, -t.cos())
-}
-
-/// |x - y| < 4 sigma
-fn within(x: f64, y: f64, se: f64, what: &str) {
-    assert!(
-        (x - y).abs() < 4.0 * se,
-        "{what}: {x} vs {y} (se {se}, {:.1} sigma)",
-        (x - y).abs() / se
-    );
 }
 
 #[test]
@@ -49,26 +32,9 @@ fn unperturbed_slab_matches_the_incoherent_series() {
         (0.0, 0.0),
         (70.0, 0.0),
     ] {
-        let stack = Stack::new(
-            vec![plain(1.0, n), plain(n, 1.0)],
-            vec![Layer::Absorbing(Absorbing {
-                thickness_cm: t_cm,
-                absorption_per_cm: a_per_cm,
-                split: Split::None,
-                sieve: false,
-            })],
-        )
-        .unwrap();
+        let stack = slab(n, t_cm, a_per_cm);
         let d0 = collimated(theta);
-        let f1 = fresnel(-d0.z, 1.0, n);
-        let mu = f1.cos_t;
-        let r1 = f1.reflectance;
-        let r1b = fresnel(mu, n, 1.0).reflectance; // interface 1 from below
-        let r2 = fresnel(mu, n, 1.0).reflectance;
-        let tau = (-a_per_cm * t_cm / mu).exp();
-        let denom = 1.0 - r1b * r2 * tau * tau;
-        let r_exact = r1 + (1.0 - r1) * (1.0 - r1b) * r2 * tau * tau / denom;
-        let t_exact = (1.0 - r1) * (1.0 - r2) * tau / denom;
+        let (r_exact, t_exact) = incoherent_slab(n, t_cm, a_per_cm, -d0.z);
         let rays = 400_000;
         let mut rng = stream(5, &[theta.to_bits()]);
         let t = analog_block(&stack, Side::Adaxial, rays, &mut rng, |_| Some(d0));
