@@ -111,6 +111,10 @@ def format_result(
     the JSON layout of ``phyllo spectrum`` / ``gonio`` / ``interactions`` (numpy
     arrays allowed inside): CSV, or JSON indented with a final newline."""
 
+def format_numbers(values: npt.ArrayLike | float) -> list[str]:
+    """Numbers as the core's CSV writers write them: the shortest text that reads back
+    exactly, never in exponent form."""
+
 class PathSet:
     """A reusable set of walks (spec 4.2); ``phyllo.walk`` makes it."""
 

@@ -99,27 +99,12 @@ def json_object(obj: Mapping[str, Any] | str, what: str) -> Mapping[str, Any]:
 
 def number_texts(values: Any) -> list[str]:
     """Each number as the core's CSV writers write it (the shortest text that reads
-    back exactly, never in exponent form, ``NaN``, ``inf``), by the one writer of
-    numbers the extension exposes: its spectrum CSV, the values going in as one
-    column of a one-side record."""
+    back exactly, never in exponent form, ``NaN``, ``inf``), by the extension's
+    :func:`phyllo._phyllo.format_numbers`."""
     v = np.ascontiguousarray(values, dtype=np.float64).ravel()
     if v.size == 0:
         return []
-    columns = (
-        "wavelength_nm",
-        "reflectance",
-        "reflectance_se",
-        "transmittance",
-        "transmittance_se",
-        "absorptance",
-    )
-    record = {
-        "leaf": {},
-        "instrument": {},
-        "results": [{"side": "adaxial", **dict.fromkeys(columns, v)}],
-    }
-    lines = _phyllo.format_result("spectrum", record, "csv").splitlines()[1:]
-    return [line.split(",", 2)[1] for line in lines]
+    return _phyllo.format_numbers(v)
 
 
 def csv_table(columns: Mapping[str, Any]) -> str:

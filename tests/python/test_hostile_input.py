@@ -59,10 +59,6 @@ def test_an_integer_beyond_64_bits_is_a_value_error_naming_the_field(
     _one_line_naming(lambda: call(leaf, value), field)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the extension converts max_events as a C long (OverflowError)",
-)
 def test_max_events_beyond_64_bits_is_a_value_error(leaf):
     _one_line_naming(lambda: phyllo.interactions(leaf, max_events=HUGE), "max_events")
 
@@ -149,10 +145,6 @@ def test_a_leaf_file_that_is_not_utf8_is_named(tmp_path):
     assert "UTF-8" in msg
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the extension's message for a path set of abmb speaks of an estimator",
-)
 def test_walk_on_abmb_says_path_sets_need_constant_indices():
     abmb = phyllo.Leaf.preset("soybean-0219")
     msg = _one_line_naming(lambda: phyllo.walk(abmb, rays=100), "abmb")

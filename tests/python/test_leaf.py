@@ -88,7 +88,7 @@ def test_default_grid_is_the_papers_400_to_700_nm(soybean):
         ),
         (
             lambda: phyllo.Leaf(**{**SOYBEAN_KWARGS, "mesophyll_thickness_cm": 0}),
-            ["mesophyll_thickness_cm", "> 0"],
+            ["mesophyll_thickness_cm", ">= 0.0001"],
         ),
         (
             lambda: phyllo.Leaf.from_toml("model = 'abm97'\neta_c = = 1\n", "x.toml"),
@@ -114,6 +114,6 @@ def test_error_text_is_the_cores(soybean):
     # The same one line the CLI prints (the core's `Error` Display).
     with pytest.raises(
         ValueError,
-        match=re.escape("invalid eta_m: 0.9 (allowed: a finite number >= 1)"),
+        match=re.escape("invalid eta_m: 0.9 (allowed: a finite number >= 1 and <= 3)"),
     ):
         soybean.replace(eta_m=0.9)

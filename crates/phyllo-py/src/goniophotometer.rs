@@ -4,7 +4,7 @@
 //! `phyllo.interactions` wrap them).
 
 use crate::convert::to_python;
-use crate::convert::{numbers, Rays, Seed, Sides, SourceArg, Threads};
+use crate::convert::{integer, number, numbers, Rays, Seed, Sides, SourceArg, Threads};
 use crate::detach::run_detached;
 use crate::error::to_py;
 use crate::leaf::PyLeaf;
@@ -22,7 +22,7 @@ use serde_json::json;
 #[pyfunction]
 #[pyo3(signature = (
     leaf, side = None, wavelength_nm = None, incidence_deg = None, patches = None,
-    rays = None, seed = None, threads = None, source = None, azimuth_deg = 0.0
+    rays = None, seed = None, threads = None, source = None, azimuth_deg = None
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn measure_bdf<'py>(
@@ -36,8 +36,12 @@ pub fn measure_bdf<'py>(
     seed: Option<Seed>,
     threads: Option<Threads>,
     source: Option<SourceArg>,
-    azimuth_deg: f64,
+    azimuth_deg: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let azimuth_deg = match azimuth_deg.filter(|v| !v.is_none()) {
+        Some(v) => number("azimuth_deg", v, "a finite number of degrees")?,
+        None => 0.0,
+    };
     let sides = side.map_or_else(|| vec![phyllo_core::Side::Adaxial], |s| s.0);
     let wavelengths = match wavelength_nm {
         Some(v) if !v.is_none() => numbers("wavelength_nm", v)?,
@@ -146,8 +150,8 @@ pub fn measure_bdf<'py>(
 /// (`phyllo.interactions` wraps it in an `Interactions`).
 #[pyfunction]
 #[pyo3(signature = (
-    leaf, side = None, wavelengths_nm = None, rays = None, max_events = 50,
-    incidence_deg = 8.0, source = None, seed = None, threads = None
+    leaf, side = None, wavelengths_nm = None, rays = None, max_events = None,
+    incidence_deg = None, source = None, seed = None, threads = None
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn measure_interactions<'py>(
@@ -156,27 +160,32 @@ pub fn measure_interactions<'py>(
     side: Option<Sides>,
     wavelengths_nm: Option<&Bound<'py, PyAny>>,
     rays: Option<Rays>,
-    max_events: i64,
-    incidence_deg: f64,
+    max_events: Option<&Bound<'py, PyAny>>,
+    incidence_deg: Option<&Bound<'py, PyAny>>,
     source: Option<SourceArg>,
     seed: Option<Seed>,
     threads: Option<Threads>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let sides = side.map_or_else(|| vec![phyllo_core::Side::Adaxial], |s| s.0);
+    let incidence_deg = match incidence_deg.filter(|v| !v.is_none()) {
+        Some(v) => number("incidence_deg", v, "degrees in [0, 90)")?,
+        None => phyllo_core::options::DEFAULT_INCIDENCE_DEG,
+    };
     let sp = Spectrophotometer::new(
         source.map_or(phyllo_core::Source::Disk, |s| s.0),
         incidence_deg,
     )
     .map_err(to_py)?;
-    let max_events = u32::try_from(max_events)
-        .map_err(|_| {
-            to_py(Error::invalid(
-                "max_events",
-                max_events,
-                "an integer from 1 to 1000000",
-            ))
-        })
-        .and_then(|m| check_max_events(m).map_err(to_py))?;
+    let allowed = "an integer from 1 to 1000000";
+    let max_events = match max_events.filter(|v| !v.is_none()) {
+        Some(v) => {
+            let n = integer("max_events", v, allowed)?;
+            let n =
+                u32::try_from(n).map_err(|_| to_py(Error::invalid("max_events", n, allowed)))?;
+            check_max_events(n).map_err(to_py)?
+        }
+        None => phyllo_core::interactions::DEFAULT_MAX_EVENTS,
+    };
     let wavelengths = match wavelengths_nm {
         Some(v) if !v.is_none() => numbers("wavelengths_nm", v)?,
         _ => leaf.inner.default_wavelengths_nm(),

@@ -80,7 +80,18 @@ impl PyLeaf {
     #[staticmethod]
     #[pyo3(signature = (path, model = None))]
     fn from_file(path: PathBuf, model: Option<&str>) -> PyResult<Self> {
-        let bytes = std::fs::read(&path)?;
+        let bytes = std::fs::read(&path).map_err(|e| {
+            let text = format!("cannot read leaf file {}: {e}", path.display());
+            match e.kind() {
+                std::io::ErrorKind::NotFound => {
+                    pyo3::exceptions::PyFileNotFoundError::new_err(text)
+                }
+                std::io::ErrorKind::PermissionDenied => {
+                    pyo3::exceptions::PyPermissionError::new_err(text)
+                }
+                _ => pyo3::exceptions::PyOSError::new_err(text),
+            }
+        })?;
         let inner =
             Leaf::read(&bytes, &path.display().to_string(), model).map_err(PyPhylloError::from)?;
         Ok(PyLeaf { inner })

@@ -23,6 +23,7 @@ fn _phyllo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(spectrophotometer::rays_for_tolerance, m)?)?;
     m.add_function(wrap_pyfunction!(spectrophotometer::measure_spectrum, m)?)?;
     m.add_function(wrap_pyfunction!(spectrophotometer::format_result, m)?)?;
+    m.add_function(wrap_pyfunction!(spectrophotometer::format_numbers, m)?)?;
     m.add_class::<spectrophotometer::PyPathSet>()?;
     m.add_function(wrap_pyfunction!(spectrophotometer::walk, m)?)?;
     m.add_function(wrap_pyfunction!(goniophotometer::measure_bdf, m)?)?;

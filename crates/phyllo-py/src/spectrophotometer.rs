@@ -221,6 +221,16 @@ pub fn format_result(kind: &str, result: &Bound<'_, PyAny>, format: &str) -> PyR
     }
 }
 
+/// Numbers as the core's CSV writes them: the shortest text that reads back exactly,
+/// never in exponent form (Rust's `Display`).
+#[pyfunction]
+pub fn format_numbers(values: &Bound<'_, PyAny>) -> PyResult<Vec<String>> {
+    Ok(numbers("values", values)?
+        .iter()
+        .map(|v| format!("{v}"))
+        .collect())
+}
+
 /// A reusable set of walks (spec 4.2): `phyllo.walk` shoots once; `spectrum` evaluates
 /// any wavelengths and any pigment contents of the same leaf geometry without new
 /// walks. Memory: a histogram of path lengths, 63 KB per side, whatever the rays.
@@ -291,7 +301,7 @@ impl PyPathSet {
 /// Walk `rays` rays per side once, for re-evaluation (`PathSet.spectrum`).
 #[pyfunction]
 #[pyo3(signature = (
-    leaf, side = None, incidence_deg = 8.0, source = None, rays = None, seed = None,
+    leaf, side = None, incidence_deg = None, source = None, rays = None, seed = None,
     threads = None
 ))]
 #[allow(clippy::too_many_arguments)]
@@ -299,12 +309,16 @@ pub fn walk(
     py: Python<'_>,
     leaf: &PyLeaf,
     side: Option<Sides>,
-    incidence_deg: f64,
+    incidence_deg: Option<&Bound<'_, PyAny>>,
     source: Option<SourceArg>,
     rays: Option<Rays>,
     seed: Option<Seed>,
     threads: Option<Threads>,
 ) -> PyResult<PyPathSet> {
+    let incidence_deg = match incidence_deg.filter(|v| !v.is_none()) {
+        Some(v) => crate::convert::number("incidence_deg", v, "degrees in [0, 90)")?,
+        None => phyllo_core::options::DEFAULT_INCIDENCE_DEG,
+    };
     let sides = side.map_or_else(|| vec![Side::Adaxial], |s| s.0);
     let source = source.map_or(phyllo_core::Source::Disk, |s| s.0);
     let instrument = phyllo_core::Spectrophotometer::new(source, incidence_deg).map_err(to_py)?;
