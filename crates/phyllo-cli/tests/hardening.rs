@@ -82,20 +82,19 @@ fn bad_values_are_echoed_short_and_named_by_the_users_key() {
         ("eta_c", "1e30"),
         ("ob", "1e30"),
     ] {
-        let text = format!(
+        let text =
             "model = \"abm97\"\neta_c = 1.6\nob = 5.0\neta_m = 1.41\nchlorophyll_ug_cm2 = 43.62\n\
              mesophyll_thickness_cm = 0.0072\neta_a = 1.42\n"
-        )
-        .lines()
-        .map(|l| {
-            if l.starts_with(&format!("{key} =")) {
-                format!("{key} = {value}")
-            } else {
-                l.to_string()
-            }
-        })
-        .collect::<Vec<_>>()
-        .join("\n");
+                .lines()
+                .map(|l| {
+                    if l.starts_with(&format!("{key} =")) {
+                        format!("{key} = {value}")
+                    } else {
+                        l.to_string()
+                    }
+                })
+                .collect::<Vec<_>>()
+                .join("\n");
         let path = dir.path().join("leaf.toml");
         std::fs::write(&path, text).unwrap();
         let o = phyllo(&[
@@ -222,7 +221,7 @@ fn every_output_path_is_checked_before_the_work() {
 /// Start `args`, send `signal` after `after`, and return (exit code, stderr, seconds
 /// from the signal to the exit).
 fn signalled(args: &[&str], signal: i32, after: Duration) -> (Option<i32>, String, f64) {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_phyllo"))
+    let child = Command::new(env!("CARGO_BIN_EXE_phyllo"))
         .args(args)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
