@@ -111,6 +111,11 @@ def format_result(
     the JSON layout of ``phyllo spectrum`` / ``gonio`` / ``interactions`` (numpy
     arrays allowed inside): CSV, or JSON indented with a final newline."""
 
+def parameters(model: str) -> list[dict[str, Any]]:
+    """The numeric parameters of ``model`` (``"abm97"``, ``"abm97-reduced"``,
+    ``"abmb"``, ``"abmu"``): dicts ``{"key", "meaning", "unit", "min",
+    "min_inclusive", "max", "optional"}``, the ranges a leaf is validated against."""
+
 def format_numbers(values: npt.ArrayLike | float) -> list[str]:
     """Numbers as the core's CSV writers write them: the shortest text that reads back
     exactly, never in exponent form."""

@@ -167,6 +167,20 @@ impl PyLeaf {
     }
 }
 
+/// The numeric parameters of `model`, as dicts `{"key", "meaning", "unit", "min",
+/// "min_inclusive", "max", "optional"}`: the ranges on which the model is tested and
+/// which a leaf is validated against (the core's tables, the one copy of them).
+#[pyfunction]
+pub fn parameters<'py>(py: Python<'py>, model: &str) -> PyResult<Bound<'py, PyAny>> {
+    let table = phyllo_core::models::parameters(model).ok_or_else(|| {
+        PyPhylloError(Error::UnknownModel {
+            name: phyllo_core::error::quoted(model),
+            allowed: phyllo_core::models::MODELS.join(", "),
+        })
+    })?;
+    to_python(py, &table)
+}
+
 /// Every preset phyllo ships, as dicts `{"name", "model", "source"}`.
 #[pyfunction]
 pub fn presets(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {

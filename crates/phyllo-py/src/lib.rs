@@ -20,6 +20,7 @@ fn _phyllo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<bsdf::PyBsdfSampler>()?;
     m.add_class::<bsdf::PyBsdfTable>()?;
     m.add_function(wrap_pyfunction!(leaf::presets, m)?)?;
+    m.add_function(wrap_pyfunction!(leaf::parameters, m)?)?;
     m.add_function(wrap_pyfunction!(spectrophotometer::rays_for_tolerance, m)?)?;
     m.add_function(wrap_pyfunction!(spectrophotometer::measure_spectrum, m)?)?;
     m.add_function(wrap_pyfunction!(spectrophotometer::format_result, m)?)?;
