@@ -69,6 +69,10 @@ enum Command {
     /// band values (runs `python -m phyllo.canopy ARGS`; see `phyllo canopy --help`).
     #[command(disable_help_flag = true)]
     Canopy(Forwarded),
+    /// The leaf explorer in the browser: a local web app over the exact solver (runs
+    /// `python -m phyllo.serve ARGS`; see `phyllo serve --help`).
+    #[command(disable_help_flag = true)]
+    Serve(Forwarded),
 }
 
 /// Arguments handed unchanged to a module of the Python package.
@@ -288,6 +292,7 @@ fn main() -> ExitCode {
         Command::Render(a) => return output::forward("phyllo.render", &a.args),
         Command::Export(a) => return output::forward("phyllo.export", &a.args),
         Command::Canopy(a) => return output::forward("phyllo.canopy", &a.args),
+        Command::Serve(a) => return output::forward("phyllo.serve", &a.args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
