@@ -3,6 +3,22 @@
 use crate::error::{Error, Result};
 use std::sync::atomic::{AtomicBool, Ordering};
 
+/// The most worker threads a run may ask for.
+pub const MAX_THREADS: usize = 1024;
+
+/// Check a thread count: from 1 to [`MAX_THREADS`].
+pub fn check_threads(threads: u64) -> Result<usize> {
+    if (1..=MAX_THREADS as u64).contains(&threads) {
+        Ok(threads as usize)
+    } else {
+        Err(Error::invalid(
+            "threads",
+            threads,
+            "an integer from 1 to 1024 (default: all cores)",
+        ))
+    }
+}
+
 /// Run options that do not change results (the seed does; the thread count never does).
 #[derive(Default, Clone, Copy)]
 pub struct Control<'a> {
@@ -19,8 +35,8 @@ impl Control<'_> {
     pub fn install<T: Send>(&self, f: impl FnOnce() -> Result<T> + Send) -> Result<T> {
         match self.threads {
             None => f(),
-            Some(n) if crate::options::check_threads(n as u64).is_err() => {
-                Err(crate::options::check_threads(n as u64).unwrap_err())
+            Some(n) if check_threads(n as u64).is_err() => {
+                Err(check_threads(n as u64).unwrap_err())
             }
             Some(n) => rayon::ThreadPoolBuilder::new()
                 .num_threads(n)

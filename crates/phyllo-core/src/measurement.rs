@@ -164,8 +164,8 @@ impl Request {
     ///
     /// This is where the work a request may ask for is bounded: at most [`MAX_RAYS`]
     /// rays per value, [`MAX_WAVELENGTHS`] wavelengths and [`MAX_TOTAL_RAYS`] rays in
-    /// all, a tolerance from [`MIN_TOLERANCE`], the exact solver's grid
-    /// ([`crate::exact::check_grid`]). Memory never grows with the ray count.
+    /// all, a tolerance from [`MIN_TOLERANCE`] (the exact solver checks its grid,
+    /// [`crate::exact::check_grid`]). Memory never grows with the ray count.
     pub fn validate(&self) -> Result<()> {
         check_rays("rays", self.rays)?;
         if let Some(t) = self.tolerance {
@@ -192,9 +192,6 @@ impl Request {
                     self.rays
                 ),
             ));
-        }
-        if let Some(g) = self.grid {
-            crate::exact::check_grid(g)?;
         }
         Ok(())
     }

@@ -12,6 +12,7 @@
 //! off roulette outside the path-reuse estimator (nothing to turn off); path reuse
 //! where the indices vary.
 
+pub use crate::control::{check_threads, MAX_THREADS};
 use crate::error::{Error, Result};
 use crate::estimator::white_geometry;
 use crate::measurement::{check_rays, check_wavelength_count, Estimator, Request};
@@ -26,9 +27,6 @@ pub const DEFAULT_TOLERANCE: f64 = 0.001;
 /// The default angle of incidence, degrees (the paper's).
 pub const DEFAULT_INCIDENCE_DEG: f64 = 8.0;
 
-/// The most worker threads a run may ask for.
-pub const MAX_THREADS: usize = 1024;
-
 impl std::str::FromStr for Estimator {
     type Err = Error;
     fn from_str(s: &str) -> Result<Estimator> {
@@ -42,19 +40,6 @@ impl std::str::FromStr for Estimator {
                 "analog, white or exact",
             )),
         }
-    }
-}
-
-/// Check a thread count: from 1 to [`MAX_THREADS`].
-pub fn check_threads(threads: u64) -> Result<usize> {
-    if (1..=MAX_THREADS as u64).contains(&threads) {
-        Ok(threads as usize)
-    } else {
-        Err(Error::invalid(
-            "threads",
-            threads,
-            "an integer from 1 to 1024 (default: all cores)",
-        ))
     }
 }
 
@@ -241,6 +226,9 @@ impl MeasureOptions {
             };
         }
         request.validate()?;
+        if let Some(g) = request.grid {
+            crate::exact::check_grid(g)?;
+        }
         // Every wavelength against the model's data, before any work.
         for &w in &request.wavelengths_nm {
             leaf.stack(w)?;
