@@ -267,12 +267,10 @@ impl Abm2006 {
         let mut de = serde_json::Deserializer::from_str(text);
         let s: ReferenceSample = serde_path_to_error::deserialize(&mut de).map_err(|e| {
             let path = e.path().to_string();
-            let msg = e.inner().to_string().replace('\n', " ");
-            if path == "." || path.is_empty() {
-                Error::parse(format!("{source}: {msg}"))
-            } else {
-                Error::parse(format!("{source}: {path}: {msg}"))
-            }
+            let given = serde_json::from_str::<serde_json::Value>(text)
+                .ok()
+                .and_then(|v| v.get(&path).map(|x| x.to_string()));
+            super::reader_error(source, &path, given, &e.inner().to_string())
         })?;
         if let Some(b) = s.bifacial {
             if b != (kind == Kind::Bifacial) {

@@ -33,9 +33,53 @@ pub enum Leaf {
     Abmu(Abm2006),
 }
 
+/// A reader's (serde's) message about `source` in the project's words: the key, the
+/// value it holds (when known) and what is allowed, without the reader's own
+/// vocabulary (`as i128`, `unit variant`, `struct X with 13 elements`, a `?` path).
+pub(crate) fn reader_error(source: &str, path: &str, given: Option<String>, msg: &str) -> Error {
+    let msg = crate::error::one_line(msg.trim());
+    let words = |m: &str| {
+        m.replace(" as i128", "")
+            .replace(" as u128", "")
+            .replace(" as i64", "")
+            .replace("string only", "a string")
+            .replace("f64", "a number")
+            .replace("a boolean", "true or false")
+            .replace("any valid TOML value", "a number that fits in 64 bits")
+    };
+    let path = if path == "?" || path == "." { "" } else { path };
+    if msg.contains("struct ReferenceSample") {
+        return Error::parse(format!(
+            "{source}: not a sample file of the reference program (allowed: a JSON object \
+             with its keys wholeLeafThickness, mesophyllFraction, ...)"
+        ));
+    }
+    if let (false, Some(value), Some((_, expected))) =
+        (path.is_empty(), given, msg.split_once("expected "))
+    {
+        return Error::invalid(path, value, &words(expected));
+    }
+    let msg = words(&msg)
+        .replace("unknown field", "unknown key")
+        .replace("missing field", "missing key");
+    if path.is_empty() {
+        Error::parse(format!("{source}: {msg}"))
+    } else {
+        Error::parse(format!("{source}: {path}: {msg}"))
+    }
+}
+
 /// The first line of a TOML parse error, with its line number.
 fn toml_error(source: &str, text: &str, e: &toml::de::Error) -> Error {
-    let msg = e.message().trim().replace('\n', " ");
+    let msg = e
+        .message()
+        .trim()
+        .replace('\n', " ")
+        .replace(" as i128", "")
+        .replace(
+            "expected any valid TOML value",
+            "allowed: a number that fits in 64 bits",
+        );
     match e.span() {
         Some(span) => {
             let line = text[..span.start.min(text.len())].matches('\n').count() + 1;
@@ -95,14 +139,11 @@ impl Leaf {
     /// Build a leaf of model `model` from the remaining keys of a table.
     pub fn from_table(model: &str, value: toml::Value, source: &str) -> Result<Leaf> {
         fn parse<T: DeserializeOwned>(v: toml::Value, source: &str) -> Result<T> {
+            let keys = v.clone();
             serde_path_to_error::deserialize::<_, T>(v).map_err(|e| {
                 let path = e.path().to_string();
-                let msg = e.inner().message().trim().replace('\n', " ");
-                if path == "." || path.is_empty() {
-                    Error::parse(format!("{source}: {msg}"))
-                } else {
-                    Error::parse(format!("{source}: {path}: {msg}"))
-                }
+                let given = keys.get(&path).map(|x| x.to_string());
+                reader_error(source, &path, given, e.inner().message())
             })
         }
         let leaf = match model {
