@@ -1,0 +1,115 @@
+"""``POST /api/spectrum``: the exact solver's spectrum of a leaf, answered as the
+text ``phyllo spectrum --format json|csv`` prints for the same request.
+
+Request keys (JSON object): the leaf as ``"preset"`` or ``"leaf"`` (see
+:mod:`phyllo.serve._leaf`), and the options of ``phyllo spectrum`` under their
+command-line names: ``"side"``, ``"wavelengths"`` (``"400:700:5"``, ``"450,550"``, a
+number or a list), ``"source"``, ``"incidence"`` (degrees), ``"estimator"`` (only
+``"exact"``: the Monte Carlo estimators' runs are unbounded in time, and the
+explorer's Monte Carlo is the goniophotometer's job), ``"grid"`` and ``"format"``
+(``"json"``, default, or ``"csv"``). Omitted keys take the command line's
+defaults.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Mapping
+from typing import Any
+
+import phyllo
+from phyllo import _phyllo
+from phyllo.serve._leaf import echo, leaf_from_request
+
+#: The request keys.
+KEYS = (
+    "leaf",
+    "preset",
+    "side",
+    "wavelengths",
+    "source",
+    "incidence",
+    "estimator",
+    "grid",
+    "format",
+)
+#: Most wavelengths in one request: 400-2500 nm every 1 nm. The exact solver takes
+#: up to about 2 ms per wavelength and side (ABM-U), so this bounds a request to a
+#: few seconds; the core alone allows 100,000.
+MAX_WAVELENGTHS = 2101
+
+_RANGE = re.compile(r"^\s*([^:,]+):([^:,]+):([^:,]+)\s*$")
+
+
+def check_keys(body: Mapping[str, Any], keys: tuple[str, ...]) -> None:
+    """Refuse a request key that is not one of ``keys``."""
+    for k in body:
+        if k not in keys:
+            raise ValueError(
+                f"invalid request key: {echo(k)} (allowed: {', '.join(keys)})"
+            )
+
+
+def wavelength_count(w: Any) -> int | None:
+    """How many wavelengths ``w`` asks for, where that can be told before the core
+    reads it (``None`` otherwise: the core then names what is wrong)."""
+    if isinstance(w, (int, float)) and not isinstance(w, bool):
+        return 1
+    if isinstance(w, list):
+        return len(w)
+    if not isinstance(w, str):
+        return None
+    m = _RANGE.match(w)
+    if m is None:
+        return w.count(",") + 1
+    try:
+        a, b, s = (float(x) for x in m.groups())
+    except ValueError:
+        return None
+    if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(s)) or s <= 0:
+        return None
+    return max(0, math.floor((b - a) / s + 1e-9) + 1)
+
+
+def check_wavelengths(w: Any, field: str = "wavelengths") -> None:
+    n = wavelength_count(w)
+    if n is not None and n > MAX_WAVELENGTHS:
+        raise ValueError(
+            f"invalid {field}: {echo(w)} (allowed: at most {MAX_WAVELENGTHS} "
+            f"wavelengths a request in phyllo serve; {n} asked)"
+        )
+
+
+def measure(body: Mapping[str, Any]) -> phyllo.Spectrum:
+    """The spectrum a request asks for (``ValueError`` for any bad value)."""
+    check_keys(body, KEYS)
+    estimator = body.get("estimator", "exact")
+    if estimator != "exact":
+        raise ValueError(
+            f"invalid estimator: {echo(estimator)} (allowed: exact; Monte Carlo "
+            "runs are the goniophotometer's, POST /api/gonio)"
+        )
+    leaf = leaf_from_request(body)
+    w = body.get("wavelengths")
+    check_wavelengths(w)
+    return phyllo.spectrum(
+        leaf,
+        side=body.get("side"),
+        wavelengths_nm=w,
+        incidence_deg=body.get("incidence"),
+        source=body.get("source"),
+        estimator="exact",
+        grid=body.get("grid"),
+    )
+
+
+def spectrum_text(body: Mapping[str, Any]) -> tuple[str, str]:
+    """``(text, media type)``: what ``phyllo spectrum --estimator exact --format
+    json|csv`` prints for the request."""
+    fmt = body.get("format", "json")
+    if fmt not in ("json", "csv"):
+        raise ValueError(f"invalid format: {echo(fmt)} (allowed: json or csv)")
+    spec = measure(body)
+    text = _phyllo.format_result("spectrum", spec.to_json(), fmt)
+    return text, ("application/json" if fmt == "json" else "text/csv; charset=utf-8")

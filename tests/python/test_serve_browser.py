@@ -1,0 +1,258 @@
+"""The leaf explorer in a real browser: headless Chromium (Debian's, through
+playwright-core from tools/explorer; no browser download) drives the page served by
+``phyllo serve`` on 127.0.0.1 (tools/explorer/test/browser.mjs) and reports what it
+saw; these tests check it. A moved slider redraws the curves, every control does
+what it says, the screenshot has curves in it, the console stays clean.
+
+Skipped, saying why, without Chromium (``apt-get install chromium``), Node.js or
+``tools/explorer/node_modules`` (``npm ci --prefix tools/explorer``). With
+``PHYLLO_EXPLORER_SCREENSHOT=PATH`` the screenshot is also copied to PATH (the
+README's is docs/img/explorer.png).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import phyllo
+from phyllo.serve._measured import measured
+from phyllo.serve._spectrum import spectrum_text
+from phyllo.serve.loadtest import ServerProcess
+
+ROOT = Path(__file__).resolve().parents[2]
+EXPLORER = ROOT / "tools" / "explorer"
+CHROMIUM = os.environ.get("CHROMIUM", "/usr/bin/chromium")
+SAMPLE_JSON = ROOT / "crates/phyllo-core/data/npsg/samples/lopex_0141_0142.json"
+#: The curves' colours (tools/explorer/src/spectra.js).
+REFLECTANCE_RGB = (0x1A, 0x7F, 0x37)
+TRANSMITTANCE_RGB = (0x1F, 0x5F, 0xBF)
+GOOD_TOML = """\
+model = "abm97"
+eta_c = 1.6
+ob = 5.0
+eta_m = 1.41
+chlorophyll_ug_cm2 = 25.0
+mesophyll_thickness_cm = 0.0072
+eta_a = 1.42
+"""
+
+
+def _missing() -> str | None:
+    if not (os.path.isfile(CHROMIUM) and os.access(CHROMIUM, os.X_OK)):
+        return f"no Chromium at {CHROMIUM} (apt-get install chromium)"
+    if shutil.which("node") is None:
+        return "no Node.js (node) on PATH"
+    if not (EXPLORER / "node_modules" / "playwright-core").is_dir():
+        return "no tools/explorer/node_modules/playwright-core (npm ci --prefix tools/explorer)"
+    return None
+
+
+pytestmark = pytest.mark.skipif(_missing() is not None, reason=str(_missing()))
+
+
+@pytest.fixture(scope="module")
+def seen(tmp_path_factory):
+    """What the browser saw: the driver's report, its screenshot and downloads."""
+    out = tmp_path_factory.mktemp("browser-out")
+    files = tmp_path_factory.mktemp("browser-files")
+    (files / "good.toml").write_text(GOOD_TOML)
+    (files / "bad.toml").write_text('model = "abm97"\neta_c = \n')
+    shutil.copy(SAMPLE_JSON, files / "sample.json")
+    with ServerProcess() as server:
+        r = subprocess.run(
+            ["node", "test/browser.mjs", server.url + "/", str(out), str(files)],
+            cwd=EXPLORER,
+            capture_output=True,
+            text=True,
+            timeout=240,
+            check=False,
+            env={**os.environ, "CHROMIUM": CHROMIUM},
+        )
+    assert r.returncode == 0, r.stderr[-4000:]
+    report = json.loads(r.stdout)
+    failed = {k: v["failed"] for k, v in report["steps"].items() if "failed" in v}
+    assert failed == {}, failed
+    target = os.environ.get("PHYLLO_EXPLORER_SCREENSHOT")
+    if target:
+        shutil.copy(out / "explorer.png", target)
+    report["out"] = out
+    return report
+
+
+def _changed(step):
+    return step["before"] != step["after"]
+
+
+def test_a_moved_slider_redraws_the_curves(seen):
+    s = seen["steps"]["slider"]
+    assert _changed(s)
+    assert float(s["valueAfter"]) > float(s["valueBefore"])
+
+
+def test_every_input_reached_a_redrawn_curve(seen):
+    lat = seen["steps"]["latency_abm97"]["latencies"]
+    assert len(lat) == 40 and all(x > 0 for x in lat)
+    drag = seen["steps"]["latency_drag_abm97"]["latencies"]
+    assert len(drag) == 50
+    abmb = seen["steps"]["model_abmb"]["latencies"]
+    print(
+        "input to redrawn curve, ms: abm97 one at a time p50 "
+        f"{np.median(lat):.1f} p90 {np.percentile(lat, 90):.1f}; dragged (50/s) p50 "
+        f"{np.median(drag):.1f} p90 {np.percentile(drag, 90):.1f}; abmb p50 "
+        f"{np.median(abmb):.1f}"
+    )
+
+
+def test_bad_values_are_shown_next_to_their_fields(seen):
+    s = seen["steps"]
+    leaf = phyllo.Leaf.preset("soybean-1997")
+    with pytest.raises(ValueError) as e:
+        leaf.replace(chlorophyll_ug_cm2=400)
+    assert s["number_field_error"]["shown"] == str(e.value)
+    assert s["number_field_error"]["invalid"] == "true"
+    assert s["number_field_error"]["cleared"] == "" and _changed(
+        s["number_field_error"]
+    )
+    assert s["incidence_error"]["shown"] == (
+        "invalid incidence_deg: 90 (allowed: a finite number >= 0 and < 90)"
+    )
+    assert s["incidence_error"]["cleared"] == ""
+    assert s["wavelengths"]["shown"].startswith(
+        "invalid wavelength_nm: 300 (allowed: 400"
+    )
+    assert s["upload"]["bad"] == (
+        "bad.toml: line 2: string values must be quoted, expected literal string"
+    )
+    assert s["gonio_controls"]["error"].startswith("invalid wavelength_nm: 3000")
+    assert s["gonio_controls"]["errorCleared"] == ""
+
+
+def test_every_control_changes_what_is_drawn(seen):
+    s = seen["steps"]
+    for name in (
+        "choice",
+        "source",
+        "incidence_slider",
+        "measured",
+        "legend",
+        "preset",
+    ):
+        assert _changed(s[name]), name
+    assert float(s["incidence_slider"]["value"]) > 8
+    assert s["wavelengths"]["wavelengths"] == 21 and s["wavelengths"]["restored"] == 61
+    assert s["model_abmb"]["wavelengths"] == 421 and s["model_abmb"]["sieve"] is True
+    assert _changed(s["model_abmb"]) and _changed(s["model_abmb"]["sieveToggled"])
+    assert s["model_abmb"]["params"] == 13
+    assert s["preset"]["model"] == "abmu"
+    up = s["upload"]
+    assert _changed(up["good"]) and up["goodSource"] == "from good.toml"
+    assert (up["goodModel"], up["goodChlorophyll"]) == ("abm97", "25")
+    assert _changed(up["sample"]) and up["sampleSource"] == "from sample.json"
+    assert up["sampleError"] == ""
+
+
+def test_the_rms_shown_is_the_models_difference_from_the_measured_spectrum(seen):
+    step = seen["steps"]["measured"]
+    body = step["body"]
+    spec = json.loads(spectrum_text(body)[0])
+    ad = next(r for r in spec["results"] if r["side"] == "adaxial")
+    m = measured("soybean")
+    w = np.array(ad["wavelength_nm"])
+    r = np.interp(w, m["wavelength_nm"], m["reflectance"])
+    t = np.interp(w, m["wavelength_nm"], m["transmittance"])
+    rms_r = np.sqrt(np.mean((np.array(ad["reflectance"]) - r) ** 2))
+    rms_t = np.sqrt(np.mean((np.array(ad["transmittance"]) - t) ** 2))
+    assert step["rms"]["n"] == len(w)
+    assert step["rms"]["reflectance"] == pytest.approx(rms_r, rel=1e-9)
+    assert step["rms"]["transmittance"] == pytest.approx(rms_t, rel=1e-9)
+    assert f"R {rms_r:.4f}, T {rms_t:.4f}" in step["rmsText"]
+    assert "LOPEX sample 0116" in step["source"]
+
+
+def test_the_downloads_are_the_command_lines_files(seen):
+    step = seen["steps"]["downloads"]
+    out = seen["out"]
+    assert (step["csvName"], step["tomlName"]) == ("spectrum.csv", "leaf.toml")
+    body = step["body"]
+    assert (out / "spectrum.csv").read_text() == spectrum_text(
+        {**body, "format": "csv"}
+    )[0]
+    cli = Path(sys.executable).parent / "phyllo"
+    args = [
+        str(cli if cli.exists() else "phyllo"),
+        "spectrum",
+        "--leaf",
+        str(out / "leaf.toml"),
+    ]
+    args += [
+        "--side",
+        "both",
+        "--source",
+        body["source"],
+        "--incidence",
+        str(body["incidence"]),
+    ]
+    args += ["--estimator", "exact", "--format", "json"]
+    text = subprocess.run(args, capture_output=True, text=True, check=True).stdout
+    assert text == spectrum_text(body)[0]
+
+
+def test_the_gonio_view_runs_stops_and_follows_its_controls(seen):
+    g = seen["steps"]["gonio_controls"]
+    first = seen["steps"]["gonio_first"]
+    assert first["status"].startswith("1,000,000 rays in ") and first["progress"] == 1
+    assert g["wavelength"].startswith("1,000,000 rays in ")
+    assert g["side"].startswith("1,000,000 rays in ") and g["sideChanged"]
+    assert g["stopped"] == "stopped"
+    assert g["afterInput"] == "waiting for the inputs to rest..."
+    assert g["off"] == "off"
+    assert g["on"].startswith("1,000,000 rays in ")
+
+
+def _count(img, rgb, tol=40):
+    d = np.abs(img[..., :3] - np.array(rgb, dtype=float)).max(axis=-1)
+    return int((d <= tol).sum())
+
+
+def test_the_screenshot_has_curves_drawn(seen):
+    import matplotlib.image as mpimg
+
+    step = seen["steps"]["screenshot"]
+    img = mpimg.imread(step["path"])[..., :3] * 255.0
+    for box, least in ((step["spectra"], 1500), (step["gonio"], 800)):
+        x0, y0 = int(box["x"]), int(box["y"])
+        crop = img[y0 : y0 + int(box["height"]), x0 : x0 + int(box["width"])]
+        assert _count(crop, REFLECTANCE_RGB) > least
+        assert _count(crop, TRANSMITTANCE_RGB) > least
+    spectra = step["spectra"]
+    x0, y0 = int(spectra["x"]), int(spectra["y"])
+    crop = img[y0 : y0 + int(spectra["height"]), x0 : x0 + int(spectra["width"])]
+    assert _count(crop, (0x22, 0x22, 0x22), tol=30) > 300  # the measured curves
+    assert "RMS difference, adaxial, 61 wavelengths" in step["rmsText"]
+
+
+def test_the_console_has_no_errors_but_the_refusals_asked_for(seen):
+    assert seen["pageErrors"] == []
+    errors = [c for c in seen["console"] if c["type"] == "error"]
+    refusals = [
+        c
+        for c in errors
+        if c["text"]
+        == "Failed to load resource: the server responded with a status of 400 (Bad Request)"
+    ]
+    assert refusals == errors
+    assert len(refusals) == seen["deliberate400"]
+    warnings = [
+        c
+        for c in seen["console"]
+        if c["type"] == "warning" and "willReadFrequently" not in c["text"]
+    ]
+    assert warnings == []
