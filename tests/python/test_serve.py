@@ -462,9 +462,8 @@ def test_an_uploaded_file_never_leaves_the_temporary_directory(server, tmp_path)
         {"text": 'model = "abm97"\neta_c = ', "filename": name},
     )
     assert status == 400
-    assert (
-        message
-        == "planted.toml: line 2: string values must be quoted, expected literal string"
+    assert message == core_message(
+        lambda: phyllo.Leaf.from_toml('model = "abm97"\neta_c = ', "planted.toml")
     )
     assert not (tmp_path / "planted.toml").exists()
     status, message = error_of(
@@ -473,7 +472,10 @@ def test_an_uploaded_file_never_leaves_the_temporary_directory(server, tmp_path)
         "/api/leaf",
         {"text": SAMPLE_JSON.read_text(), "filename": "a/b\\c.json"},
     )
-    assert status == 400 and "for c.json, a reference JSON sample file" in message
+    named = tmp_path / "c.json"
+    shutil.copy(SAMPLE_JSON, named)
+    expected = core_message(lambda: phyllo.Leaf.from_file(named))
+    assert status == 400 and message == expected.replace(str(named), "c.json")
     assert tempfile.gettempdir() not in message
     assert set(Path(tempfile.gettempdir()).glob("phyllo-serve-*")) == before
 

@@ -45,6 +45,9 @@ eta_a = 1.42
 """
 
 
+BAD_TOML = 'model = "abm97"\neta_c = \n'
+
+
 def _missing() -> str | None:
     if not (os.path.isfile(CHROMIUM) and os.access(CHROMIUM, os.X_OK)):
         return f"no Chromium at {CHROMIUM} (apt-get install chromium)"
@@ -64,7 +67,7 @@ def seen(tmp_path_factory):
     out = tmp_path_factory.mktemp("browser-out")
     files = tmp_path_factory.mktemp("browser-files")
     (files / "good.toml").write_text(GOOD_TOML)
-    (files / "bad.toml").write_text('model = "abm97"\neta_c = \n')
+    (files / "bad.toml").write_text(BAD_TOML)
     shutil.copy(SAMPLE_JSON, files / "sample.json")
     with ServerProcess() as server:
         r = subprocess.run(
@@ -121,16 +124,16 @@ def test_bad_values_are_shown_next_to_their_fields(seen):
     assert s["number_field_error"]["cleared"] == "" and _changed(
         s["number_field_error"]
     )
-    assert s["incidence_error"]["shown"] == (
-        "invalid incidence_deg: 90 (allowed: a finite number >= 0 and < 90)"
-    )
+    with pytest.raises(ValueError) as e:
+        phyllo.spectrum(leaf, incidence_deg=90, estimator="exact")
+    assert s["incidence_error"]["shown"] == str(e.value)
     assert s["incidence_error"]["cleared"] == ""
-    assert s["wavelengths"]["shown"].startswith(
-        "invalid wavelength_nm: 300 (allowed: 400"
-    )
-    assert s["upload"]["bad"] == (
-        "bad.toml: line 2: string values must be quoted, expected literal string"
-    )
+    with pytest.raises(ValueError) as e:
+        spectrum_text(s["wavelengths"]["badBody"])
+    assert s["wavelengths"]["shown"] == str(e.value)
+    with pytest.raises(ValueError) as e:
+        phyllo.Leaf.from_toml(BAD_TOML, "bad.toml")
+    assert s["upload"]["bad"] == str(e.value)
     assert s["gonio_controls"]["error"].startswith("invalid wavelength_nm: 3000")
     assert s["gonio_controls"]["errorCleared"] == ""
 

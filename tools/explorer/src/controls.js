@@ -155,12 +155,14 @@ export function buildParams(container, model, leaf, onChange) {
 }
 
 // The field a core message names, if it is one of `fields`: "invalid
-// chlorophyll_ug_cm2: ...", "Leaf(): sieve: ...", "Leaf(): missing field `ob`",
-// "invalid wavelengths_nm: ..." (the wavelengths field), "invalid incidence_deg".
+// chlorophyll_ug_cm2: ..." (the wavelengths field for "invalid wavelengths_nm",
+// the incidence field for "invalid incidence_deg"), "Leaf(): missing key `ob`",
+// "Leaf(): sieve: ..." (a reader's message: the source, then the key).
 export function fieldOf(message, fields) {
   const m =
     /^invalid ([A-Za-z0-9_]+)/.exec(message) ||
-    /^Leaf\(\): (?:missing field `)?([A-Za-z0-9_]+)/.exec(message);
+    /(?:missing|unknown) (?:field|key) `([A-Za-z0-9_]+)`/.exec(message) ||
+    /^[^:]*: ([A-Za-z0-9_]+): /.exec(message);
   if (!m) return null;
   let name = m[1];
   if (name.startsWith("wavelength")) name = "wavelengths";

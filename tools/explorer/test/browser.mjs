@@ -158,11 +158,12 @@ await step("wavelengths", async () => {
   await page.waitForFunction((n) => window.explorer.errors > n && window.explorer.idle(), n0);
   report.deliberate400++;
   const shown = await errorAt("wavelengths");
+  const badBody = (await probe()).lastBody;
   await redraws(async () => {
     await page.fill("#wavelengths", "");
     await page.press("#wavelengths", "Enter");
   });
-  return { ...r, shown, cleared: await errorAt("wavelengths"), restored: (await probe()).wavelengths };
+  return { ...r, shown, badBody, cleared: await errorAt("wavelengths"), restored: (await probe()).wavelengths };
 });
 
 await step("measured", async () => {
