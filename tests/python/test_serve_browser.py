@@ -12,6 +12,7 @@ README's is docs/img/explorer.png).
 
 from __future__ import annotations
 
+import http.client
 import json
 import os
 import shutil
@@ -79,6 +80,10 @@ def seen(tmp_path_factory):
             check=False,
             env={**os.environ, "CHROMIUM": CHROMIUM},
         )
+        conn = http.client.HTTPConnection(*server.address, timeout=30)
+        conn.request("GET", "/api/gonio", headers={"host": "127.0.0.1"})
+        gonio_runs = json.loads(conn.getresponse().read())
+        conn.close()
     assert r.returncode == 0, r.stderr[-4000:]
     report = json.loads(r.stdout)
     failed = {k: v["failed"] for k, v in report["steps"].items() if "failed" in v}
@@ -87,6 +92,7 @@ def seen(tmp_path_factory):
     if target:
         shutil.copy(out / "explorer.png", target)
     report["out"] = out
+    report["gonio_runs"] = gonio_runs
     return report
 
 
@@ -218,6 +224,12 @@ def test_the_gonio_view_runs_stops_and_follows_its_controls(seen):
     assert g["afterInput"] == "waiting for the inputs to rest..."
     assert g["off"] == "off"
     assert g["on"].startswith("1,000,000 rays in ")
+    # On the server: the stopped run and the one dropped by the input both ended
+    # short of their rays, and nothing runs on.
+    runs = seen["gonio_runs"]
+    cut = [r for r in runs["recent"] if r["status"] == "cancelled"]
+    assert runs["running"] == [] and len(cut) >= 2
+    assert all(r["rays"] < r["rays_requested"] for r in cut)
 
 
 def _count(img, rgb, tol=40):
