@@ -111,7 +111,9 @@ def _api(handler: Handler) -> Handler:
 
 
 class Explorer:
-    """The routes and their state (the goniophotometer runs, the solver's threads)."""
+    """The routes and their state: the exact solver's worker processes, the
+    goniophotometer runs, and a bound on the threads of the other work done here
+    (leaf uploads, a run's first check)."""
 
     def __init__(self, gonio_threads: int | None = None) -> None:
         self.runs = GonioRuns(gonio_threads)
