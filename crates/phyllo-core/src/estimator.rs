@@ -342,7 +342,7 @@ impl WhiteTally {
     }
 }
 
-/// `a` padded with zeros to a multiple of 4 (the SIMD width of [`Moments::add`]).
+/// `a` padded with zeros to a multiple of 4 (the SIMD width of `Moments::add`).
 pub fn pad4(a: &[f64]) -> Vec<f64> {
     let mut v = a.to_vec();
     v.resize(a.len().div_ceil(4) * 4, 0.0);

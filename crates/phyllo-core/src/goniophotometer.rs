@@ -41,6 +41,9 @@
 //! wavelength bits, incidence bits, block index); patch counts are integers summed
 //! over blocks, so the result is bit-identical for any thread count, and memory is the
 //! patch arrays (per worker), independent of the ray count.
+//!
+//! [`AnalogAbsorption`]: crate::walk::AnalogAbsorption
+//! [`BLOCK_RAYS`]: crate::schedule::BLOCK_RAYS
 
 use crate::control::Control;
 use crate::error::{Error, Result};

@@ -9,6 +9,8 @@
 //! [`Outcome::events`](crate::walk::Outcome) goes into a bin `0..=max_events`, or into
 //! the overflow count above it; the mean uses every ray's exact count. Memory is one
 //! histogram per worker and (side, wavelength), independent of the ray count.
+//!
+//! [`BLOCK_RAYS`]: crate::schedule::BLOCK_RAYS
 
 use crate::control::Control;
 use crate::error::{Error, Result};

@@ -146,7 +146,7 @@ pub type Finished<'a> = dyn FnMut(Exit, Vec3, u32) + 'a;
 /// Walk `rays` analog rays into `stack` from `side`, [`LANES`] at a time. `rng` is the
 /// block's stream; it seeds the lanes. `source` is the instrument's source: the
 /// direction of a ray into the leaf on `side` from five uniforms, or `None` to draw
-/// again (as [`crate::spectrophotometer::Spectrophotometer::direction_into`]). The
+/// again (as [`crate::source::Emitter::direction`]). The
 /// lanes draw those uniforms, and ABM-U's split depth `p`, [`LANES`] rays at a time.
 /// `finished` is called once per ray, in the order rays finish. Stacks too deep for the
 /// lanes run the one-ray walk on `rng` instead, which draws the same way
