@@ -1,8 +1,19 @@
 """Shared fixtures: the paper's soybean leaf and one small measurement of it."""
 
+import os
+from pathlib import Path
+
 import pytest
 
 import phyllo
+
+# ./test.sh runs these tests against the wheel installed in a fresh environment
+# (PHYLLO_TEST_INSTALLED=1): the package must be that install, not the checkout's.
+if os.environ.get("PHYLLO_TEST_INSTALLED") == "1":
+    _checkout = Path(__file__).resolve().parents[2]
+    assert not Path(phyllo.__file__).resolve().is_relative_to(_checkout), (
+        f"phyllo imported from the source tree ({phyllo.__file__}), not the wheel"
+    )
 from phyllo import _llvm
 
 # Dr.Jit reads DRJIT_LIBLLVM_PATH when it is imported, by whichever test module first
