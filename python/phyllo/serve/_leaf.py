@@ -9,6 +9,7 @@ the leaf file that ``phyllo spectrum --leaf`` reads back to the same leaf.
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import os
@@ -151,7 +152,7 @@ def _grid_text(w: Any) -> str:
     w = [float(x) for x in w]
     if len(w) > 2:
         step = w[1] - w[0]
-        if all(abs((b - a) - step) < 1e-9 for a, b in zip(w, w[1:])):
+        if all(abs((b - a) - step) < 1e-9 for a, b in itertools.pairwise(w)):
             return f"{w[0]:g}:{w[-1]:g}:{step:g}"
     return ",".join(f"{x:g}" for x in w)
 
