@@ -45,9 +45,16 @@
 
 pub mod chain;
 pub mod dense;
+pub mod grid;
 pub mod incidence;
+pub mod junction;
 pub mod kernel;
+pub mod lobe_cdf;
+pub mod lobe_table;
+pub mod loss;
+pub mod op;
 pub mod quadrature;
+pub mod specular;
 pub mod transfer;
 
 use crate::control::Control;
@@ -57,11 +64,14 @@ use crate::models::Leaf;
 use crate::source::Emitter;
 use crate::source::Side;
 use crate::stack::{Layer, Split, Stack};
-use chain::{Loss, Operators, Reduced, Sources};
-use kernel::{AngleWeights, Kernels, LobeTable};
+use chain::{Reduced, Sources};
+use kernel::Kernels;
+use lobe_table::{AngleWeights, LobeTable};
+use loss::Loss;
 use quadrature::gauss_legendre;
 use rayon::prelude::*;
 use std::sync::Arc;
+use transfer::Operators;
 
 /// The default grid of `abmb`: every set of refractive indices (165 over 400-2500 nm)
 /// has its own operators. The lobe of light entering the abaxial epidermis from the
@@ -205,7 +215,7 @@ fn beam(
             Some(i) => i,
             None => {
                 let table = LobeTable::get(e);
-                let w = kernel::boundary_weights(&table, &ops.grids()[g]);
+                let w = lobe_table::boundary_weights(&table, &ops.grids()[g]);
                 lobes.push((key, table, w));
                 lobes.len() - 1
             }
@@ -214,7 +224,7 @@ fn beam(
         table.masses(mu, w, out);
     };
     for &(mu0, wq) in incidence {
-        depends |= chain::specular(stack, losses, ops, mu0, from_top, wq, &mut src, &mut masses);
+        depends |= specular::specular(stack, losses, ops, mu0, from_top, wq, &mut src, &mut masses);
     }
     (src, depends)
 }
