@@ -5,7 +5,6 @@
 //! error estimate the solver reports.
 
 use crate::Failure;
-use phyllo_core::exact::default_grid;
 use phyllo_core::{
     presets, Control, Estimator, Leaf, Request, Side, Source, Spectrophotometer, Spectrum,
 };
@@ -133,7 +132,7 @@ pub fn section(quick: bool) -> Result<String, Failure> {
         md.push_str(&format!(
             "| {preset}, {label} ({} wavelengths) | {} | {:.1} | **{:.1}** | {err:.1e} | {se:.1e} | {reference_grid} |\n",
             wl.len(),
-            default_grid(&leaf),
+            leaf.exact_settings().grid,
             cold * 1e3,
             warm[2] * 1e3,
         ));

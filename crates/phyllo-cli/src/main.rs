@@ -483,9 +483,8 @@ fn spectrum(a: SpectrumArgs) -> Result<(), Failure> {
         }),
     };
     if exact {
-        meta.instrument["grid"] = serde_json::json!(request
-            .grid
-            .unwrap_or_else(|| phyllo_core::exact::default_grid(&leaf)));
+        meta.instrument["grid"] =
+            serde_json::json!(request.grid.unwrap_or_else(|| leaf.exact_settings().grid));
     }
     let json = output::spectrum_json(&meta, &spectrum);
     if let Some(png) = &a.plot {

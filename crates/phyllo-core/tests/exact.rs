@@ -19,6 +19,9 @@ use phyllo_core::{
 
 const BOTH: [Side; 2] = [Side::Adaxial, Side::Abaxial];
 
+/// Split-depth nodes for hand-built stacks (none of which has a split).
+const SPLIT_NODES: usize = 12;
+
 fn measure(
     leaf: &Leaf,
     source: Source,
@@ -274,7 +277,7 @@ fn one_interface_reflects_the_fresnel_fraction() {
                     Side::Abaxial => (n2, n1),
                 };
                 let f = fresnel(mu0, a, b).reflectance;
-                let (r, t) = exact::collimated(&stack, side, mu0, 8);
+                let (r, t) = exact::collimated(&stack, side, mu0, 8, SPLIT_NODES);
                 assert!(
                     (r - f).abs() < 1e-14 && (t - (1.0 - f)).abs() < 1e-14,
                     "{r} {f}"
@@ -284,7 +287,7 @@ fn one_interface_reflects_the_fresnel_fraction() {
     }
     // Normal incidence on 1.0 / 1.5: 4%.
     let stack = Stack::new(vec![plain(1.0, 1.5)], vec![]).unwrap();
-    assert!((exact::collimated(&stack, Side::Adaxial, 1.0, 8).0 - 0.04).abs() < 1e-15);
+    assert!((exact::collimated(&stack, Side::Adaxial, 1.0, 8, SPLIT_NODES).0 - 0.04).abs() < 1e-15);
 }
 
 #[test]
@@ -320,7 +323,7 @@ fn unperturbed_slab_matches_the_incoherent_series() {
         let r_exact = r1 + (1.0 - r1) * (1.0 - r2) * r2 * tau * tau / denom;
         let t_exact = (1.0 - r1) * (1.0 - r2) * tau / denom;
         for side in BOTH {
-            let (r, t) = exact::collimated(&stack, side, mu0, 4);
+            let (r, t) = exact::collimated(&stack, side, mu0, 4, SPLIT_NODES);
             assert!((r - r_exact).abs() < 1e-13, "{deg}: R {r} vs {r_exact}");
             assert!((t - t_exact).abs() < 1e-13, "{deg}: T {t} vs {t_exact}");
         }
@@ -342,7 +345,13 @@ fn lossless_stacks_conserve_energy() {
                 let mu0 = f64::cos(f64::to_radians(deg));
                 for side in BOTH {
                     for n in [8, 32] {
-                        let (r, t) = exact::collimated(&stack, side, mu0, n);
+                        let (r, t) = exact::collimated(
+                            &stack,
+                            side,
+                            mu0,
+                            n,
+                            leaf.exact_settings().split_nodes,
+                        );
                         assert!(
                             (r + t - 1.0).abs() < 1e-9,
                             "{name} {w} nm {deg} deg {side:?} N={n}: R + T - 1 = {:e}",

@@ -253,7 +253,7 @@ pub fn measure_spectrum<'py>(
                 grid: exact.then(|| {
                     request
                         .grid
-                        .unwrap_or_else(|| phyllo_core::exact::default_grid(core_leaf))
+                        .unwrap_or_else(|| core_leaf.exact_settings().grid)
                 }),
             },
         )?,

@@ -73,41 +73,11 @@ use rayon::prelude::*;
 use std::sync::Arc;
 use transfer::Operators;
 
-/// The default grid of `abmb`: every set of refractive indices (165 over 400-2500 nm)
-/// has its own operators. The lobe of light entering the abaxial epidermis from the
-/// antidermal wall (interface 5, `down_T`) needs a finer grid than the other lobes:
-/// the soybean spectrum is within 5.7e-5 of a grid of 128 at 32, 4.8e-4 at 16.
-pub const DEFAULT_GRID_ABMB: usize = 32;
-
-/// The default grid of `abmu`, whose corn leaf converges more slowly (its two
-/// mesophylls around an air gap scatter light back and forth): within 9e-5 of a grid
-/// of 128 at 32, 3e-4 at 16.
-pub const DEFAULT_GRID_ABMU: usize = 32;
-
-/// The default for models whose indices do not vary with wavelength (`abm97`,
-/// `abm97-reduced`): one set of operators for every wavelength; the soybean spectrum
-/// is within 1e-5 of a grid of 256.
-pub const DEFAULT_GRID_CONSTANT_INDICES: usize = 24;
-
-/// The default grid for `leaf`.
-pub fn default_grid(leaf: &Leaf) -> usize {
-    match leaf {
-        Leaf::Abmb(_) => DEFAULT_GRID_ABMB,
-        Leaf::Abmu(_) => DEFAULT_GRID_ABMU,
-        Leaf::Abm97(_) | Leaf::Abm97Reduced(_) => DEFAULT_GRID_CONSTANT_INDICES,
-    }
-}
-
 /// The smallest grid allowed (the coarsest of the three nested grids has 2 cells).
 pub const MIN_GRID: usize = 8;
 
 /// The largest grid allowed.
 pub const MAX_GRID: usize = 256;
-
-/// Gauss-Legendre nodes in ABM-U's split depth `p` (the corn leaf's values move by at
-/// most 2e-7 from 12 to 24 nodes, 1.6e-5 with 8: strong absorption makes the
-/// integrand steep in `p`).
-pub const SPLIT_NODES: usize = 12;
 
 /// Reflectance and transmittance of each requested side at one wavelength.
 type Values = Vec<(f64, f64)>;
@@ -273,6 +243,7 @@ fn solve(
     levels: u32,
     control: &Control,
 ) -> Result<Vec<Vec<Values>>> {
+    let split_nodes = leaf.exact_settings().split_nodes;
     control.install(|| {
         // In parallel; the first bad wavelength is the one reported.
         let stacks: Vec<Result<Stack>> =
@@ -298,7 +269,7 @@ fn solve(
             .zip(&group_of)
             .map(|(stack, &g)| {
                 control.check_cancel()?;
-                Ok(solve_one(stack, &nested[g], sides, incidence))
+                Ok(solve_one(stack, &nested[g], sides, incidence, split_nodes))
             })
             .collect::<Result<_>>()?;
         // Level-major.
@@ -316,9 +287,10 @@ fn solve_one(
     geos: &[Geometry],
     sides: &[Side],
     incidence: &[(f64, f64)],
+    split_nodes: usize,
 ) -> Vec<Values> {
     let split: Vec<(f64, f64)> = if stack.has_split {
-        let (x, w) = gauss_legendre(SPLIT_NODES);
+        let (x, w) = gauss_legendre(split_nodes);
         x.iter().copied().zip(w.iter().copied()).collect()
     } else {
         vec![(0.5, 1.0)]
@@ -366,7 +338,7 @@ fn solve_one(
 }
 
 /// Measure `leaf` with the exact solver on the three nested grids of `request.grid`
-/// cells (default [`default_grid`]), extrapolated, with the change between the two
+/// cells (default the model's, [`Leaf::exact_settings`]), extrapolated, with the change between the two
 /// finer grids as the standard errors (see the module documentation).
 pub fn measure(
     emitter: &Emitter,
@@ -375,7 +347,7 @@ pub fn measure(
     control: &Control,
 ) -> Result<Spectrum> {
     request.validate()?;
-    let n = check_grid(request.grid.unwrap_or_else(|| default_grid(leaf)))?;
+    let n = check_grid(request.grid.unwrap_or_else(|| leaf.exact_settings().grid))?;
     let incidence = incidence::rule(emitter);
     let levels = solve(
         leaf,
@@ -429,8 +401,9 @@ pub fn measure(
 
 /// Reflectance and transmittance of one stack for light entering with cosine `mu0`
 /// on `side`, on a grid of about `n` cells (the layer grids of `n / 2` cells halved,
-/// for even `n`; no error estimate, no extrapolation): for tests and studies.
-pub fn collimated(stack: &Stack, side: Side, mu0: f64, n: usize) -> (f64, f64) {
+/// for even `n`; no error estimate, no extrapolation), with `split_nodes`
+/// Gauss-Legendre nodes in a random split depth: for tests and studies.
+pub fn collimated(stack: &Stack, side: Side, mu0: f64, n: usize, split_nodes: usize) -> (f64, f64) {
     let incidence = [(mu0, 1.0)];
     let (base, bisections) = if n & 1 == 0 { (n / 2, 1) } else { (n, 0) };
     let geo = Geometry::nested(
@@ -441,7 +414,7 @@ pub fn collimated(stack: &Stack, side: Side, mu0: f64, n: usize) -> (f64, f64) {
         &incidence,
         &Kernels::default(),
     );
-    solve_one(stack, &geo[..1], &[side], &incidence)[0][0]
+    solve_one(stack, &geo[..1], &[side], &incidence, split_nodes)[0][0]
 }
 
 #[cfg(test)]

@@ -197,6 +197,49 @@ impl Leaf {
     }
 }
 
+/// How the exact solver (`crate::exact`) discretises a model's leaves: what it needs
+/// to know of the model, and nothing else.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ExactSettings {
+    /// The default number of cells of the grid in `mu` (a multiple of 4, see
+    /// `exact::check_grid`).
+    pub grid: usize,
+    /// Gauss-Legendre nodes in a random split depth `p ~ U(0,1)` (ABM-U's mesophyll);
+    /// unused by stacks without a split.
+    pub split_nodes: usize,
+}
+
+impl Leaf {
+    /// The exact solver's settings for this model's leaves.
+    ///
+    /// - `abmb`, grid 32: every set of refractive indices (165 over 400-2500 nm) has
+    ///   its own operators. The lobe of light entering the abaxial epidermis from the
+    ///   antidermal wall (interface 5, `down_T`) needs a finer grid than the other
+    ///   lobes: the soybean spectrum is within 5.7e-5 of a grid of 128 at 32, 4.8e-4
+    ///   at 16.
+    /// - `abmu`, grid 32: the corn leaf converges more slowly (its two mesophylls
+    ///   around an air gap scatter light back and forth): within 9e-5 of a grid of 128
+    ///   at 32, 3e-4 at 16. 12 nodes in the split depth: the corn leaf's values move by
+    ///   at most 2e-7 from 12 to 24 nodes, 1.6e-5 with 8 (strong absorption makes the
+    ///   integrand steep in `p`).
+    /// - `abm97`, `abm97-reduced`, grid 24: indices constant over wavelength, so one
+    ///   set of operators serves every wavelength; the soybean spectrum is within 1e-5
+    ///   of a grid of 256.
+    pub fn exact_settings(&self) -> ExactSettings {
+        const SPLIT_NODES: usize = 12;
+        match self {
+            Leaf::Abmb(_) | Leaf::Abmu(_) => ExactSettings {
+                grid: 32,
+                split_nodes: SPLIT_NODES,
+            },
+            Leaf::Abm97(_) | Leaf::Abm97Reduced(_) => ExactSettings {
+                grid: 24,
+                split_nodes: SPLIT_NODES,
+            },
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
