@@ -73,6 +73,15 @@ pub fn survival(depth: f64) -> f64 {
     exp_neg(-depth)
 }
 
+/// The survival `exp(-depth / m)` of one crossing, with `depth = a t s` the layer's
+/// normal optical depth and `m` the [`slant`] of cosine `mu`: [`survival`] of
+/// [`crossing`]. 1 where nothing absorbs (`depth = 0`), even at a grazing angle; 0 at
+/// a grazing angle otherwise (without the sieve effect).
+#[inline(always)]
+pub fn crossing_survival(depth: f64, mu: f64, sieve: bool) -> f64 {
+    survival(crossing::<false>(depth, 0.0, 0.0, mu, sieve))
+}
+
 /// The weight `exp(-a L)` of a ray whose slant path through a medium of coefficient
 /// `a` (1/cm) is `L` (cm): 1 where the medium does not absorb, even for an infinite
 /// path (spec 4.2).
@@ -115,6 +124,13 @@ mod tests {
         assert_eq!(crossing::<false>(0.0, 0.0, 0.5, 0.0, false), 0.0);
         assert_eq!(crossing::<false>(1.0, 1.0, 0.0, 0.0, false), 0.0);
         assert_eq!(survival(crossing::<false>(2.0, 0.0, 0.5, 0.0, false)), 0.0);
+        for sieve in [false, true] {
+            assert_eq!(crossing_survival(0.0, 0.0, sieve), 1.0);
+            assert_eq!(crossing_survival(0.0, 0.5, sieve), 1.0);
+        }
+        assert_eq!(crossing_survival(2.0, 0.0, false), 0.0);
+        assert!((crossing_survival(2.0, 0.0, true) - (-2.0f64).exp()).abs() < 1e-16);
+        assert!((crossing_survival(0.7, 0.4, false) - (-0.7f64 / 0.4).exp()).abs() < 1e-15);
         assert_eq!(attenuation(0.0, f64::INFINITY), 1.0);
         assert_eq!(attenuation(1.0, f64::INFINITY), 0.0);
         assert!((attenuation(2.0, 0.5) - (-1.0f64).exp()).abs() < 1e-15);

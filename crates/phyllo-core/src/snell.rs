@@ -23,11 +23,26 @@ pub fn sin2_t(eta: f64, mu: f64) -> f64 {
     eta * eta * (1.0 - mu * mu)
 }
 
+/// `sin^2 i = (1 - cos_t^2) / eta^2`: Snell's law backwards, the incidence at relative
+/// index `eta = n1 / n2` that refracts to the cosine `cos_t` (`>= 1`: none does).
+#[inline(always)]
+pub fn sin2_i(eta: f64, cos_t: f64) -> f64 {
+    (1.0 - cos_t * cos_t) / (eta * eta)
+}
+
 /// The refracted cosine `cos_t = sqrt(1 - sin^2 t)`, 0 under total internal
 /// reflection.
 #[inline(always)]
 pub fn cos_t(sin2_t: f64) -> f64 {
     (1.0 - sin2_t).max(0.0).sqrt()
+}
+
+/// The critical cosine `sqrt(1 - 1 / eta^2)` of a ray from the denser side
+/// (`eta = n1 / n2 > 1`): below it the ray is totally reflected. It is where a grazing
+/// ray from the other side refracts to; `None` for `eta <= 1`.
+#[inline]
+pub fn critical_cos(eta: f64) -> Option<f64> {
+    (eta > 1.0).then(|| cos_t(sin2_i(eta, 0.0)))
 }
 
 /// The reflected direction (eq. 3): `d.z -> -d.z`.
@@ -66,6 +81,30 @@ mod tests {
                 assert!(t.z < 0.0);
             }
         }
+    }
+
+    #[test]
+    fn snell_backwards_undoes_the_refraction() {
+        for eta in [1.0 / 1.6, 1.41 / 1.42, 1.5] {
+            for i in 0..=100 {
+                let mu = i as f64 / 100.0;
+                let s2 = sin2_t(eta, mu);
+                if s2 < 1.0 {
+                    assert!((cos_t(sin2_i(eta, cos_t(s2))) - mu).abs() < 1e-7);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn critical_cosine_is_where_total_reflection_begins() {
+        for (n1, n2) in [(1.5f64, 1.0f64), (1.6, 1.41), (3.0, 1.0)] {
+            let c = critical_cos(n1 / n2).unwrap();
+            assert!((c - (1.0 - (n2 / n1).powi(2)).sqrt()).abs() < 1e-15);
+            assert!(sin2_t(n1 / n2, c + 1e-9) < 1.0 && sin2_t(n1 / n2, c - 1e-9) > 1.0);
+        }
+        assert_eq!(critical_cos(1.0), None);
+        assert_eq!(critical_cos(1.0 / 1.5), None);
     }
 
     #[test]

@@ -29,7 +29,8 @@
 
 use super::quadrature::gauss_legendre;
 use crate::fresnel::fresnel;
-use crate::stack::{Face, Stack};
+use crate::snell;
+use crate::stack::Stack;
 use std::f64::consts::PI;
 
 /// The variable in which a cell's density is modelled as uniform.
@@ -48,7 +49,7 @@ impl Var {
     pub fn v(self, mu: f64) -> f64 {
         match self {
             Var::Mu => mu,
-            Var::Source(eta) => (1.0 - (1.0 - mu * mu) / (eta * eta)).max(0.0).sqrt(),
+            Var::Source(eta) => snell::cos_t(snell::sin2_i(eta, mu)),
         }
     }
 
@@ -57,7 +58,7 @@ impl Var {
     pub fn mu(self, v: f64) -> f64 {
         match self {
             Var::Mu => v,
-            Var::Source(eta) => (1.0 - eta * eta * (1.0 - v * v)).max(0.0).sqrt(),
+            Var::Source(eta) => snell::cos_t(snell::sin2_t(eta, v)),
         }
     }
 }
@@ -307,11 +308,10 @@ fn push(v: &mut Vec<f64>, e: f64) -> bool {
 pub fn edges(stack: &Stack) -> Vec<Edges> {
     let layers = stack.len() - 1;
     let mut edges: Vec<Edges> = vec![Edges::default(); layers];
-    let critical = |f: &Face| (f.n1 > f.n2).then(|| (1.0 - (f.n2 / f.n1).powi(2)).sqrt());
     for (l, e) in edges.iter_mut().enumerate() {
         // Rays in layer l meet interface l+1 going down and interface l going up.
         for f in [&stack.down[l + 1], &stack.up[l]] {
-            if let Some(c) = critical(f) {
+            if let Some(c) = snell::critical_cos(f.eta) {
                 push(&mut e.cuts, c);
             }
         }
@@ -329,10 +329,10 @@ pub fn edges(stack: &Stack) -> Vec<Edges> {
                 if f.lobe_t.is_some() {
                     continue;
                 }
-                let eta = f.n1 / f.n2;
+                let eta = f.eta;
                 let mut grazing = Vec::new();
                 if eta < 1.0 {
-                    grazing.push(((1.0 - eta * eta).sqrt(), eta));
+                    grazing.push((snell::cos_t(snell::sin2_t(eta, 0.0)), eta));
                 }
                 for &(e, eta0) in &edges[src].grazing {
                     let r = fresnel(e, f.n1, f.n2);

@@ -11,6 +11,7 @@
 
 use super::grid::{ends_absorbed, Grid};
 use crate::fresnel::fresnel;
+use crate::snell;
 use crate::stack::Face;
 
 /// What light meets between two layers of the grid solver: one interface met from one
@@ -78,16 +79,15 @@ impl Junction {
 
     /// Arrival cosines where the outcome has a kink: critical angles met on the way.
     pub(super) fn kinks(&self) -> Vec<f64> {
-        let crit = |f: &Face| (f.n1 > f.n2).then(|| (1.0 - (f.n2 / f.n1).powi(2)).sqrt());
         match self {
-            Junction::Plain(f) => crit(f).into_iter().collect(),
+            Junction::Plain(f) => snell::critical_cos(f.eta).into_iter().collect(),
             Junction::Composite { first, far, .. } => {
-                let mut k: Vec<f64> = crit(first).into_iter().collect();
-                if let Some(c) = crit(far) {
-                    // The arrival cosine refracted to c by `first`.
-                    let v = 1.0 - (first.n2 / first.n1).powi(2) * (1.0 - c * c);
-                    if v > 0.0 {
-                        k.push(v.sqrt());
+                let mut k: Vec<f64> = snell::critical_cos(first.eta).into_iter().collect();
+                if let Some(c) = snell::critical_cos(far.eta) {
+                    // The arrival cosine refracted to c by `first` (Snell backwards).
+                    let s2 = snell::sin2_i(first.eta, c);
+                    if s2 < 1.0 {
+                        k.push(snell::cos_t(s2));
                     }
                 }
                 k
@@ -109,7 +109,7 @@ pub(super) fn remap(
     // u: the cosine in the less dense medium; mu(u) on the arrival side, dmu/du.
     let dense_arrival = eta > 1.0;
     let k = eta.max(1.0 / eta);
-    let to_less = |v: f64| (1.0 - k * k * (1.0 - v * v)).max(0.0).sqrt();
+    let to_less = |v: f64| snell::cos_t(snell::sin2_t(k, v));
     let arrival_u: Vec<f64> = (0..=arrival.n())
         .map(|j| {
             let b = arrival.bound(j);
@@ -153,7 +153,7 @@ pub(super) fn remap(
         let dv = var.v(arrival.bound(j + 1)) - var.v(arrival.bound(j));
         let mu_of = |u: f64| {
             if dense_arrival {
-                (1.0 - (1.0 - u * u) / (eta * eta)).max(0.0).sqrt()
+                snell::cos_t(snell::sin2_i(eta, u))
             } else {
                 u
             }

@@ -3,6 +3,7 @@
 //! chain.
 
 use super::grid::Grid;
+use crate::beer::crossing_survival;
 
 /// One absorbing layer at one wavelength (and split depth).
 #[derive(Debug, Clone)]
@@ -21,7 +22,7 @@ const LOSS_POINTS: usize = 6;
 impl Loss {
     /// The layer of optical depth `depth = a t` on `grid`.
     pub fn new(depth: f64, sieve: bool, grid: &Grid) -> Loss {
-        let f = |mu: f64| survival(depth, sieve, mu);
+        let f = |mu: f64| crossing_survival(depth, mu, sieve);
         Loss {
             cells: grid.averages(LOSS_POINTS, f),
             depth,
@@ -52,21 +53,8 @@ impl Loss {
         }
     }
 
-    /// The survival of one crossing at cosine `mu`.
+    /// The survival of one crossing at cosine `mu` (spec 1.1 step 1, spec 2.2).
     pub fn at(&self, mu: f64) -> f64 {
-        survival(self.depth, self.sieve, mu)
-    }
-}
-
-/// `exp(-a t / mu)`, or `exp(-a t / cos(mu))` with the sieve effect (spec 1.1, 2.2).
-fn survival(depth: f64, sieve: bool, mu: f64) -> f64 {
-    if depth == 0.0 {
-        return 1.0;
-    }
-    let m = if sieve { mu.cos() } else { mu };
-    if m <= 0.0 {
-        0.0
-    } else {
-        (-depth / m).exp()
+        crossing_survival(self.depth, mu, self.sieve)
     }
 }

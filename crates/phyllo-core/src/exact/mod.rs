@@ -57,13 +57,14 @@ pub mod quadrature;
 pub mod specular;
 pub mod transfer;
 
+use crate::beer;
 use crate::control::Control;
 use crate::error::{Error, Result};
 use crate::measurement::{Request, SideSpectrum, Spectrum};
 use crate::models::Leaf;
 use crate::source::Emitter;
 use crate::source::Side;
-use crate::stack::{Layer, Split, Stack};
+use crate::stack::{Layer, Stack};
 use chain::{Reduced, Sources};
 use kernel::Kernels;
 use lobe_table::{AngleWeights, LobeTable};
@@ -213,11 +214,7 @@ fn layer_losses(stack: &Stack, p: f64, ops: &Operators, cells: bool) -> Vec<Opti
         .zip(&ops.layer_map)
         .map(|(l, m)| match (l, m) {
             (Layer::Absorbing(a), Some(g)) => {
-                let t = match a.split {
-                    Split::None => a.thickness_cm,
-                    Split::Upper => a.thickness_cm * p,
-                    Split::Lower => a.thickness_cm * (1.0 - p),
-                };
+                let t = a.thickness_cm * beer::share(a.split.coefficient(), p);
                 let depth = a.absorption_per_cm * t;
                 Some(if cells {
                     Loss::new(depth, a.sieve, &ops.grids()[*g])
