@@ -38,9 +38,13 @@ use std::f64::consts::PI;
 pub enum Var {
     /// `v = mu`.
     Mu,
-    /// The cosine in a less dense medium the light was refracted from, unperturbed,
-    /// with index ratio `eta < 1`: `v = sqrt(1 - (1 - mu^2) / eta^2)`.
-    Source(f64),
+    /// The cosine `v` in a less dense medium the light was refracted from, unperturbed,
+    /// with index ratio `eta < 1`, above the grazing `edge` where `v = 0`. Snell's law
+    /// `v^2 = 1 - (1 - mu^2) / eta^2` with `edge^2 = 1 - eta^2`, written about the edge,
+    /// `v = sqrt(mu^2 - edge^2) / eta`, so that the edge maps to 0 exactly: by Snell's
+    /// law as written, the rounding of `1 - (1 - edge^2) / eta^2` would come out of
+    /// the square root as a cosine of about 1e-8.
+    Source { eta: f64, edge: f64 },
 }
 
 impl Var {
@@ -49,7 +53,7 @@ impl Var {
     pub fn v(self, mu: f64) -> f64 {
         match self {
             Var::Mu => mu,
-            Var::Source(eta) => snell::cos_t(snell::sin2_i(eta, mu)),
+            Var::Source { eta, edge } => ((mu - edge) * (mu + edge)).max(0.0).sqrt() / eta,
         }
     }
 
@@ -58,7 +62,7 @@ impl Var {
     pub fn mu(self, v: f64) -> f64 {
         match self {
             Var::Mu => v,
-            Var::Source(eta) => snell::cos_t(snell::sin2_t(eta, v)),
+            Var::Source { eta, edge } => (edge * edge + eta * eta * (v * v)).sqrt().min(1.0),
         }
     }
 }
@@ -101,7 +105,7 @@ impl Grid {
         let mut regions: Vec<(f64, f64, Var)> = Vec::new();
         for &(e, eta) in &g {
             if top - e > MIN_WIDTH {
-                regions.push((e, top, Var::Source(eta)));
+                regions.push((e, top, Var::Source { eta, edge: e }));
             }
             top = e;
         }
@@ -112,7 +116,7 @@ impl Grid {
             // (dmu/dv is largest at the top of the region).
             let widest = match v {
                 Var::Mu => 1.0,
-                Var::Source(eta) => eta * eta * vb / b.max(MIN_WIDTH),
+                Var::Source { eta, .. } => eta * eta * vb / b.max(MIN_WIDTH),
             };
             let k = ((b - a) / h)
                 .round()
@@ -196,9 +200,9 @@ impl Grid {
         self.bounds
             .iter()
             .map(|b| b.to_bits())
-            .chain(self.var.iter().map(|v| match v {
-                Var::Mu => 0,
-                Var::Source(eta) => eta.to_bits(),
+            .chain(self.var.iter().flat_map(|v| match v {
+                Var::Mu => [0, 0],
+                Var::Source { eta, edge } => [eta.to_bits(), edge.to_bits()],
             }))
             .collect()
     }
@@ -282,6 +286,12 @@ fn substituted_rule() -> &'static ([f64; SUBSTITUTED_POINTS], [f64; SUBSTITUTED_
 /// Most grazing edges and cuts kept per layer.
 const MAX_EDGES: usize = 24;
 
+/// Images of edges and cuts below this cosine are grazing, not a place where light
+/// changes: a cosine that refracts to exactly 0 (a face's critical cosine seen through
+/// that face) comes out of `sqrt(1 - sin^2 t)` as the square root of a rounding error,
+/// about 1e-8.
+const GRAZING_IMAGE: f64 = 1e-6;
+
 /// What shapes one layer's grid: grazing edges `(edge, eta)` and cuts.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Edges {
@@ -336,7 +346,7 @@ pub fn edges(stack: &Stack) -> Vec<Edges> {
                 }
                 for &(e, eta0) in &edges[src].grazing {
                     let r = fresnel(e, f.n1, f.n2);
-                    if r.reflectance < 1.0 && eta0 * eta < 1.0 {
+                    if r.reflectance < 1.0 && r.cos_t > GRAZING_IMAGE && eta0 * eta < 1.0 {
                         grazing.push((r.cos_t, eta0 * eta));
                     }
                 }
@@ -345,7 +355,7 @@ pub fn edges(stack: &Stack) -> Vec<Edges> {
                     .iter()
                     .filter_map(|&c| {
                         let r = fresnel(c, f.n1, f.n2);
-                        (r.reflectance < 1.0).then_some(r.cos_t)
+                        (r.reflectance < 1.0 && r.cos_t > GRAZING_IMAGE).then_some(r.cos_t)
                     })
                     .collect();
                 let dst = &mut edges[l];
@@ -378,7 +388,13 @@ mod tests {
         let g = Grid::layer(8, &[(0.6, 0.8), (0.3, 0.95)], &[0.1, 0.5, 0.77]);
         assert!(g.n() >= 10);
         // Above the top grazing edge the cells are uniform in the source cosine.
-        assert_eq!(g.var(g.n() - 1), Var::Source(0.8));
+        assert_eq!(
+            g.var(g.n() - 1),
+            Var::Source {
+                eta: 0.8,
+                edge: 0.6
+            }
+        );
         assert_eq!(g.var(0), Var::Mu);
         for i in 0..g.n() {
             assert!(g.width(i) < 1.3 / 8.0);
