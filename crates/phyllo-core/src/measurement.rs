@@ -43,7 +43,7 @@ pub enum Estimator {
     /// refractive indices constant over the requested wavelengths.
     White,
     /// No walks: the expected values of the walk solved as a linear transport problem
-    /// on a grid of direction cosines (`exact.rs`); the standard errors are the
+    /// on a grid of direction cosines (`crate::exact`); the standard errors are the
     /// discretisation error estimates.
     Exact,
 }

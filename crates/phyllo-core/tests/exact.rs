@@ -1,6 +1,6 @@
 //! The exact solver (`--estimator exact`): agreement with the Monte Carlo engine on
 //! every model, both sides, several angles and the disk emitter; convergence under
-//! grid refinement and the accuracy of the default grids (issue 6); and the limits
+//! grid refinement and the accuracy of the default grids; and the limits
 //! with closed forms (one interface, no perturbation, no absorption).
 //!
 //! Statistical comparisons pass within 4 combined standard errors (the Monte Carlo
@@ -215,10 +215,9 @@ fn difference(a: &Spectrum, b: &Spectrum) -> (f64, bool) {
 }
 
 #[test]
-fn default_grids_are_within_issue_6_accuracy_of_fine_grids() {
-    // Issue 6: better than 1e-4 on the soybean ABM-B spectrum (here the green, the red
-    // edge, the near-infrared plateau and the water bands), and abm97 no worse than
-    // before (4.8e-6 on the adaxial spectrum at its old default grid of 64).
+fn default_grids_are_within_1e_4_of_fine_grids() {
+    // Better than 1e-4 on the soybean ABM-B spectrum (here the green, the red edge, the
+    // near-infrared plateau and the water bands), better than 1e-5 on abm97's.
     for (name, wl, fine, bound) in [
         (
             "soybean-0219",
