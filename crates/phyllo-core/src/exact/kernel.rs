@@ -9,7 +9,8 @@
 
 use super::dense::Mat;
 use super::grid::{Grid, Var};
-use super::lobe_table::LobeTable;
+use super::lobe_band::LobeBand;
+use super::lobe_table::{boundary_weights, AngleWeights, LobeTable};
 use super::quadrature::gauss_legendre;
 use std::collections::HashMap;
 use std::f64::consts::FRAC_PI_2;
@@ -37,6 +38,9 @@ const NARROW_CELL: f64 = 1e-3;
 /// `u_k` for a cell uniform in `mu`, else by Gauss-Legendre in the cell's variable).
 /// Columns sum to 1.
 pub fn layer_kernel(e: f64, grid: &Grid) -> Mat {
+    if e > BROADEST_NARROW {
+        return band_kernel(&LobeBand::get(e), e, grid);
+    }
     let table = LobeTable::get(e);
     #[cfg(target_arch = "x86_64")]
     {
@@ -111,6 +115,97 @@ fn layer_kernel_with(table: &LobeTable, e: f64, grid: &Grid) -> Mat {
         .collect();
     k.scale_columns(&inv);
     k
+}
+
+/// Exponents above this are narrow lobes, tabulated in their band ([`LobeBand`]); the
+/// others over both full angles with a low-rank sum ([`LobeTable`]).
+pub const BROADEST_NARROW: f64 = 10.0;
+
+/// Gauss-Legendre points per lobe width `1/sqrt(e + 1)` of a source cell's polar
+/// angle, for a narrow lobe's kernel.
+const POINTS_PER_WIDTH: f64 = 3.0;
+
+/// The kernel of a narrow lobe: each source cell's mass by Gauss-Legendre in the
+/// cell's variable, with points enough to follow the lobe across the cell, each
+/// spread to the cells by the band's CDF at their boundaries.
+fn band_kernel(band: &LobeBand, e: f64, grid: &Grid) -> Mat {
+    let n = grid.n();
+    let thetas: Vec<f64> = grid
+        .bounds()
+        .iter()
+        .map(|b| b.clamp(0.0, 1.0).acos())
+        .collect();
+    let width = 1.0 / (e + 1.0).sqrt();
+    let mut k = Mat::new(n, n);
+    let mut col = vec![0.0; n];
+    for j in 0..n {
+        let v = grid.var(j);
+        let (a, b) = (v.v(grid.bound(j)), v.v(grid.bound(j + 1)));
+        let points = ((POINTS_PER_WIDTH * (thetas[j] - thetas[j + 1]) / width).ceil() as usize)
+            .clamp(kernel_points(e), 64);
+        let (x, w) = gauss_legendre(points);
+        col.iter_mut().for_each(|c| *c = 0.0);
+        for (xi, wi) in x.iter().zip(w) {
+            band.add_masses(v.mu(a + (b - a) * xi), &thetas, *wi, &mut col);
+        }
+        let s: f64 = col.iter().sum();
+        for (i, c) in col.iter().enumerate() {
+            k[(i, j)] = c / s;
+        }
+    }
+    k
+}
+
+/// Build the tables of the lobes of `exponents` for the process (each in parallel over
+/// its rows) before the geometries that share them are built in parallel; false if
+/// `stop` said so (a narrow lobe's table checks it once per row).
+pub fn prepare(exponents: &[f64], stop: &(dyn Fn() -> bool + Sync)) -> bool {
+    exponents.iter().all(|&e| {
+        if e > BROADEST_NARROW {
+            LobeBand::get_or_stop(e, stop).is_some()
+        } else {
+            LobeTable::get(e);
+            !stop()
+        }
+    })
+}
+
+/// A lobe's cell masses on one grid, for any ideal cosine (the beam's lobes).
+#[derive(Debug, Clone)]
+pub enum GridLobe {
+    /// A broad lobe: its table and the grid's boundary weights in it.
+    Broad(Arc<LobeTable>, AngleWeights),
+    /// A narrow lobe: its band and the polar angles of the grid's boundaries.
+    Narrow(Arc<LobeBand>, Vec<f64>),
+}
+
+impl GridLobe {
+    /// The lobe of exponent `e` on `grid`.
+    pub fn new(e: f64, grid: &Grid) -> GridLobe {
+        if e > BROADEST_NARROW {
+            let thetas = grid
+                .bounds()
+                .iter()
+                .map(|b| b.clamp(0.0, 1.0).acos())
+                .collect();
+            GridLobe::Narrow(LobeBand::get(e), thetas)
+        } else {
+            let table = LobeTable::get(e);
+            let w = boundary_weights(&table, grid);
+            GridLobe::Broad(table, w)
+        }
+    }
+
+    /// The cell masses of the lobe about ideal cosine `mu_w` (they sum to 1).
+    pub fn masses(&self, mu_w: f64, out: &mut [f64]) {
+        match self {
+            GridLobe::Broad(table, w) => table.masses(mu_w, w, out),
+            GridLobe::Narrow(band, thetas) => {
+                out.iter_mut().for_each(|o| *o = 0.0);
+                band.add_masses(mu_w, thetas, 1.0, out);
+            }
+        }
+    }
 }
 
 /// Lobe kernels by exponent and grid, each computed once: shared by the geometries of
@@ -210,6 +305,66 @@ mod tests {
                 table.m, table.rank
             );
             assert!(worst < bound, "e={e}: worst {worst:e}");
+        }
+    }
+
+    /// The kernel on `grid` with the CDF by quadrature at 64 points per cell.
+    fn fine_kernel_reference(e: f64, grid: &Grid) -> Mat {
+        let n = grid.n();
+        let (x, w) = gauss_legendre(64);
+        let mut k = Mat::zeros(n);
+        let mut m = vec![0.0; n];
+        for j in 0..n {
+            let v = grid.var(j);
+            let (a, b) = (v.v(grid.bound(j)), v.v(grid.bound(j + 1)));
+            for (xi, wi) in x.iter().zip(w) {
+                cell_masses_exact(e, v.mu(a + (b - a) * xi), grid, &mut m);
+                for (i, val) in m.iter().enumerate() {
+                    k[(i, j)] += wi * val;
+                }
+            }
+        }
+        k
+    }
+
+    #[test]
+    fn narrow_lobe_band_matches_the_quadrature_on_any_grid() {
+        let grids = [
+            Grid::uniform(40),
+            Grid::layer(20, &[(0.6, 0.8), (0.3, 0.95)], &[0.1, 0.5, 0.77]).bisected(),
+            Grid::layer(8, &[(0.7191, 0.695)], &[0.2223, 0.7014])
+                .bisected()
+                .bisected(),
+        ];
+        for e in [11.0, 40.0, 100.0, 1000.0] {
+            let (mut worst_masses, mut worst_kernel): (f64, f64) = (0.0, 0.0);
+            for grid in &grids {
+                let lobe = GridLobe::new(e, grid);
+                assert!(matches!(lobe, GridLobe::Narrow(..)));
+                let (mut a, mut b) = (vec![0.0; grid.n()], vec![0.0; grid.n()]);
+                for i in 0..=499 {
+                    let mu_w = (i as f64 / 499.0).powf(0.7);
+                    lobe.masses(mu_w, &mut a);
+                    cell_masses_exact(e, mu_w, grid, &mut b);
+                    assert!((a.iter().sum::<f64>() - 1.0).abs() < 1e-13);
+                    for (x, y) in a.iter().zip(&b) {
+                        worst_masses = worst_masses.max((x - y).abs());
+                    }
+                }
+                let k = layer_kernel(e, grid);
+                let x = fine_kernel_reference(e, grid);
+                for j in 0..grid.n() {
+                    let mut col = 0.0;
+                    for i in 0..grid.n() {
+                        assert!(k[(i, j)] >= 0.0);
+                        col += k[(i, j)];
+                        worst_kernel = worst_kernel.max((k[(i, j)] - x[(i, j)]).abs());
+                    }
+                    assert!((col - 1.0).abs() < 1e-13, "e={e} column {j}: {col}");
+                }
+            }
+            println!("e={e}: masses within {worst_masses:.1e}, kernel within {worst_kernel:.1e}");
+            assert!(worst_masses < 5e-6 && worst_kernel < 5e-6, "e={e}");
         }
     }
 }

@@ -51,16 +51,30 @@ fn tail(e: f64, alpha: f64) -> f64 {
     }
 }
 
-/// `P(mu' <= b)` before rejection, for `b` in `[0, 1]`, the lobe of exponent `e` about
-/// a direction with `cos theta_w = cw`, `sin theta_w = sw`.
-pub(super) fn cdf(e: f64, theta_w: f64, cw: f64, sw: f64, b: f64) -> f64 {
+/// The mass a narrow lobe's quadrature and table may leave out: the lobe's polar angle
+/// exceeds its [`support`] with this probability.
+pub const TAIL: f64 = 1e-17;
+
+/// The polar angle `A` within which the lobe of exponent `e` holds all its mass but
+/// [`TAIL`], `cos^(e+1) A = TAIL`, at most `pi/2` (about `8.9 / sqrt(e + 1)` for a
+/// narrow lobe).
+pub fn support(e: f64) -> f64 {
+    (TAIL.ln() / (e + 1.0)).exp().acos().min(FRAC_PI_2)
+}
+
+/// `P(mu' <= b)` before rejection, for `b` in `[-1, 1]`, the lobe of exponent `e` about
+/// a direction with `cos theta_w = cw`, `sin theta_w = sw`, its polar angle integrated
+/// up to `alpha_max` (`pi/2`, or the lobe's [`support`], beyond which it holds less
+/// than [`TAIL`]: the panels, one per lobe width, then cover where a narrow lobe's
+/// mass is, at most `2 A sqrt(e + 1)`, about 18, whatever the exponent).
+pub(super) fn cdf(e: f64, theta_w: f64, cw: f64, sw: f64, b: f64, alpha_max: f64) -> f64 {
     if b >= 1.0 {
         return 1.0;
     }
     let theta_b = b.clamp(-1.0, 1.0).acos();
     let a1 = (theta_b - theta_w).abs();
     let a2 = theta_b + theta_w;
-    let top = a2.min(FRAC_PI_2);
+    let top = a2.min(FRAC_PI_2).min(alpha_max);
     let mut c = 0.0;
     if theta_b < theta_w {
         // Small alpha: every outcome lies below b.
@@ -119,13 +133,14 @@ fn normalised_cdf(e: f64, mu_w: f64, grid: &Grid, out: &mut [f64]) {
     let cw = mu_w.clamp(0.0, 1.0);
     let sw = (1.0 - cw * cw).max(0.0).sqrt();
     let theta_w = cw.acos();
-    let c0 = cdf(e, theta_w, cw, sw, 0.0);
+    let top = support(e);
+    let c0 = cdf(e, theta_w, cw, sw, 0.0, top);
     let norm = 1.0 - c0;
     let n = grid.n();
     out[0] = 0.0;
     out[n] = 1.0;
     for (i, o) in out.iter_mut().enumerate().take(n).skip(1) {
-        *o = ((cdf(e, theta_w, cw, sw, grid.bound(i)) - c0) / norm).clamp(0.0, 1.0);
+        *o = ((cdf(e, theta_w, cw, sw, grid.bound(i), top) - c0) / norm).clamp(0.0, 1.0);
     }
 }
 
@@ -170,7 +185,7 @@ mod tests {
                 let tw = f64::acos(mu_w);
                 let sw = (1.0 - mu_w * mu_w).sqrt();
                 for b in [0.0, 0.1, 0.4, 0.69, 0.71, 0.9, 0.99] {
-                    let a = cdf(e, tw, mu_w, sw, b);
+                    let a = cdf(e, tw, mu_w, sw, b, FRAC_PI_2);
                     let r = cdf_reference(e, mu_w, b);
                     assert!((a - r).abs() < 2e-6, "e={e} mu_w={mu_w} b={b}: {a} vs {r}");
                 }

@@ -174,7 +174,7 @@ impl LobeTable {
                 } else {
                     theta_w.sin_cos()
                 };
-                let c0 = cdf(e, theta_w, cw, sw, 0.0);
+                let c0 = cdf(e, theta_w, cw, sw, 0.0, FRAC_PI_2);
                 let norm = 1.0 - c0;
                 (0..=m)
                     .map(|c| match c {
@@ -182,7 +182,7 @@ impl LobeTable {
                         _ if c == m => 0.0,
                         _ => {
                             let b = (FRAC_PI_2 * c as f64 / m as f64).cos();
-                            ((cdf(e, theta_w, cw, sw, b) - c0) / norm).clamp(0.0, 1.0)
+                            ((cdf(e, theta_w, cw, sw, b, FRAC_PI_2) - c0) / norm).clamp(0.0, 1.0)
                         }
                     })
                     .collect()

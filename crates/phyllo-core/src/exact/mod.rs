@@ -49,6 +49,7 @@ pub mod grid;
 pub mod incidence;
 pub mod junction;
 pub mod kernel;
+pub mod lobe_band;
 pub mod lobe_cdf;
 pub mod lobe_table;
 pub mod loss;
@@ -66,13 +67,97 @@ use crate::source::Emitter;
 use crate::source::Side;
 use crate::stack::{Layer, Stack};
 use chain::{Reduced, Sources};
-use kernel::Kernels;
-use lobe_table::{AngleWeights, LobeTable};
+use kernel::{GridLobe, Kernels};
 use loss::Loss;
 use quadrature::gauss_legendre;
 use rayon::prelude::*;
-use std::sync::Arc;
 use transfer::Operators;
+
+/// The largest lobe exponent the exact solver takes. A narrow lobe's table and
+/// kernels cost about the same at any exponent ([`lobe_band`]), but their accuracy is
+/// measured up to this one (masses within 1e-6 of the quadrature, spectra within the
+/// analog walk's errors).
+pub const MAX_EXPONENT: f64 = 1000.0;
+
+/// The largest refractive index the exact solver takes: Fresnel's reflectance is
+/// computed from `eta^4`-sized products, which overflow near `1e77`; physical indices
+/// are below 4.
+pub const MAX_INDEX: f64 = 1e6;
+
+/// Check that the exact solver handles `stack`: lobe exponents up to [`MAX_EXPONENT`],
+/// refractive indices up to [`MAX_INDEX`] (the stack itself checks the rest). The
+/// error names the stack's field, as `Stack::new` does.
+pub fn check_stack(stack: &Stack) -> Result<()> {
+    for (k, i) in stack.interfaces().iter().enumerate() {
+        let field = |name: &str| format!("stack.interface[{}].{name}", k + 1);
+        for (name, n) in [("n_above", i.n_above), ("n_below", i.n_below)] {
+            if n > MAX_INDEX {
+                return Err(Error::invalid(
+                    &field(name),
+                    n,
+                    &format!("<= {MAX_INDEX:e} for the exact solver"),
+                ));
+            }
+        }
+        for (name, e) in [
+            ("down_r", i.down_r),
+            ("down_t", i.down_t),
+            ("up_r", i.up_r),
+            ("up_t", i.up_t),
+        ] {
+            if let Some(e) = e.filter(|&e| e > MAX_EXPONENT) {
+                return Err(Error::invalid(
+                    &field(name),
+                    e,
+                    &format!("a lobe exponent <= {MAX_EXPONENT} for the exact solver"),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The lobe exponents of `stacks`, each once.
+fn exponents<'a>(stacks: impl IntoIterator<Item = &'a Stack>) -> Vec<f64> {
+    let mut out: Vec<f64> = Vec::new();
+    for s in stacks {
+        for i in s.interfaces() {
+            for e in [i.down_r, i.down_t, i.up_r, i.up_t].into_iter().flatten() {
+                if !out.iter().any(|x| x.to_bits() == e.to_bits()) {
+                    out.push(e);
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Values this close outside `[0, 1]`, or with `R + T` this close above 1, are
+/// rounding (sums of thousands of products, then extrapolated) and are brought in; a
+/// larger excess would be a bug and is left to show.
+const ROUNDING: f64 = 1e-12;
+
+/// The reported `(R, T, A)` from the extrapolated `(R, T)`: each in `[0, 1]` where it
+/// left it by rounding, `R + T <= 1` likewise, and `A = 1 - R - T`.
+fn finish(r: f64, t: f64) -> (f64, f64, f64) {
+    let snap = |x: f64| {
+        if x < 0.0 && x > -ROUNDING {
+            0.0
+        } else if x > 1.0 && x < 1.0 + ROUNDING {
+            1.0
+        } else {
+            x
+        }
+    };
+    let (mut r, mut t) = (snap(r), snap(t));
+    let sum = r + t;
+    if sum > 1.0 && sum < 1.0 + ROUNDING {
+        r /= sum;
+        t /= sum;
+    }
+    let a = 1.0 - r - t;
+    (r, t, if a < 0.0 && a > -ROUNDING { 0.0 } else { a })
+}
 
 /// The smallest grid allowed (the coarsest of the three nested grids has 2 cells).
 pub const MIN_GRID: usize = 8;
@@ -101,8 +186,8 @@ pub fn check_grid(n: usize) -> Result<usize> {
 struct Geometry {
     ops: Operators,
     reduced: Reduced,
-    /// The lobe tables and boundary weights of the beam's lobes on the grid layers:
-    /// `(exponent, grid layer)`.
+    /// The cell masses of the beam's lobes on the grid layers, by `(exponent, grid
+    /// layer)`.
     lobes: Lobes,
     /// The core sources of each side, when they do not depend on the absorption.
     sources: Vec<Option<Sources>>,
@@ -164,8 +249,8 @@ impl Geometry {
     }
 }
 
-/// Lobe tables and boundary weights by `(exponent, grid layer)`.
-type Lobes = Vec<((u64, usize), Arc<LobeTable>, AngleWeights)>;
+/// Lobes' cell masses by `(exponent, grid layer)`.
+type Lobes = Vec<((u64, usize), GridLobe)>;
 
 /// The sources on every grid layer of `ops` of the beam entering on `side` by the
 /// `incidence` rule, and whether they depend on `losses`.
@@ -182,17 +267,14 @@ fn beam(
     let mut depends = false;
     let mut masses = |e: f64, mu: f64, g: usize, out: &mut [f64]| {
         let key = (e.to_bits(), g);
-        let i = match lobes.iter().position(|(k, _, _)| *k == key) {
+        let i = match lobes.iter().position(|(k, _)| *k == key) {
             Some(i) => i,
             None => {
-                let table = LobeTable::get(e);
-                let w = lobe_table::boundary_weights(&table, &ops.grids()[g]);
-                lobes.push((key, table, w));
+                lobes.push((key, GridLobe::new(e, &ops.grids()[g])));
                 lobes.len() - 1
             }
         };
-        let (_, table, w) = &lobes[i];
-        table.masses(mu, w, out);
+        lobes[i].1.masses(mu, out);
     };
     for &(mu0, wq) in incidence {
         depends |= specular::specular(stack, losses, ops, mu0, from_top, wq, &mut src, &mut masses);
@@ -246,6 +328,7 @@ fn solve(
         let stacks: Vec<Result<Stack>> =
             wavelengths_nm.par_iter().map(|&w| leaf.stack(w)).collect();
         let stacks: Vec<Stack> = stacks.into_iter().collect::<Result<_>>()?;
+        stacks.iter().try_for_each(check_stack)?;
         // Consecutive wavelengths with the same geometry share one.
         let mut group_of = Vec::with_capacity(stacks.len());
         let mut reps: Vec<usize> = Vec::new();
@@ -256,11 +339,26 @@ fn solve(
             }
             group_of.push(reps.len() - 1);
         }
+        // The lobe tables once each, then the geometries sharing them.
+        let stop = || control.check_cancel().is_err();
+        if !kernel::prepare(&exponents(reps.iter().map(|&r| &stacks[r])), &stop) {
+            return Err(Error::Cancelled);
+        }
         let kernels = Kernels::default();
         let nested: Vec<Vec<Geometry>> = reps
             .par_iter()
-            .map(|&r| Geometry::nested(&stacks[r], base, levels - 1, sides, incidence, &kernels))
-            .collect();
+            .map(|&r| {
+                control.check_cancel()?;
+                Ok(Geometry::nested(
+                    &stacks[r],
+                    base,
+                    levels - 1,
+                    sides,
+                    incidence,
+                    &kernels,
+                ))
+            })
+            .collect::<Result<_>>()?;
         let per_wavelength: Vec<Vec<Values>> = stacks
             .par_iter()
             .zip(&group_of)
@@ -383,11 +481,12 @@ pub fn measure(
                 let rx = r + (11.0 * (r - rm) - (rm - rc)) / 21.0;
                 let tx = t + (11.0 * (t - tm) - (tm - tc)) / 21.0;
                 let e = (r - rm).abs().max((t - tm).abs());
+                let (rx, tx, ax) = finish(rx, tx);
                 s.reflectance.push(rx);
                 s.reflectance_se.push(e);
                 s.transmittance.push(tx);
                 s.transmittance_se.push(e);
-                s.absorptance.push(1.0 - rx - tx);
+                s.absorptance.push(ax);
                 s.absorptance_se.push(e);
             }
             s

@@ -4,7 +4,7 @@
 use std::sync::OnceLock;
 
 /// The largest Gauss-Legendre order kept in the table.
-const MAX_ORDER: usize = 64;
+pub const MAX_ORDER: usize = 64;
 
 /// Gauss-Legendre nodes and weights on `[0, 1]` for `n` points (`1 <= n <= 64`),
 /// exact for polynomials of degree `2n - 1`; the weights sum to 1.
