@@ -137,5 +137,68 @@ pub fn section(quick: bool) -> Result<String, Failure> {
             warm[2] * 1e3,
         ));
     }
+    md.push_str(&leaves(quick, &abmb)?);
     Ok(md)
+}
+
+/// Many leaves on one prepared geometry (`exact::Prepared`), as look-up tables and
+/// inversions solve them, against a fresh solve of each: soybean-0219 leaves whose
+/// pigments and thickness vary, both sides, at `wavelengths`.
+fn leaves(quick: bool, wavelengths: &[f64]) -> Result<String, Failure> {
+    let n = if quick { 4 } else { 100 };
+    let Leaf::Abmb(base) = presets::preset("soybean-0219")? else {
+        unreachable!("soybean-0219 is an ABM-B leaf")
+    };
+    let leaves: Vec<Leaf> = (0..n)
+        .map(|i| {
+            // Pigments from 0.2 to 2 times the sample's, thickness 0.7 to 1.4 times.
+            let x = i as f64 / (n - 1).max(1) as f64;
+            let y = (i * 37 % n) as f64 / (n - 1).max(1) as f64;
+            let mut p = base.clone();
+            let pigments = 0.2 + 1.8 * x;
+            p.chlorophyll_a_g_cm3 *= pigments;
+            p.chlorophyll_b_g_cm3 *= pigments;
+            p.carotenoids_g_cm3 *= pigments;
+            p.thickness_m *= 0.7 + 0.7 * y;
+            Leaf::Abmb(p)
+        })
+        .collect();
+    let sp = Spectrophotometer::new(Source::Disk, 8.0)?;
+    let sides = [Side::Adaxial, Side::Abaxial];
+    let control = Control::default();
+    let req =
+        Request::new(sides.to_vec(), wavelengths.to_vec(), 1, 0).with_estimator(Estimator::Exact);
+    let t0 = Instant::now();
+    let fresh: Vec<Spectrum> = leaves
+        .iter()
+        .map(|l| sp.measure(l, &req, &control))
+        .collect::<Result<_, _>>()?;
+    let fresh_s = t0.elapsed().as_secs_f64();
+    let t0 = Instant::now();
+    let prepared = phyllo_core::exact::Prepared::new(
+        &leaves[0],
+        sp.emitter(),
+        &sides,
+        wavelengths,
+        None,
+        &control,
+    )?;
+    let prepare_s = t0.elapsed().as_secs_f64();
+    let reused: Vec<Spectrum> = leaves
+        .iter()
+        .map(|l| prepared.spectrum(l, &control))
+        .collect::<Result<_, _>>()?;
+    let reused_s = t0.elapsed().as_secs_f64() - prepare_s;
+    let same = fresh == reused;
+    Ok(format!(
+        "\n{n} soybean-0219 leaves (pigments 0.2-2x, thickness 0.7-1.4x), both sides, {} \
+         wavelengths: a fresh solve of each {:.1} ms per leaf; one prepared geometry \
+         (`exact::Prepared`, {:.1} ms once) then {:.1} ms per leaf ({:.1}x); results \
+         identical: {same}.\n",
+        wavelengths.len(),
+        fresh_s * 1e3 / n as f64,
+        prepare_s * 1e3,
+        reused_s * 1e3 / n as f64,
+        fresh_s / reused_s,
+    ))
 }

@@ -11,6 +11,7 @@
 
 use phyllo_core::exact::{self, check_grid};
 use phyllo_core::fresnel::fresnel;
+use phyllo_core::models::abm2006::Abm2006;
 use phyllo_core::models::abm97::Abm97;
 use phyllo_core::stack::{Absorbing, Interface, Layer, Split, Stack};
 use phyllo_core::{
@@ -394,5 +395,68 @@ fn spectra_have_the_monte_carlo_shape_and_bad_grids_are_refused() {
         req.grid = Some(bad);
         let e = sp.measure(&leaf, &req, &Control::default()).unwrap_err();
         assert!(e.to_string().contains("grid"), "{e}");
+    }
+}
+
+#[test]
+fn a_prepared_geometry_solves_other_absorbers_and_thicknesses_as_a_fresh_solve() {
+    let sp = Spectrophotometer::new(Source::Disk, 8.0).unwrap();
+    let control = Control::default();
+    for (name, wl) in [
+        ("soybean-0219", vec![450.0, 680.0, 1450.0, 2100.0]),
+        ("corn-0141", vec![550.0, 1200.0, 1940.0]),
+        ("soybean-1997", vec![450.0, 550.0, 680.0]),
+    ] {
+        let leaf = presets::preset(name).unwrap();
+        let prepared =
+            exact::Prepared::new(&leaf, sp.emitter(), &BOTH, &wl, None, &control).unwrap();
+        let variants: Vec<Leaf> = match &leaf {
+            Leaf::Abmb(p) | Leaf::Abmu(p) => [(0.5, 1.0), (1.7, 1.3), (0.2, 0.6)]
+                .iter()
+                .map(|&(pigments, thickness)| {
+                    let mut q = p.clone();
+                    q.chlorophyll_a_g_cm3 *= pigments;
+                    q.chlorophyll_b_g_cm3 *= pigments;
+                    q.carotenoids_g_cm3 *= pigments;
+                    q.thickness_m *= thickness;
+                    q.mesophyll_fraction *= 0.9;
+                    match leaf {
+                        Leaf::Abmb(_) => Leaf::Abmb(q),
+                        _ => Leaf::Abmu(q),
+                    }
+                })
+                .collect(),
+            Leaf::Abm97(p) | Leaf::Abm97Reduced(p) => [(0.3, 0.5), (2.0, 1.4)]
+                .iter()
+                .map(|&(pigments, thickness)| {
+                    let mut q = p.clone();
+                    q.chlorophyll_ug_cm2 *= pigments;
+                    q.mesophyll_thickness_cm *= thickness;
+                    Leaf::Abm97(q)
+                })
+                .collect(),
+        };
+        for v in std::iter::once(&leaf).chain(&variants) {
+            let fresh = measure(v, Source::Disk, 8.0, &wl, Estimator::Exact, 1, None);
+            let reused = prepared.spectrum(v, &control).unwrap();
+            assert_eq!(fresh, reused, "{name}: {}", v.to_json());
+        }
+        // Another lobe is another geometry.
+        let other = match &leaf {
+            Leaf::Abmb(p) => Leaf::Abmb(Abm2006 {
+                spongy_cell_caps: 6.0,
+                ..p.clone()
+            }),
+            Leaf::Abmu(p) => Leaf::Abmu(Abm2006 {
+                epidermis_cell_caps: 4.0,
+                ..p.clone()
+            }),
+            Leaf::Abm97(p) | Leaf::Abm97Reduced(p) => Leaf::Abm97(Abm97 {
+                eta_m: 1.4,
+                ..p.clone()
+            }),
+        };
+        let e = prepared.spectrum(&other, &control).unwrap_err();
+        assert!(e.to_string().contains("prepared geometry"), "{e}");
     }
 }

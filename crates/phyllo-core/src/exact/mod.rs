@@ -309,69 +309,249 @@ fn layer_losses(stack: &Stack, p: f64, ops: &Operators, cells: bool) -> Vec<Opti
         .collect()
 }
 
-/// Reflectance and transmittance of `leaf` at every wavelength, each side, on `levels`
-/// nested grids: the layer grids of about `base` cells halved `levels - 1` times, once
-/// fewer, ..., down to `base` (finest first). The stacks, then the geometries, then
-/// every wavelength on every grid, each in one parallel pass.
-fn solve(
-    leaf: &Leaf,
-    wavelengths_nm: &[f64],
-    sides: &[Side],
-    incidence: &[(f64, f64)],
-    base: usize,
-    levels: u32,
-    control: &Control,
-) -> Result<Vec<Vec<Values>>> {
-    let split_nodes = leaf.exact_settings().split_nodes;
-    control.install(|| {
-        // In parallel; the first bad wavelength is the one reported.
-        let stacks: Vec<Result<Stack>> =
-            wavelengths_nm.par_iter().map(|&w| leaf.stack(w)).collect();
-        let stacks: Vec<Stack> = stacks.into_iter().collect::<Result<_>>()?;
+/// Whether the exact solver treats `a` and `b` alike but for their absorption: the same
+/// interfaces (refractive indices and lobes) and layers of the same kinds (absorbing
+/// or clear, split and sieve alike), whatever the absorbing layers' thicknesses and
+/// coefficients. The walk sees an absorbing layer only through its optical depth
+/// `a t`, which is all the solver's losses hold.
+pub fn same_geometry(a: &Stack, b: &Stack) -> bool {
+    a.interfaces() == b.interfaces()
+        && a.layers().len() == b.layers().len()
+        && a.layers()
+            .iter()
+            .zip(b.layers())
+            .all(|(x, y)| match (x, y) {
+                (Layer::Clear, Layer::Clear) => true,
+                (Layer::Absorbing(x), Layer::Absorbing(y)) => {
+                    x.split == y.split && x.sieve == y.sieve
+                }
+                _ => false,
+            })
+}
+
+/// The nested grids' count: `N`, `N/2`, `N/4` (see the module documentation).
+const LEVELS: usize = 3;
+
+/// A leaf's geometry prepared once at every wavelength of a spectrum, to solve many
+/// absorptions on it: the operators of every interface, the clear layers eliminated,
+/// the lobe kernels and the incident beam's sources where they do not depend on the
+/// absorption, on the three nested grids. Look-up tables and inversions solve many
+/// leaves that differ only in their absorbers (pigments, water, dry matter) and
+/// thicknesses; each then costs only its wavelengths' eliminations of the absorbing
+/// core ([`Prepared::spectrum`]), with exactly the values [`measure`] gives.
+pub struct Prepared {
+    wavelengths_nm: Vec<f64>,
+    sides: Vec<Side>,
+    incidence: Vec<(f64, f64)>,
+    split_nodes: usize,
+    /// The stacks the geometry was prepared from, one per wavelength.
+    stacks: Vec<Stack>,
+    /// The geometry group of each wavelength (consecutive wavelengths with the same
+    /// geometry share one).
+    group_of: Vec<usize>,
+    /// Each group's geometries on the nested grids, finest first.
+    nested: Vec<Vec<Geometry>>,
+}
+
+impl Prepared {
+    /// The geometry of `leaf` at `wavelengths_nm`, measured on `sides` with light from
+    /// `emitter`, on a grid of `grid` cells (`None`: the model's,
+    /// [`Leaf::exact_settings`]).
+    pub fn new(
+        leaf: &Leaf,
+        emitter: &Emitter,
+        sides: &[Side],
+        wavelengths_nm: &[f64],
+        grid: Option<usize>,
+        control: &Control,
+    ) -> Result<Prepared> {
+        let settings = leaf.exact_settings();
+        let grid = check_grid(grid.unwrap_or(settings.grid))?;
+        let stacks = control.install(|| stacks_of(leaf, wavelengths_nm))?;
+        Prepared::of_stacks(
+            stacks,
+            wavelengths_nm,
+            emitter,
+            sides,
+            grid,
+            settings.split_nodes,
+            control,
+        )
+    }
+
+    /// The geometry of `stacks` (one per wavelength of `wavelengths_nm`), with
+    /// `split_nodes` Gauss-Legendre nodes in a random split depth.
+    pub fn of_stacks(
+        stacks: Vec<Stack>,
+        wavelengths_nm: &[f64],
+        emitter: &Emitter,
+        sides: &[Side],
+        grid: usize,
+        split_nodes: usize,
+        control: &Control,
+    ) -> Result<Prepared> {
+        let grid = check_grid(grid)?;
+        if sides.is_empty() {
+            return Err(Error::invalid("side", "(none)", "adaxial, abaxial or both"));
+        }
+        if stacks.is_empty() || stacks.len() != wavelengths_nm.len() {
+            return Err(Error::invalid(
+                "wavelengths",
+                wavelengths_nm.len(),
+                &format!("one per stack, at least one ({} stacks)", stacks.len()),
+            ));
+        }
+        if !(1..=quadrature::MAX_ORDER).contains(&split_nodes) {
+            return Err(Error::invalid(
+                "split_nodes",
+                split_nodes,
+                &format!("an integer from 1 to {}", quadrature::MAX_ORDER),
+            ));
+        }
         stacks.iter().try_for_each(check_stack)?;
-        // Consecutive wavelengths with the same geometry share one.
-        let mut group_of = Vec::with_capacity(stacks.len());
-        let mut reps: Vec<usize> = Vec::new();
-        for (i, s) in stacks.iter().enumerate() {
-            match reps.last() {
-                Some(&r) if stacks[r].same_geometry(s) => {}
-                _ => reps.push(i),
+        let incidence = incidence::rule(emitter);
+        control.install(|| {
+            // Consecutive wavelengths with the same geometry share one.
+            let mut group_of = Vec::with_capacity(stacks.len());
+            let mut reps: Vec<usize> = Vec::new();
+            for (i, s) in stacks.iter().enumerate() {
+                match reps.last() {
+                    Some(&r) if same_geometry(&stacks[r], s) => {}
+                    _ => reps.push(i),
+                }
+                group_of.push(reps.len() - 1);
             }
-            group_of.push(reps.len() - 1);
-        }
-        // The lobe tables once each, then the geometries sharing them.
-        let stop = || control.check_cancel().is_err();
-        if !kernel::prepare(&exponents(reps.iter().map(|&r| &stacks[r])), &stop) {
-            return Err(Error::Cancelled);
-        }
-        let kernels = Kernels::default();
-        let nested: Vec<Vec<Geometry>> = reps
-            .par_iter()
-            .map(|&r| {
-                control.check_cancel()?;
-                Ok(Geometry::nested(
-                    &stacks[r],
-                    base,
-                    levels - 1,
-                    sides,
-                    incidence,
-                    &kernels,
-                ))
+            // The lobe tables once each, then the geometries sharing them.
+            let stop = || control.check_cancel().is_err();
+            if !kernel::prepare(&exponents(reps.iter().map(|&r| &stacks[r])), &stop) {
+                return Err(Error::Cancelled);
+            }
+            let kernels = Kernels::default();
+            let (base, bisections) = (grid / 4, LEVELS as u32 - 1);
+            let nested: Vec<Vec<Geometry>> = reps
+                .par_iter()
+                .map(|&r| {
+                    control.check_cancel()?;
+                    let stack = &stacks[r];
+                    Ok(Geometry::nested(
+                        stack, base, bisections, sides, &incidence, &kernels,
+                    ))
+                })
+                .collect::<Result<_>>()?;
+            Ok(Prepared {
+                wavelengths_nm: wavelengths_nm.to_vec(),
+                sides: sides.to_vec(),
+                incidence,
+                split_nodes,
+                stacks,
+                group_of,
+                nested,
             })
-            .collect::<Result<_>>()?;
-        let per_wavelength: Vec<Vec<Values>> = stacks
-            .par_iter()
-            .zip(&group_of)
-            .map(|(stack, &g)| {
-                control.check_cancel()?;
-                Ok(solve_one(stack, &nested[g], sides, incidence, split_nodes))
-            })
-            .collect::<Result<_>>()?;
-        // Level-major.
-        Ok((0..levels as usize)
-            .map(|l| per_wavelength.iter().map(|v| v[l].clone()).collect())
-            .collect())
-    })
+        })
+    }
+
+    /// The wavelengths, nm.
+    pub fn wavelengths_nm(&self) -> &[f64] {
+        &self.wavelengths_nm
+    }
+
+    /// The spectrum of `leaf`, which must have the prepared geometry at every
+    /// wavelength ([`same_geometry`]: the same model, refractive indices and lobes;
+    /// absorbers and thicknesses free), extrapolated with its error estimates as
+    /// [`measure`] gives it.
+    pub fn spectrum(&self, leaf: &Leaf, control: &Control) -> Result<Spectrum> {
+        let stacks = control.install(|| stacks_of(leaf, &self.wavelengths_nm))?;
+        self.spectrum_of_stacks(&stacks, control)
+    }
+
+    /// The spectrum of `stacks`, one per wavelength, each with the prepared geometry.
+    pub fn spectrum_of_stacks(&self, stacks: &[Stack], control: &Control) -> Result<Spectrum> {
+        if stacks.len() != self.stacks.len() {
+            return Err(Error::invalid(
+                "stacks",
+                stacks.len(),
+                &format!("one per prepared wavelength ({})", self.stacks.len()),
+            ));
+        }
+        for (i, (s, p)) in stacks.iter().zip(&self.stacks).enumerate() {
+            if !same_geometry(s, p) {
+                return Err(Error::invalid(
+                    "leaf",
+                    format!("its stack at {} nm", self.wavelengths_nm[i]),
+                    "the prepared geometry (the same model, refractive indices and lobes; \
+                     absorbers and thicknesses may differ)",
+                ));
+            }
+        }
+        let values = control.install(|| {
+            stacks
+                .par_iter()
+                .zip(&self.group_of)
+                .map(|(stack, &g)| {
+                    control.check_cancel()?;
+                    Ok(solve_one(
+                        stack,
+                        &self.nested[g],
+                        &self.sides,
+                        &self.incidence,
+                        self.split_nodes,
+                    ))
+                })
+                .collect::<Result<Vec<Vec<Values>>>>()
+        })?;
+        Ok(extrapolated(&self.sides, &self.wavelengths_nm, &values))
+    }
+}
+
+/// The stacks of `leaf` at `wavelengths_nm`, in parallel; the first bad wavelength is
+/// the one reported.
+fn stacks_of(leaf: &Leaf, wavelengths_nm: &[f64]) -> Result<Vec<Stack>> {
+    let stacks: Vec<Result<Stack>> = wavelengths_nm.par_iter().map(|&w| leaf.stack(w)).collect();
+    stacks.into_iter().collect()
+}
+
+/// The spectrum of `values` (per wavelength, per nested grid finest first, per side):
+/// extrapolated from the three grids, with the change between the two finer grids as
+/// the standard errors (see the module documentation).
+fn extrapolated(sides: &[Side], wavelengths_nm: &[f64], values: &[Vec<Values>]) -> Spectrum {
+    let nw = wavelengths_nm.len();
+    let sides = sides
+        .iter()
+        .enumerate()
+        .map(|(si, &side)| {
+            let mut s = SideSpectrum {
+                side,
+                wavelength_nm: wavelengths_nm.to_vec(),
+                reflectance: Vec::with_capacity(nw),
+                reflectance_se: Vec::with_capacity(nw),
+                transmittance: Vec::with_capacity(nw),
+                transmittance_se: Vec::with_capacity(nw),
+                absorptance: Vec::with_capacity(nw),
+                absorptance_se: Vec::with_capacity(nw),
+                rays: vec![0; nw],
+                walks: 0,
+                events: 0,
+            };
+            for v in values {
+                let ((r, t), (rm, tm), (rc, tc)) = (v[0][si], v[1][si], v[2][si]);
+                // Richardson extrapolation of the h^2 and h^3 terms; the larger change
+                // between the two finer grids is the (conservative) error estimate of
+                // all three values (one of R and T alone can pass through zero).
+                let rx = r + (11.0 * (r - rm) - (rm - rc)) / 21.0;
+                let tx = t + (11.0 * (t - tm) - (tm - tc)) / 21.0;
+                let e = (r - rm).abs().max((t - tm).abs());
+                let (rx, tx, ax) = finish(rx, tx);
+                s.reflectance.push(rx);
+                s.reflectance_se.push(e);
+                s.transmittance.push(tx);
+                s.transmittance_se.push(e);
+                s.absorptance.push(ax);
+                s.absorptance_se.push(e);
+            }
+            s
+        })
+        .collect();
+    Spectrum { sides }
 }
 
 /// One wavelength on each of the nested `geos` (finest first): average over the split
@@ -433,8 +613,8 @@ fn solve_one(
 }
 
 /// Measure `leaf` with the exact solver on the three nested grids of `request.grid`
-/// cells (default the model's, [`Leaf::exact_settings`]), extrapolated, with the change between the two
-/// finer grids as the standard errors (see the module documentation).
+/// cells (default the model's, [`Leaf::exact_settings`]), extrapolated, with the change
+/// between the two finer grids as the standard errors (see the module documentation).
 pub fn measure(
     emitter: &Emitter,
     leaf: &Leaf,
@@ -442,57 +622,19 @@ pub fn measure(
     control: &Control,
 ) -> Result<Spectrum> {
     request.validate()?;
-    let n = check_grid(request.grid.unwrap_or_else(|| leaf.exact_settings().grid))?;
-    let incidence = incidence::rule(emitter);
-    let levels = solve(
-        leaf,
+    let settings = leaf.exact_settings();
+    let grid = check_grid(request.grid.unwrap_or(settings.grid))?;
+    let stacks = control.install(|| stacks_of(leaf, &request.wavelengths_nm))?;
+    let prepared = Prepared::of_stacks(
+        stacks,
         &request.wavelengths_nm,
+        emitter,
         &request.sides,
-        &incidence,
-        n / 4,
-        3,
+        grid,
+        settings.split_nodes,
         control,
     )?;
-    let (fine, mid, coarse) = (&levels[0], &levels[1], &levels[2]);
-    let nw = request.wavelengths_nm.len();
-    let sides = request
-        .sides
-        .iter()
-        .enumerate()
-        .map(|(si, &side)| {
-            let mut s = SideSpectrum {
-                side,
-                wavelength_nm: request.wavelengths_nm.clone(),
-                reflectance: Vec::with_capacity(nw),
-                reflectance_se: Vec::with_capacity(nw),
-                transmittance: Vec::with_capacity(nw),
-                transmittance_se: Vec::with_capacity(nw),
-                absorptance: Vec::with_capacity(nw),
-                absorptance_se: Vec::with_capacity(nw),
-                rays: vec![0; nw],
-                walks: 0,
-                events: 0,
-            };
-            for i in 0..nw {
-                let ((r, t), (rm, tm), (rc, tc)) = (fine[i][si], mid[i][si], coarse[i][si]);
-                // Richardson extrapolation of the h^2 and h^3 terms; the larger change
-                // between the two finer grids is the (conservative) error estimate of
-                // all three values (one of R and T alone can pass through zero).
-                let rx = r + (11.0 * (r - rm) - (rm - rc)) / 21.0;
-                let tx = t + (11.0 * (t - tm) - (tm - tc)) / 21.0;
-                let e = (r - rm).abs().max((t - tm).abs());
-                let (rx, tx, ax) = finish(rx, tx);
-                s.reflectance.push(rx);
-                s.reflectance_se.push(e);
-                s.transmittance.push(tx);
-                s.transmittance_se.push(e);
-                s.absorptance.push(ax);
-                s.absorptance_se.push(e);
-            }
-            s
-        })
-        .collect();
-    Ok(Spectrum { sides })
+    prepared.spectrum_of_stacks(&prepared.stacks, control)
 }
 
 /// Reflectance and transmittance of one stack for light entering with cosine `mu0`
