@@ -460,3 +460,232 @@ fn a_prepared_geometry_solves_other_absorbers_and_thicknesses_as_a_fresh_solve()
         assert!(e.to_string().contains("prepared geometry"), "{e}");
     }
 }
+
+/// `leaf` with the lobe `key` (a model parameter) set to `e`.
+fn with_lobe(leaf: &Leaf, key: &str, e: f64) -> Leaf {
+    match leaf {
+        Leaf::Abm97(p) => {
+            assert_eq!(key, "ob");
+            Leaf::Abm97(Abm97 { ob: e, ..p.clone() })
+        }
+        Leaf::Abmb(p) | Leaf::Abmu(p) => {
+            let mut q = p.clone();
+            match key {
+                "cuticle_undulations" => q.cuticle_undulations = e,
+                "epidermis_cell_caps" => q.epidermis_cell_caps = e,
+                "palisade_cell_caps" => q.palisade_cell_caps = Some(e),
+                "spongy_cell_caps" => q.spongy_cell_caps = e,
+                _ => panic!("{key}"),
+            }
+            match leaf {
+                Leaf::Abmb(_) => Leaf::Abmb(q),
+                _ => Leaf::Abmu(q),
+            }
+        }
+        Leaf::Abm97Reduced(_) => unreachable!(),
+    }
+}
+
+#[test]
+fn the_narrowest_lobes_agree_with_analog_monte_carlo_and_refinement() {
+    // Every lobe of every model at the largest exponent the solver takes, the rest as
+    // the preset: the analog walk at 3e5 rays within 4 combined standard errors, and
+    // the reported error covering the change to a grid of 96.
+    let cases = [
+        ("soybean-1997", "ob", vec![550.0, 680.0]),
+        ("soybean-0219", "cuticle_undulations", vec![550.0, 1450.0]),
+        ("soybean-0219", "epidermis_cell_caps", vec![550.0, 1450.0]),
+        ("soybean-0219", "palisade_cell_caps", vec![550.0, 1450.0]),
+        ("soybean-0219", "spongy_cell_caps", vec![550.0, 1450.0]),
+        ("corn-0141", "cuticle_undulations", vec![680.0, 1200.0]),
+        ("corn-0141", "epidermis_cell_caps", vec![680.0, 1200.0]),
+        ("corn-0141", "spongy_cell_caps", vec![680.0, 1200.0]),
+    ];
+    for (name, key, wl) in cases {
+        let leaf = with_lobe(&presets::preset(name).unwrap(), key, exact::MAX_EXPONENT);
+        let what = format!("{name} {key} = {}", exact::MAX_EXPONENT);
+        let t0 = std::time::Instant::now();
+        let ex = measure(&leaf, Source::Disk, 8.0, &wl, Estimator::Exact, 1, None);
+        println!(
+            "{what}: exact in {:.0} ms",
+            t0.elapsed().as_secs_f64() * 1e3
+        );
+        let mc = measure(
+            &leaf,
+            Source::Disk,
+            8.0,
+            &wl,
+            Estimator::Analog,
+            300_000,
+            None,
+        );
+        agree(&mc, &ex, &what);
+        let fine = measure(&leaf, Source::Disk, 8.0, &wl, Estimator::Exact, 1, Some(96));
+        let (worst, covered) = difference(&ex, &fine);
+        println!("{what}: {worst:.1e} from grid 96");
+        assert!(covered, "{what}: an error estimate below the actual error");
+    }
+}
+
+/// Every value finite, in `[0, 1]`, with `R + T + A = 1`.
+fn physical(s: &Spectrum, what: &str) {
+    for side in &s.sides {
+        for i in 0..side.wavelength_nm.len() {
+            let (r, t, a) = (
+                side.reflectance[i],
+                side.transmittance[i],
+                side.absorptance[i],
+            );
+            for (x, se) in [
+                (r, side.reflectance_se[i]),
+                (t, side.transmittance_se[i]),
+                (a, side.absorptance_se[i]),
+            ] {
+                assert!(
+                    (0.0..=1.0).contains(&x) && se.is_finite(),
+                    "{what}: {r} {t} {a}"
+                );
+            }
+            assert!((r + t + a - 1.0).abs() < 1e-15, "{what}: {r} + {t} + {a}");
+        }
+    }
+}
+
+#[test]
+fn refractive_indices_at_the_ends_of_one_to_three_agree_with_white_monte_carlo() {
+    let wl = [450.0, 550.0, 680.0];
+    for (key, n) in [
+        ("eta_c", 1.0),
+        ("eta_c", 3.0),
+        ("eta_m", 1.0),
+        ("eta_m", 3.0),
+        ("eta_a", 1.0),
+        ("eta_a", 3.0),
+    ] {
+        let mut p = Abm97::soybean_1997();
+        match key {
+            "eta_c" => p.eta_c = n,
+            "eta_m" => p.eta_m = n,
+            _ => p.eta_a = Some(n),
+        }
+        let leaf = Leaf::Abm97(p);
+        let what = format!("soybean-1997 {key} = {n}");
+        for (source, deg) in [(Source::Disk, 8.0), (Source::Collimated, 60.0)] {
+            let ex = measure(&leaf, source, deg, &wl, Estimator::Exact, 1, None);
+            physical(&ex, &what);
+            let mc = measure(&leaf, source, deg, &wl, Estimator::White, 400_000, None);
+            agree(&mc, &ex, &format!("{what} {source:?} {deg} deg"));
+        }
+    }
+}
+
+/// A hand-built stack (the first layer absorbing) through the whole solver:
+/// extrapolated, finished values, both sides.
+fn solve_stack(stack: &Stack, grid: usize) -> phyllo_core::Result<Spectrum> {
+    let sp = Spectrophotometer::new(Source::Disk, 8.0).unwrap();
+    let control = Control::default();
+    let p = exact::Prepared::of_stacks(
+        vec![stack.clone()],
+        &[550.0],
+        sp.emitter(),
+        &BOTH,
+        grid,
+        SPLIT_NODES,
+        &control,
+    )?;
+    p.spectrum_of_stacks(std::slice::from_ref(stack), &control)
+}
+
+#[test]
+fn the_largest_indices_and_exponents_give_physical_values_and_beyond_are_refused() {
+    let layer = |a: f64| {
+        Layer::Absorbing(Absorbing {
+            thickness_cm: 0.01,
+            absorption_per_cm: a,
+            split: Split::None,
+            sieve: false,
+        })
+    };
+    let lobed = |n_above: f64, n_below: f64, e: f64| Interface {
+        down_r: Some(e),
+        down_t: Some(e),
+        up_r: Some(e),
+        up_t: Some(e),
+        ..plain(n_above, n_below)
+    };
+    let big = exact::MAX_INDEX;
+    for (what, interfaces) in [
+        ("air / 1e6 / air", vec![plain(1.0, big), plain(big, 1.0)]),
+        ("1e6 / 1 / 1e6", vec![plain(big, 1.0), plain(1.0, big)]),
+        (
+            "lobes of 1000 at 1e6",
+            vec![lobed(1.0, big, 1000.0), lobed(big, 1.0, 1000.0)],
+        ),
+        (
+            "lobes of 0 and 1000, indices 3",
+            vec![lobed(1.0, 3.0, 0.0), lobed(3.0, 1.0, 1000.0)],
+        ),
+    ] {
+        for a in [0.0, 30.0] {
+            let stack = Stack::new(interfaces.clone(), vec![layer(a)]).unwrap();
+            let s = solve_stack(&stack, 16).unwrap();
+            physical(&s, &format!("{what}, a = {a}"));
+        }
+    }
+    // Beyond: refused before any work, naming the stack's field.
+    for (interfaces, field) in [
+        (
+            vec![plain(1.0, big * 1.01), plain(big * 1.01, 1.0)],
+            "stack.interface[1].n_below",
+        ),
+        (
+            vec![plain(1.0, 1.5), lobed(1.5, 1.0, 1000.5)],
+            "stack.interface[2].down_r",
+        ),
+    ] {
+        let stack = Stack::new(interfaces, vec![layer(1.0)]).unwrap();
+        let e = exact::check_stack(&stack).unwrap_err().to_string();
+        assert!(e.contains(field), "{e}");
+        let e = solve_stack(&stack, 16).unwrap_err().to_string();
+        assert!(e.contains(field), "{e}");
+    }
+}
+
+#[test]
+fn a_cancel_lands_within_a_tenth_of_a_second() {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    // A spectrum of a few seconds: a fine grid, a narrow lobe whose table is new to
+    // the process (its exponent used nowhere else), the split mesophyll.
+    let leaf = with_lobe(
+        &presets::preset("corn-0141").unwrap(),
+        "spongy_cell_caps",
+        987.25,
+    );
+    let wl: Vec<f64> = (0..=420).map(|i| 400.0 + 5.0 * i as f64).collect();
+    let sp = Spectrophotometer::new(Source::Disk, 8.0).unwrap();
+    let mut req = Request::new(BOTH.to_vec(), wl, 1, 0).with_estimator(Estimator::Exact);
+    req.grid = Some(128);
+    for delay_ms in [5, 60, 400] {
+        let cancel = AtomicBool::new(false);
+        let (result, late) = std::thread::scope(|s| {
+            let run = s.spawn(|| {
+                // Its own pool: other tests' work in the global one does not delay it.
+                let control = Control {
+                    cancel: Some(&cancel),
+                    threads: Some(2),
+                    ..Control::default()
+                };
+                let r = sp.measure(&leaf, &req, &control);
+                (r, std::time::Instant::now())
+            });
+            std::thread::sleep(std::time::Duration::from_millis(delay_ms));
+            let at = std::time::Instant::now();
+            cancel.store(true, Ordering::Relaxed);
+            let (r, done) = run.join().unwrap();
+            (r, done.saturating_duration_since(at))
+        });
+        println!("cancel after {delay_ms} ms: returned {late:?} later");
+        assert_eq!(result.unwrap_err(), phyllo_core::Error::Cancelled);
+        assert!(late.as_secs_f64() < 0.1, "after {delay_ms} ms: {late:?}");
+    }
+}

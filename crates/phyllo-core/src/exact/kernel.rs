@@ -164,8 +164,7 @@ pub fn prepare(exponents: &[f64], stop: &(dyn Fn() -> bool + Sync)) -> bool {
         if e > BROADEST_NARROW {
             LobeBand::get_or_stop(e, stop).is_some()
         } else {
-            LobeTable::get(e);
-            !stop()
+            LobeTable::get_or_stop(e, stop).is_some()
         }
     })
 }

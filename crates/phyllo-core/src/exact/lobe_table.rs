@@ -146,28 +146,39 @@ impl LobeTable {
 
     /// The table of exponent `e` (cached for the process).
     pub fn get(e: f64) -> Arc<LobeTable> {
+        LobeTable::get_or_stop(e, &|| false).expect("not stopped")
+    }
+
+    /// The table of exponent `e` (cached for the process), or `None` if `stop` said so
+    /// while it was being built (checked once per row; nothing is cached then).
+    pub fn get_or_stop(e: f64, stop: &(dyn Fn() -> bool + Sync)) -> Option<Arc<LobeTable>> {
         type Cache = Mutex<HashMap<u64, Arc<LobeTable>>>;
         static CACHE: OnceLock<Cache> = OnceLock::new();
         let key = e.to_bits();
         let cache = CACHE.get_or_init(Default::default);
         if let Some(k) = cache.lock().expect("lobe table cache").get(&key) {
-            return k.clone();
+            return Some(k.clone());
         }
-        let k = Arc::new(LobeTable::new(e));
-        cache
-            .lock()
-            .expect("lobe table cache")
-            .entry(key)
-            .or_insert(k)
-            .clone()
+        let k = Arc::new(LobeTable::new(e, stop)?);
+        Some(
+            cache
+                .lock()
+                .expect("lobe table cache")
+                .entry(key)
+                .or_insert(k)
+                .clone(),
+        )
     }
 
-    fn new(e: f64) -> LobeTable {
+    fn new(e: f64, stop: &(dyn Fn() -> bool + Sync)) -> Option<LobeTable> {
         let m = LobeTable::steps(e);
         let size = m + 1;
         let rows: Vec<Vec<f64>> = (0..=m)
             .into_par_iter()
             .map(|r| {
+                if stop() {
+                    return None;
+                }
                 let theta_w = FRAC_PI_2 * r as f64 / m as f64;
                 let (sw, cw) = if r == m {
                     (1.0, 0.0)
@@ -185,9 +196,10 @@ impl LobeTable {
                             ((cdf(e, theta_w, cw, sw, b, FRAC_PI_2) - c0) / norm).clamp(0.0, 1.0)
                         }
                     })
-                    .collect()
+                    .collect::<Vec<f64>>()
+                    .into()
             })
-            .collect();
+            .collect::<Option<_>>()?;
         let table = rows.concat();
         let rest: Vec<f64> = table
             .iter()
@@ -212,14 +224,14 @@ impl LobeTable {
             }
             u_integral[r * rank..(r + 1) * rank].copy_from_slice(&acc);
         }
-        LobeTable {
+        Some(LobeTable {
             m,
             table,
             rank,
             u,
             u_integral,
             v,
-        }
+        })
     }
 
     /// The interpolation weights of `acos(mu)`.

@@ -197,7 +197,8 @@ impl Geometry {
     /// The geometries of `stack` on the nested grids of about `base` cells halved
     /// `bisections` times, then once fewer, down to `base`: finest first. Only the
     /// finest grids are integrated; each coarser set of operators and beam sources sums
-    /// the finer one's cell by cell.
+    /// the finer one's cell by cell. `None` if `stop` says so (checked before each face
+    /// and each grid's elimination).
     fn nested(
         stack: &Stack,
         base: usize,
@@ -205,8 +206,9 @@ impl Geometry {
         sides: &[Side],
         incidence: &[(f64, f64)],
         kernels: &Kernels,
-    ) -> Vec<Geometry> {
-        let mut ops = Operators::new(stack, base, bisections, kernels);
+        stop: &dyn Fn() -> bool,
+    ) -> Option<Vec<Geometry>> {
+        let mut ops = Operators::new(stack, base, bisections, kernels, stop)?;
         let all = layer_losses(stack, 0.5, &ops, false);
         let absorbing: Vec<bool> = ops
             .grid_losses(all.clone())
@@ -220,6 +222,9 @@ impl Geometry {
             .collect();
         let mut out = Vec::with_capacity(bisections as usize + 1);
         for level in 0..=bisections {
+            if stop() {
+                return None;
+            }
             let next = (level < bisections).then(|| {
                 let b: Vec<(Sources, bool)> =
                     beams.iter().map(|(s, d)| (s.coarsened(), *d)).collect();
@@ -245,7 +250,7 @@ impl Geometry {
                 None => break,
             }
         }
-        out
+        Some(out)
     }
 }
 
@@ -433,9 +438,8 @@ impl Prepared {
                 .map(|&r| {
                     control.check_cancel()?;
                     let stack = &stacks[r];
-                    Ok(Geometry::nested(
-                        stack, base, bisections, sides, &incidence, &kernels,
-                    ))
+                    Geometry::nested(stack, base, bisections, sides, &incidence, &kernels, &stop)
+                        .ok_or(Error::Cancelled)
                 })
                 .collect::<Result<_>>()?;
             Ok(Prepared {
@@ -488,14 +492,16 @@ impl Prepared {
                 .par_iter()
                 .zip(&self.group_of)
                 .map(|(stack, &g)| {
-                    control.check_cancel()?;
-                    Ok(solve_one(
+                    let stop = || control.check_cancel().is_err();
+                    solve_one(
                         stack,
                         &self.nested[g],
                         &self.sides,
                         &self.incidence,
                         self.split_nodes,
-                    ))
+                        &stop,
+                    )
+                    .ok_or(Error::Cancelled)
                 })
                 .collect::<Result<Vec<Vec<Values>>>>()
         })?;
@@ -556,14 +562,16 @@ fn extrapolated(sides: &[Side], wavelengths_nm: &[f64], values: &[Vec<Values>]) 
 
 /// One wavelength on each of the nested `geos` (finest first): average over the split
 /// depth, both sides from one elimination. The survival's cell averages of each
-/// coarser grid are those of the finer one merged.
+/// coarser grid are those of the finer one merged. `None` if `stop` says so (checked
+/// before each grid of each split depth).
 fn solve_one(
     stack: &Stack,
     geos: &[Geometry],
     sides: &[Side],
     incidence: &[(f64, f64)],
     split_nodes: usize,
-) -> Vec<Values> {
+    stop: &dyn Fn() -> bool,
+) -> Option<Vec<Values>> {
     let split: Vec<(f64, f64)> = if stack.has_split {
         let (x, w) = gauss_legendre(split_nodes);
         x.iter().copied().zip(w.iter().copied()).collect()
@@ -575,6 +583,9 @@ fn solve_one(
     for (p, wp) in split {
         let mut grid = geos[0].ops.grid_losses(losses(stack, p, &geos[0].ops));
         for (l, geo) in geos.iter().enumerate() {
+            if stop() {
+                return None;
+            }
             if l > 0 {
                 grid = grid
                     .iter()
@@ -609,7 +620,7 @@ fn solve_one(
             }
         }
     }
-    out
+    Some(out)
 }
 
 /// Measure `leaf` with the exact solver on the three nested grids of `request.grid`
@@ -644,15 +655,20 @@ pub fn measure(
 pub fn collimated(stack: &Stack, side: Side, mu0: f64, n: usize, split_nodes: usize) -> (f64, f64) {
     let incidence = [(mu0, 1.0)];
     let (base, bisections) = if n & 1 == 0 { (n / 2, 1) } else { (n, 0) };
+    let never = || false;
+    let kernels = Kernels::default();
     let geo = Geometry::nested(
         stack,
         base,
         bisections,
         &[side],
         &incidence,
-        &Kernels::default(),
-    );
-    solve_one(stack, &geo[..1], &[side], &incidence, split_nodes)[0][0]
+        &kernels,
+        &never,
+    )
+    .expect("not stopped");
+    solve_one(stack, &geo[..1], &[side], &incidence, split_nodes, &never).expect("not stopped")[0]
+        [0]
 }
 
 #[cfg(test)]
@@ -666,7 +682,7 @@ mod tests {
         // mesophylls and the air gap between them.
         for (name, w, p) in [("soybean-0219", 1450.0, 0.5), ("corn-0141", 800.0, 0.3)] {
             let stack = presets::preset(name).unwrap().stack(w).unwrap();
-            let ops = Operators::new(&stack, 8, 1, &Kernels::default());
+            let ops = Operators::new(&stack, 8, 1, &Kernels::default(), &|| false).unwrap();
             let all = losses(&stack, p, &ops);
             let grid = ops.grid_losses(all.clone());
             let absorbing: Vec<bool> = grid.iter().map(Option::is_some).collect();

@@ -277,8 +277,15 @@ fn collapsible(stack: &Stack, l: usize) -> bool {
 impl Operators {
     /// Build them for `stack` on grids of about `base` cells, split at each layer's
     /// edges, then each cell halved `bisections` times (the finer grids of a nested
-    /// sequence), with the lobe kernels of `kernels`.
-    pub fn new(stack: &Stack, base: usize, bisections: u32, kernels: &Kernels) -> Operators {
+    /// sequence), with the lobe kernels of `kernels`; `None` if `stop` says so (checked
+    /// before each face).
+    pub fn new(
+        stack: &Stack,
+        base: usize,
+        bisections: u32,
+        kernels: &Kernels,
+        stop: &dyn Fn() -> bool,
+    ) -> Option<Operators> {
         let k_n = stack.len();
         let layers = k_n - 1;
         // Collapse layers greedily, never two neighbours.
@@ -333,15 +340,15 @@ impl Operators {
         let above = |k: usize| (k >= 1).then(|| &grids[k - 1]);
         let below = |k: usize| (k + 1 < kj).then(|| &grids[k]);
         let down = (0..kj)
-            .map(|k| FaceOps::new(&down_j[k], above(k), below(k), kernels))
-            .collect();
+            .map(|k| (!stop()).then(|| FaceOps::new(&down_j[k], above(k), below(k), kernels)))
+            .collect::<Option<_>>()?;
         let up = (0..kj)
-            .map(|k| FaceOps::new(&up_j[k], below(k), above(k), kernels))
-            .collect();
-        Operators {
+            .map(|k| (!stop()).then(|| FaceOps::new(&up_j[k], below(k), above(k), kernels)))
+            .collect::<Option<_>>()?;
+        Some(Operators {
             layer_map,
             junctions: Junctions { grids, down, up },
-        }
+        })
     }
 
     /// The operators on the grids with every two cells merged (the next coarser grids of
