@@ -3,9 +3,12 @@
 //! Each cell's mass is spread by its density model over the ideal cosines it holds,
 //! and every ideal cosine by the lobe (with its hemisphere rejection) to the exact
 //! cell boundaries: entry `(i, j)` is the probability that a ray whose ideal direction
-//! lies in cell `j` ends in cell `i`. It comes from the low-rank form of the exponent's
-//! [`LobeTable`] as one small product, so that every layer's grid, whatever its cuts,
-//! has its own kernel at the cost of a few microseconds.
+//! lies in cell `j` ends in cell `i`. A broad lobe's (`e <= 10`) comes from the
+//! low-rank form of the exponent's [`LobeTable`] as one small product, so that every
+//! layer's grid, whatever its cuts, has its own kernel at the cost of a few
+//! microseconds; a narrow lobe's table is banded, not of low rank ([`LobeBand`]), and
+//! its kernel sums each source cell's Gauss points, enough of them to follow the lobe
+//! across the cell (about 0.2 ms on 40 cells).
 
 use super::dense::Mat;
 use super::grid::{Grid, Var};

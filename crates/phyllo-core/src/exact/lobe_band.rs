@@ -1,9 +1,9 @@
 //! A narrow lobe's normalised CDF, tabulated in the band where it is neither 0 nor 1
 //! ([`LobeBand`]).
 //!
-//! A lobe of exponent `e` holds all its mass but [`TAIL`] within the polar angle
-//! `A = support(e)` of its ideal direction (about `8.9 w`, `w = 1/sqrt(e + 1)` the
-//! lobe's width), so its CDF `C(theta_b | theta_w) = P(mu' <= cos theta_b)` is 0 for
+//! A lobe of exponent `e` holds all its mass but [`super::lobe_cdf::TAIL`] within the
+//! polar angle `A = support(e)` of its ideal direction (about `8.9 w`, `w = 1/sqrt(e +
+//! 1)` the lobe's width), so its CDF `C(theta_b | theta_w) = P(mu' <= cos theta_b)` is 0 for
 //! `theta_b > theta_w + A` and 1 for `theta_b < theta_w - A`, to rounding. In between
 //! it changes over the width `w` in the offset `s = theta_b - theta_w`, and in the
 //! ideal direction's angle `theta_w` over `w` near the pole and the horizon (where
@@ -15,7 +15,7 @@
 //! polynomials (masses within 2e-6 of the quadrature, measured from `e = 11` to
 //! 1000). Its size is `16 x 2 A / w` (about 290) columns by `32 asinh(pi / (2 w))`
 //! rows (78 at `e = 11`, 149 at `e = 1000`), and each entry's quadrature covers only
-//! the lobe's support ([`super::lobe_cdf::cdf`]), so its cost barely grows with the
+//! the lobe's support (`lobe_cdf::cdf`), so its cost barely grows with the
 //! exponent, where a table over both full angles would grow like `e + 1`.
 //!
 //! Offsets past the pole (`theta_b < 0`) are the boundary `cos theta_b` of the same
@@ -24,6 +24,7 @@
 //! below 0. A lookup only asks for boundaries in `[0, pi/2]`.
 
 use super::lobe_cdf::{cdf, support};
+use super::quadrature::lagrange4;
 use rayon::prelude::*;
 use std::collections::HashMap;
 use std::f64::consts::FRAC_PI_2;
@@ -32,23 +33,6 @@ use std::sync::{Arc, Mutex, OnceLock};
 /// Table steps per lobe width `1/sqrt(e + 1)`: in the offset `s`, and per unit of the
 /// row variable `u`.
 const STEPS_PER_WIDTH: f64 = 16.0;
-
-/// Cubic Lagrange weights at `x` (in table steps) on a table of `len` nodes: the first
-/// of the four nodes used and their weights (the stencil shifted inside at the ends).
-#[inline]
-pub(super) fn lagrange4(x: f64, len: usize) -> (usize, [f64; 4]) {
-    let i0 = (x.floor() as isize - 1).clamp(0, len as isize - 4) as usize;
-    let t = x - i0 as f64;
-    (
-        i0,
-        [
-            -(t - 1.0) * (t - 2.0) * (t - 3.0) / 6.0,
-            t * (t - 2.0) * (t - 3.0) / 2.0,
-            -t * (t - 1.0) * (t - 3.0) / 2.0,
-            t * (t - 1.0) * (t - 2.0) / 6.0,
-        ],
-    )
-}
 
 /// The row variable `u(theta) = asinh(theta / w) - asinh((pi/2 - theta) / w)` of a lobe
 /// of width `w` (see the module documentation).

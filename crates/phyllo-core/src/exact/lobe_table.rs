@@ -5,28 +5,11 @@
 
 use super::grid::Grid;
 use super::lobe_cdf::cdf;
-use super::quadrature::gauss_legendre;
+use super::quadrature::{gauss_legendre, lagrange4};
 use rayon::prelude::*;
 use std::collections::HashMap;
 use std::f64::consts::FRAC_PI_2;
 use std::sync::{Arc, Mutex, OnceLock};
-
-/// Cubic Lagrange weights at `x` (in table steps) on a table of `len` nodes: the first
-/// of the four nodes used and their weights (the stencil shifted inside at the ends).
-#[inline]
-fn lagrange4(x: f64, len: usize) -> (usize, [f64; 4]) {
-    let i0 = (x.floor() as isize - 1).clamp(0, len as isize - 4) as usize;
-    let t = x - i0 as f64;
-    (
-        i0,
-        [
-            -(t - 1.0) * (t - 2.0) * (t - 3.0) / 6.0,
-            t * (t - 2.0) * (t - 3.0) / 2.0,
-            -t * (t - 1.0) * (t - 3.0) / 2.0,
-            t * (t - 1.0) * (t - 2.0) / 6.0,
-        ],
-    )
-}
 
 /// A lobe's normalised CDF `P(mu' <= cos theta_b | theta_w)` tabulated over both polar
 /// angles, the ideal direction's `theta_w` (rows) and the boundary's `theta_b`

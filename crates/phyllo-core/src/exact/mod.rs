@@ -6,23 +6,37 @@
 //! the azimuth never feeds back. So the expected result solves a linear transport
 //! problem on a grid of `mu`:
 //!
-//! - [`kernel`]: where a lobe (with its hemisphere rejection) sends an ideal cosine,
-//!   by quadrature in the lobe's polar angle with the azimuth in closed form,
-//!   tabulated once per exponent over both polar angles and kept as a low-rank sum,
-//!   so that the kernel on any layer's own grid costs one small product;
-//! - [`transfer`]: each interface met from each side as reflection and refraction
-//!   operators on the grid (Fresnel averaged over cells, Snell's law as a
-//!   conservative remap, the lobe kernel applied about the ideal direction), on
-//!   per-layer grids split at critical angles and, above the edge of light refracted
-//!   unperturbed from a less dense medium, uniform in that medium's cosine;
+//! - [`grid`]: per-layer grids of `mu` split at critical angles and, above the edge
+//!   of light refracted unperturbed from a less dense medium, uniform in that
+//!   medium's cosine; the cell averages of functions with square-root ends;
+//! - [`lobe_cdf`]: where a lobe (with its hemisphere rejection) sends an ideal
+//!   cosine, by quadrature in the lobe's polar angle with the azimuth in closed form;
+//!   tabulated once per exponent, over both polar angles and kept as a low-rank sum
+//!   for broad lobes ([`lobe_table`]), in the band where it is neither 0 nor 1 for
+//!   narrow ones ([`lobe_band`]); [`kernel`]: from them, the lobe's kernel on any
+//!   layer's own grid;
+//! - [`junction`]: what light meets between two layers, Fresnel's outcome at each
+//!   cosine ([`crate::fresnel`]) and Snell's law ([`crate::snell`]) as a
+//!   conservative remap; [`transfer`]: each interface met from each side as
+//!   reflection and refraction operators ([`op`]) on the grids, the lobe kernel
+//!   applied about the ideal direction, and clear layers without lobes (ABM-B's
+//!   antidermal wall) collapsed into one junction solved exactly per cosine;
+//!   [`loss`]: Beer's law ([`crate::beer`]) averaged over cells;
 //! - [`chain`]: the whole stack as one block-tridiagonal system, solved by block
 //!   elimination ([`dense`]: small hand-written LU and products), with the clear
-//!   layers outside the absorbing ones eliminated once per set of refractive indices,
-//!   the incident beam followed exactly until a lobe spreads it, and clear layers
-//!   without lobes (ABM-B's antidermal wall) collapsed into one junction solved
-//!   exactly per cosine;
+//!   layers outside the absorbing ones eliminated once per set of refractive
+//!   indices; [`specular`]: the incident beam followed exactly until a lobe spreads
+//!   it; [`geometry`]: all of it for one stack less its absorption on the nested
+//!   grids, and one wavelength's absorption solved on it;
 //! - [`incidence`]: the disk emitter's incidence cosines as a quadrature rule;
-//!   ABM-U's random split depth `p ~ U(0,1)` by Gauss-Legendre in `p`.
+//!   a random split depth `p ~ U(0,1)` (ABM-U's) by Gauss-Legendre in `p`
+//!   ([`quadrature`]).
+//!
+//! The files import one another one way (`tests/exact_imports.rs`), from [`grid`],
+//! [`dense`] and [`quadrature`] up to this one. Which model built a stack is known
+//! only to the model, which gives its default grid and split nodes
+//! ([`Leaf::exact_settings`]). Every geometry (a stack less its absorption) is solved
+//! once for all the wavelengths and leaves that share it ([`Prepared`]).
 //!
 //! Every value is computed on three nested grids: each layer's grid of about `N/4`
 //! cells (its cuts and edges as boundaries) and the same grid with every cell halved
@@ -41,10 +55,17 @@
 //! alike is the larger of `|R_N - R_{N/2}|` and `|T_N - T_{N/2}|` (one alone can pass
 //! through zero): conservative by design, in every case measured larger than the
 //! extrapolated values' errors (typically fifty to a hundred times; the soybean ABM-B
-//! spectrum at the default grid is within 6e-5 of a grid of 128).
+//! spectrum at the default grid is within 6e-5 of a grid of 128). A lobe much
+//! narrower than the coarsest grid's cells (exponents of several hundred, cells of
+//! `4/N`) makes that estimate grow to a few 1e-3 at the default grid: it still
+//! covers the actual error, and a finer grid shrinks both.
+//!
+//! Reported values are finite, in `[0, 1]` and sum with the absorptance to 1 for
+//! every stack [`check_stack`] takes (indices up to 1e6, exponents up to 1000).
 
 pub mod chain;
 pub mod dense;
+pub mod geometry;
 pub mod grid;
 pub mod incidence;
 pub mod junction;
@@ -58,20 +79,15 @@ pub mod quadrature;
 pub mod specular;
 pub mod transfer;
 
-use crate::beer;
 use crate::control::Control;
 use crate::error::{Error, Result};
 use crate::measurement::{Request, SideSpectrum, Spectrum};
 use crate::models::Leaf;
-use crate::source::Emitter;
-use crate::source::Side;
+use crate::source::{Emitter, Side};
 use crate::stack::{Layer, Stack};
-use chain::{Reduced, Sources};
-use kernel::{GridLobe, Kernels};
-use loss::Loss;
-use quadrature::gauss_legendre;
+use geometry::{solve_one, Geometry, Values};
+use kernel::Kernels;
 use rayon::prelude::*;
-use transfer::Operators;
 
 /// The largest lobe exponent the exact solver takes. A narrow lobe's table and
 /// kernels cost about the same at any exponent ([`lobe_band`]), but their accuracy is
@@ -165,9 +181,6 @@ pub const MIN_GRID: usize = 8;
 /// The largest grid allowed.
 pub const MAX_GRID: usize = 256;
 
-/// Reflectance and transmittance of each requested side at one wavelength.
-type Values = Vec<(f64, f64)>;
-
 /// Check a grid size: a multiple of 4 (the three nested grids halve it twice) from
 /// [`MIN_GRID`] to [`MAX_GRID`].
 pub fn check_grid(n: usize) -> Result<usize> {
@@ -179,139 +192,6 @@ pub fn check_grid(n: usize) -> Result<usize> {
         ));
     }
     Ok(n)
-}
-
-/// Everything about a geometry (the stack less its absorption coefficients) on one
-/// grid that every wavelength sharing it reuses.
-struct Geometry {
-    ops: Operators,
-    reduced: Reduced,
-    /// The cell masses of the beam's lobes on the grid layers, by `(exponent, grid
-    /// layer)`.
-    lobes: Lobes,
-    /// The core sources of each side, when they do not depend on the absorption.
-    sources: Vec<Option<Sources>>,
-}
-
-impl Geometry {
-    /// The geometries of `stack` on the nested grids of about `base` cells halved
-    /// `bisections` times, then once fewer, down to `base`: finest first. Only the
-    /// finest grids are integrated; each coarser set of operators and beam sources sums
-    /// the finer one's cell by cell. `None` if `stop` says so (checked before each face
-    /// and each grid's elimination).
-    fn nested(
-        stack: &Stack,
-        base: usize,
-        bisections: u32,
-        sides: &[Side],
-        incidence: &[(f64, f64)],
-        kernels: &Kernels,
-        stop: &dyn Fn() -> bool,
-    ) -> Option<Vec<Geometry>> {
-        let mut ops = Operators::new(stack, base, bisections, kernels, stop)?;
-        let all = layer_losses(stack, 0.5, &ops, false);
-        let absorbing: Vec<bool> = ops
-            .grid_losses(all.clone())
-            .iter()
-            .map(Option::is_some)
-            .collect();
-        let mut lobes = Lobes::new();
-        let mut beams: Vec<(Sources, bool)> = sides
-            .iter()
-            .map(|&side| beam(&ops, &mut lobes, stack, &all, side, incidence))
-            .collect();
-        let mut out = Vec::with_capacity(bisections as usize + 1);
-        for level in 0..=bisections {
-            if stop() {
-                return None;
-            }
-            let next = (level < bisections).then(|| {
-                let b: Vec<(Sources, bool)> =
-                    beams.iter().map(|(s, d)| (s.coarsened(), *d)).collect();
-                (ops.coarsened(), b)
-            });
-            let reduced = Reduced::new(&mut ops.junctions, &absorbing);
-            // The beam's sources once, for all wavelengths, where they can be.
-            let sources = beams
-                .iter()
-                .map(|(src, depends)| (!depends).then(|| reduced.sources(&ops.junctions, src)))
-                .collect();
-            out.push(Geometry {
-                ops,
-                reduced,
-                lobes: std::mem::take(&mut lobes),
-                sources,
-            });
-            match next {
-                Some((o, b)) => {
-                    ops = o;
-                    beams = b;
-                }
-                None => break,
-            }
-        }
-        Some(out)
-    }
-}
-
-/// Lobes' cell masses by `(exponent, grid layer)`.
-type Lobes = Vec<((u64, usize), GridLobe)>;
-
-/// The sources on every grid layer of `ops` of the beam entering on `side` by the
-/// `incidence` rule, and whether they depend on `losses`.
-fn beam(
-    ops: &Operators,
-    lobes: &mut Lobes,
-    stack: &Stack,
-    losses: &[Option<Loss>],
-    side: Side,
-    incidence: &[(f64, f64)],
-) -> (Sources, bool) {
-    let from_top = side == Side::Adaxial;
-    let mut src = Sources::new(ops.grids());
-    let mut depends = false;
-    let mut masses = |e: f64, mu: f64, g: usize, out: &mut [f64]| {
-        let key = (e.to_bits(), g);
-        let i = match lobes.iter().position(|(k, _)| *k == key) {
-            Some(i) => i,
-            None => {
-                lobes.push((key, GridLobe::new(e, &ops.grids()[g])));
-                lobes.len() - 1
-            }
-        };
-        lobes[i].1.masses(mu, out);
-    };
-    for &(mu0, wq) in incidence {
-        depends |= specular::specular(stack, losses, ops, mu0, from_top, wq, &mut src, &mut masses);
-    }
-    (src, depends)
-}
-
-/// The absorbing layers of `stack` for split depth `p` (`None` = clear), every layer,
-/// on its grid (collapsed layers are clear).
-pub fn losses(stack: &Stack, p: f64, ops: &Operators) -> Vec<Option<Loss>> {
-    layer_losses(stack, p, ops, true)
-}
-
-/// [`losses`], with the cell averages only when `cells`.
-fn layer_losses(stack: &Stack, p: f64, ops: &Operators, cells: bool) -> Vec<Option<Loss>> {
-    stack
-        .layers()
-        .iter()
-        .zip(&ops.layer_map)
-        .map(|(l, m)| match (l, m) {
-            (Layer::Absorbing(a), Some(g)) => {
-                let t = a.thickness_cm * beer::share(a.split.coefficient(), p);
-                let depth = a.absorption_per_cm * t;
-                Some(if cells {
-                    Loss::new(depth, a.sieve, &ops.grids()[*g])
-                } else {
-                    Loss::point(depth, a.sieve)
-                })
-            }
-            _ => None,
-        })
-        .collect()
 }
 
 /// Whether the exact solver treats `a` and `b` alike but for their absorption: the same
@@ -560,69 +440,6 @@ fn extrapolated(sides: &[Side], wavelengths_nm: &[f64], values: &[Vec<Values>]) 
     Spectrum { sides }
 }
 
-/// One wavelength on each of the nested `geos` (finest first): average over the split
-/// depth, both sides from one elimination. The survival's cell averages of each
-/// coarser grid are those of the finer one merged. `None` if `stop` says so (checked
-/// before each grid of each split depth).
-fn solve_one(
-    stack: &Stack,
-    geos: &[Geometry],
-    sides: &[Side],
-    incidence: &[(f64, f64)],
-    split_nodes: usize,
-    stop: &dyn Fn() -> bool,
-) -> Option<Vec<Values>> {
-    let split: Vec<(f64, f64)> = if stack.has_split {
-        let (x, w) = gauss_legendre(split_nodes);
-        x.iter().copied().zip(w.iter().copied()).collect()
-    } else {
-        vec![(0.5, 1.0)]
-    };
-    let mut out = vec![vec![(0.0, 0.0); sides.len()]; geos.len()];
-    let mut lobes: Vec<Option<Lobes>> = vec![None; geos.len()];
-    for (p, wp) in split {
-        let mut grid = geos[0].ops.grid_losses(losses(stack, p, &geos[0].ops));
-        for (l, geo) in geos.iter().enumerate() {
-            if stop() {
-                return None;
-            }
-            if l > 0 {
-                grid = grid
-                    .iter()
-                    .map(|x| x.as_ref().map(Loss::coarsened))
-                    .collect();
-            }
-            let core = &geo.reduced.ops;
-            let losses = &grid[geo.reduced.core.clone()];
-            let sweep = chain::sweep(core, losses);
-            for ((side, o), cached) in sides.iter().zip(out[l].iter_mut()).zip(&geo.sources) {
-                let computed;
-                let src = match cached {
-                    Some(s) => s,
-                    None => {
-                        // The beam crosses absorbing layers: its sources at this
-                        // wavelength.
-                        let lobes = lobes[l].get_or_insert_with(|| geo.lobes.clone());
-                        let all = layer_losses(stack, p, &geo.ops, false);
-                        let (full, _) = beam(&geo.ops, lobes, stack, &all, *side, incidence);
-                        computed = geo.reduced.sources(&geo.ops.junctions, &full);
-                        &computed
-                    }
-                };
-                let (top, bottom) = chain::respond(core, &sweep, losses, src);
-                let (r, t) = if *side == Side::Adaxial {
-                    (top, bottom)
-                } else {
-                    (bottom, top)
-                };
-                o.0 += wp * r;
-                o.1 += wp * t;
-            }
-        }
-    }
-    Some(out)
-}
-
 /// Measure `leaf` with the exact solver on the three nested grids of `request.grid`
 /// cells (default the model's, [`Leaf::exact_settings`]), extrapolated, with the change
 /// between the two finer grids as the standard errors (see the module documentation).
@@ -669,45 +486,4 @@ pub fn collimated(stack: &Stack, side: Side, mu0: f64, n: usize, split_nodes: us
     .expect("not stopped");
     solve_one(stack, &geo[..1], &[side], &incidence, split_nodes, &never).expect("not stopped")[0]
         [0]
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::presets;
-
-    #[test]
-    fn eliminating_the_clear_layers_once_changes_nothing() {
-        // ABM-B: clear layers above and below one mesophyll; ABM-U: around two
-        // mesophylls and the air gap between them.
-        for (name, w, p) in [("soybean-0219", 1450.0, 0.5), ("corn-0141", 800.0, 0.3)] {
-            let stack = presets::preset(name).unwrap().stack(w).unwrap();
-            let ops = Operators::new(&stack, 8, 1, &Kernels::default(), &|| false).unwrap();
-            let all = losses(&stack, p, &ops);
-            let grid = ops.grid_losses(all.clone());
-            let absorbing: Vec<bool> = grid.iter().map(Option::is_some).collect();
-            let mut full = ops.junctions.clone();
-            let reduced = Reduced::new(&mut full, &absorbing);
-            let whole = Reduced::new(&mut ops.junctions.clone(), &vec![true; absorbing.len()]);
-            assert!(reduced.core.len() < whole.core.len(), "{name}");
-            for side in [Side::Adaxial, Side::Abaxial] {
-                let incidence = [(0.95, 0.6), (0.5, 0.4)];
-                let (src, depends) = beam(&ops, &mut Lobes::new(), &stack, &all, side, &incidence);
-                assert!(
-                    !depends,
-                    "{name}: the beam meets a lobe before the mesophyll"
-                );
-                let [a, b] = [&reduced, &whole].map(|r| {
-                    let l = grid[r.core.clone()].to_vec();
-                    let sweep = chain::sweep(&r.ops, &l);
-                    chain::respond(&r.ops, &sweep, &l, &r.sources(&full, &src))
-                });
-                assert!(
-                    (a.0 - b.0).abs() < 1e-13 && (a.1 - b.1).abs() < 1e-13,
-                    "{name} {side:?}: {a:?} vs {b:?}"
-                );
-                assert!(a.0 > 0.01 && a.1 > 0.01, "{name} {side:?}: {a:?}");
-            }
-        }
-    }
 }

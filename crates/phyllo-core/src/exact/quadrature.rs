@@ -1,5 +1,6 @@
 //! Quadrature rules: Gauss-Legendre on `[0, 1]`, and the Gauss rule of a discrete
-//! measure (the disk emitter's distribution of incidence cosines).
+//! measure (the disk emitter's distribution of incidence cosines); and the cubic
+//! Lagrange weights the lobe tables interpolate with.
 
 use std::sync::OnceLock;
 
@@ -159,6 +160,23 @@ pub fn discrete_gauss(points: &[f64], v: &[f64], q: usize) -> (Vec<f64>, Vec<f64
         weights.push(1.0 / inv);
     }
     (nodes, weights)
+}
+
+/// Cubic Lagrange weights at `x` (in table steps) on a table of `len` nodes: the first
+/// of the four nodes used and their weights (the stencil shifted inside at the ends).
+#[inline]
+pub fn lagrange4(x: f64, len: usize) -> (usize, [f64; 4]) {
+    let i0 = (x.floor() as isize - 1).clamp(0, len as isize - 4) as usize;
+    let t = x - i0 as f64;
+    (
+        i0,
+        [
+            -(t - 1.0) * (t - 2.0) * (t - 3.0) / 6.0,
+            t * (t - 2.0) * (t - 3.0) / 2.0,
+            -t * (t - 1.0) * (t - 3.0) / 2.0,
+            t * (t - 1.0) * (t - 2.0) / 6.0,
+        ],
+    )
 }
 
 #[cfg(test)]
