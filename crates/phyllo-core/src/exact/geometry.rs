@@ -11,13 +11,13 @@
 
 use super::chain::{self, Reduced, Sources};
 use super::kernel::{GridLobe, Kernels};
-use super::loss::Loss;
+use super::loss::{Loss, Slants};
 use super::quadrature::gauss_legendre;
 use super::specular;
 use super::transfer::Operators;
 use crate::beer;
 use crate::source::Side;
-use crate::stack::{Layer, Stack};
+use crate::stack::{Absorbing, Layer, Stack};
 
 /// Reflectance and transmittance of each requested side at one wavelength.
 pub(super) type Values = Vec<(f64, f64)>;
@@ -32,6 +32,9 @@ pub(super) struct Geometry {
     lobes: Lobes,
     /// The core sources of each side, when they do not depend on the absorption.
     sources: Vec<Option<Sources>>,
+    /// The slants of every absorbing layer of the stack on its grid (`None`: clear or
+    /// collapsed; on the finest grid only, the coarser ones merging its losses).
+    slants: Vec<Option<Slants>>,
 }
 
 impl Geometry {
@@ -50,7 +53,16 @@ impl Geometry {
         stop: &dyn Fn() -> bool,
     ) -> Option<Vec<Geometry>> {
         let mut ops = Operators::new(stack, base, bisections, kernels, stop)?;
-        let all = layer_losses(stack, 0.5, &ops, false);
+        let mut slants: Vec<Option<Slants>> = stack
+            .layers()
+            .iter()
+            .zip(&ops.layer_map)
+            .map(|(l, m)| match (l, m) {
+                (Layer::Absorbing(a), Some(g)) => Some(Slants::new(&ops.grids()[*g], a.sieve)),
+                _ => None,
+            })
+            .collect();
+        let all = layer_losses(stack, 0.5, &ops, None);
         let absorbing: Vec<bool> = ops
             .grid_losses(all.clone())
             .iter()
@@ -82,6 +94,7 @@ impl Geometry {
                 reduced,
                 lobes: std::mem::take(&mut lobes),
                 sources,
+                slants: std::mem::take(&mut slants),
             });
             match next {
                 Some((o, b)) => {
@@ -131,25 +144,42 @@ pub(super) fn beam(
 /// The absorbing layers of `stack` for split depth `p` (`None` = clear), every layer,
 /// on its grid (collapsed layers are clear).
 pub fn losses(stack: &Stack, p: f64, ops: &Operators) -> Vec<Option<Loss>> {
-    layer_losses(stack, p, ops, true)
-}
-
-/// [`losses`], with the cell averages only when `cells`.
-fn layer_losses(stack: &Stack, p: f64, ops: &Operators, cells: bool) -> Vec<Option<Loss>> {
     stack
         .layers()
         .iter()
         .zip(&ops.layer_map)
         .map(|(l, m)| match (l, m) {
             (Layer::Absorbing(a), Some(g)) => {
-                let t = a.thickness_cm * beer::share(a.split.coefficient(), p);
-                let depth = a.absorption_per_cm * t;
-                Some(if cells {
-                    Loss::new(depth, a.sieve, &ops.grids()[*g])
-                } else {
-                    Loss::point(depth, a.sieve)
-                })
+                Some(Loss::new(depth(a, p), a.sieve, &ops.grids()[*g]))
             }
+            _ => None,
+        })
+        .collect()
+}
+
+/// The optical depth `a t s` of the share `s` of layer `a` crossed at split depth `p`.
+fn depth(a: &Absorbing, p: f64) -> f64 {
+    a.absorption_per_cm * (a.thickness_cm * beer::share(a.split.coefficient(), p))
+}
+
+/// [`losses`] from the layers' `slants` (a geometry's), or at single cosines only
+/// without them.
+fn layer_losses(
+    stack: &Stack,
+    p: f64,
+    ops: &Operators,
+    slants: Option<&[Option<Slants>]>,
+) -> Vec<Option<Loss>> {
+    stack
+        .layers()
+        .iter()
+        .zip(&ops.layer_map)
+        .enumerate()
+        .map(|(k, (l, m))| match (l, m) {
+            (Layer::Absorbing(a), Some(_)) => Some(match slants {
+                Some(s) => Loss::on(depth(a, p), s[k].as_ref().expect("absorbing")),
+                None => Loss::point(depth(a, p), a.sieve),
+            }),
             _ => None,
         })
         .collect()
@@ -176,7 +206,11 @@ pub(super) fn solve_one(
     let mut out = vec![vec![(0.0, 0.0); sides.len()]; geos.len()];
     let mut lobes: Vec<Option<Lobes>> = vec![None; geos.len()];
     for (p, wp) in split {
-        let mut grid = geos[0].ops.grid_losses(losses(stack, p, &geos[0].ops));
+        let finest = &geos[0];
+        let mut grid =
+            finest
+                .ops
+                .grid_losses(layer_losses(stack, p, &finest.ops, Some(&finest.slants)));
         for (l, geo) in geos.iter().enumerate() {
             if stop() {
                 return None;
@@ -198,7 +232,7 @@ pub(super) fn solve_one(
                         // The beam crosses absorbing layers: its sources at this
                         // wavelength.
                         let lobes = lobes[l].get_or_insert_with(|| geo.lobes.clone());
-                        let all = layer_losses(stack, p, &geo.ops, false);
+                        let all = layer_losses(stack, p, &geo.ops, None);
                         let (full, _) = beam(&geo.ops, lobes, stack, &all, *side, incidence);
                         computed = geo.reduced.sources(&geo.ops.junctions, &full);
                         &computed

@@ -212,22 +212,6 @@ impl Grid {
     pub fn var(&self, i: usize) -> Var {
         self.var[i]
     }
-
-    /// The average of `f` over each cell by its density model (Gauss-Legendre in `v`,
-    /// `points` per cell).
-    pub fn averages(&self, points: usize, f: impl Fn(f64) -> f64) -> Vec<f64> {
-        let (x, w) = gauss_legendre(points);
-        (0..self.n())
-            .map(|i| {
-                let v = self.var[i];
-                let (a, b) = (v.v(self.bounds[i]), v.v(self.bounds[i + 1]));
-                x.iter()
-                    .zip(w)
-                    .map(|(x, w)| w * f(v.mu(a + (b - a) * x)))
-                    .sum()
-            })
-            .collect()
-    }
 }
 
 /// Gauss-Legendre points per interval of the substituted rule ([`ends_absorbed`]).

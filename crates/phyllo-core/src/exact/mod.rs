@@ -133,12 +133,18 @@ pub fn check_stack(stack: &Stack) -> Result<()> {
     Ok(())
 }
 
-/// The lobe exponents of `stacks`, each once.
+/// The lobe exponents of `stacks` that perturb light staying in the leaf, each once: a
+/// lobe on an outcome that leaves (the outer reflections, refractions out of the
+/// leaf) changes nothing hemispherical, and the solver never tabulates it.
 fn exponents<'a>(stacks: impl IntoIterator<Item = &'a Stack>) -> Vec<f64> {
     let mut out: Vec<f64> = Vec::new();
     for s in stacks {
-        for i in s.interfaces() {
-            for e in [i.down_r, i.down_t, i.up_r, i.up_t].into_iter().flatten() {
+        let last = s.len() - 1;
+        for (k, i) in s.interfaces().iter().enumerate() {
+            // Into the layer above (k > 0): down_r, up_t; below (k < last): down_t, up_r.
+            let above = [i.down_r, i.up_t].map(|e| e.filter(|_| k > 0));
+            let below = [i.down_t, i.up_r].map(|e| e.filter(|_| k < last));
+            for e in above.into_iter().chain(below).flatten() {
                 if !out.iter().any(|x| x.to_bits() == e.to_bits()) {
                     out.push(e);
                 }
