@@ -410,7 +410,7 @@ fn triangular_kernel(lu: &Mat, b: &mut Mat) {
                 axpy(bj, -u, &done[i * nr..(i + 1) * nr]);
             }
         }
-        let d = 1.0 / lu.a[j * n + j];
+        let d = pivot_inverse(lu.a[j * n + j]);
         bj.iter_mut().for_each(|v| *v *= d);
     }
     // L^T v = z: backward, row j of b from rows i > j.
@@ -451,8 +451,22 @@ unsafe fn triangular_avx2(lu: &Mat, b: &mut Mat) {
     triangular_kernel(lu, b)
 }
 
+/// `1 / d`, or 0 for a zero pivot: a direction the system does not couple (in a
+/// lossless layer without lobes, light that total internal reflection traps on both
+/// faces, `H = I - R G` exactly 0 there), which nothing feeds; its component of a
+/// solution is 0 instead of `0 / 0`.
+#[inline(always)]
+fn pivot_inverse(d: f64) -> f64 {
+    if d == 0.0 {
+        0.0
+    } else {
+        1.0 / d
+    }
+}
+
 /// An LU factorisation `P H = L U` with partial pivoting (`L` unit lower, stored with
-/// `U` in one matrix; `piv[k]` the row swapped with row `k` at step `k`).
+/// `U` in one matrix; `piv[k]` the row swapped with row `k` at step `k`; a zero pivot
+/// solves to 0, see `pivot_inverse`).
 #[derive(Debug, Clone)]
 pub struct Lu {
     lu: Mat,
@@ -489,7 +503,11 @@ impl Lu {
         for i in (0..n).rev() {
             let row = self.lu.row(i);
             let s = dot(&row[i + 1..], &b[i + 1..]);
-            b[i] = (b[i] - s) / row[i];
+            b[i] = if row[i] == 0.0 {
+                0.0
+            } else {
+                (b[i] - s) / row[i]
+            };
         }
     }
 
@@ -580,6 +598,45 @@ mod tests {
                     for j in 0..n {
                         assert!((back[(i, j)] - w[(i, j)]).abs() < 1e-9);
                     }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_mode_nothing_feeds_solves_to_zero() {
+        // Cells 2 and 5 are decoupled and singular (a trapped mode): H is 0 on their
+        // rows and columns, and so is every right-hand side there.
+        for n in [6, 9, 20] {
+            let mut h = test_matrix(n, 3);
+            for k in [2, 5] {
+                for j in 0..n {
+                    h[(k, j)] = 0.0;
+                    h[(j, k)] = 0.0;
+                }
+            }
+            let lu = Lu::new(h.clone());
+            let mut b: Vec<f64> = (0..n).map(|i| (i as f64).sin()).collect();
+            b[2] = 0.0;
+            b[5] = 0.0;
+            let mut x = b.clone();
+            lu.solve(&mut x);
+            assert!(x.iter().all(|v| v.is_finite()) && x[2] == 0.0 && x[5] == 0.0);
+            let hx = h.apply(&x);
+            for (u, v) in hx.iter().zip(&b) {
+                assert!((u - v).abs() < 1e-10, "{u} vs {v}");
+            }
+            let mut w = test_matrix(n, 4);
+            for r in 0..n {
+                w[(r, 2)] = 0.0;
+                w[(r, 5)] = 0.0;
+            }
+            let y = lu.right_solve(&w);
+            let yh = y.mul(&h);
+            for r in 0..n {
+                assert!(y[(r, 2)] == 0.0 && y[(r, 5)] == 0.0);
+                for c in 0..n {
+                    assert!((yh[(r, c)] - w[(r, c)]).abs() < 1e-10);
                 }
             }
         }
