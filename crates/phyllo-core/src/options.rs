@@ -248,7 +248,7 @@ impl MeasureOptions {
             grid: exact.then(|| {
                 request
                     .grid
-                    .unwrap_or_else(|| crate::exact::default_grid(leaf))
+                    .unwrap_or_else(|| leaf.exact_settings().grid)
             }),
             path_set: None,
         };

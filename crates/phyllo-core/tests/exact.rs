@@ -1,6 +1,6 @@
 //! The exact solver (`--estimator exact`): agreement with the Monte Carlo engine on
 //! every model, both sides, several angles and the disk emitter; convergence under
-//! grid refinement and the accuracy of the default grids (better than 1e-4); and the limits
+//! grid refinement and the accuracy of the default grids; and the limits
 //! with closed forms (one interface, no perturbation, no absorption).
 //!
 //! Statistical comparisons pass within 4 combined standard errors (the Monte Carlo
@@ -14,13 +14,17 @@ mod common;
 use common::{incoherent_slab, plain, slab};
 use phyllo_core::exact::{self, check_grid};
 use phyllo_core::fresnel::fresnel;
+use phyllo_core::models::abm2006::Abm2006;
 use phyllo_core::models::abm97::Abm97;
-use phyllo_core::stack::Stack;
+use phyllo_core::stack::{Absorbing, Interface, Layer, Split, Stack};
 use phyllo_core::{
     presets, Control, Estimator, Leaf, Request, Side, Source, Spectrophotometer, Spectrum,
 };
 
 const BOTH: [Side; 2] = [Side::Adaxial, Side::Abaxial];
+
+/// Split-depth nodes for hand-built stacks (none of which has a split).
+const SPLIT_NODES: usize = 12;
 
 fn measure(
     leaf: &Leaf,
@@ -216,9 +220,8 @@ fn difference(a: &Spectrum, b: &Spectrum) -> (f64, bool) {
 
 #[test]
 fn default_grids_are_within_1e_4_of_fine_grids() {
-    // Better than 1e-4 on the soybean ABM-B spectrum (here the green, the red
-    // edge, the near-infrared plateau and the water bands), and better than 1e-5 for
-    // abm97.
+    // Better than 1e-4 on the soybean ABM-B spectrum (here the green, the red edge, the
+    // near-infrared plateau and the water bands), better than 1e-5 on abm97's.
     for (name, wl, fine, bound) in [
         (
             "soybean-0219",
@@ -266,7 +269,7 @@ fn one_interface_reflects_the_fresnel_fraction() {
                     Side::Abaxial => (n2, n1),
                 };
                 let f = fresnel(mu0, a, b).reflectance;
-                let (r, t) = exact::collimated(&stack, side, mu0, 8);
+                let (r, t) = exact::collimated(&stack, side, mu0, 8, SPLIT_NODES);
                 assert!(
                     (r - f).abs() < 1e-14 && (t - (1.0 - f)).abs() < 1e-14,
                     "{r} {f}"
@@ -276,7 +279,7 @@ fn one_interface_reflects_the_fresnel_fraction() {
     }
     // Normal incidence on 1.0 / 1.5: 4%.
     let stack = Stack::new(vec![plain(1.0, 1.5)], vec![]).unwrap();
-    assert!((exact::collimated(&stack, Side::Adaxial, 1.0, 8).0 - 0.04).abs() < 1e-15);
+    assert!((exact::collimated(&stack, Side::Adaxial, 1.0, 8, SPLIT_NODES).0 - 0.04).abs() < 1e-15);
 }
 
 #[test]
@@ -296,7 +299,7 @@ fn unperturbed_slab_matches_the_incoherent_series() {
         let mu0 = f64::cos(f64::to_radians(deg));
         let (r_exact, t_exact) = incoherent_slab(n, t_cm, a_per_cm, mu0);
         for side in BOTH {
-            let (r, t) = exact::collimated(&stack, side, mu0, 4);
+            let (r, t) = exact::collimated(&stack, side, mu0, 4, SPLIT_NODES);
             assert!((r - r_exact).abs() < 1e-13, "{deg}: R {r} vs {r_exact}");
             assert!((t - t_exact).abs() < 1e-13, "{deg}: T {t} vs {t_exact}");
         }
@@ -318,7 +321,13 @@ fn lossless_stacks_conserve_energy() {
                 let mu0 = f64::cos(f64::to_radians(deg));
                 for side in BOTH {
                     for n in [8, 32] {
-                        let (r, t) = exact::collimated(&stack, side, mu0, n);
+                        let (r, t) = exact::collimated(
+                            &stack,
+                            side,
+                            mu0,
+                            n,
+                            leaf.exact_settings().split_nodes,
+                        );
                         assert!(
                             (r + t - 1.0).abs() < 1e-9,
                             "{name} {w} nm {deg} deg {side:?} N={n}: R + T - 1 = {:e}",
@@ -362,5 +371,297 @@ fn spectra_have_the_monte_carlo_shape_and_bad_grids_are_refused() {
         req.grid = Some(bad);
         let e = sp.measure(&leaf, &req, &Control::default()).unwrap_err();
         assert!(e.to_string().contains("grid"), "{e}");
+    }
+}
+
+#[test]
+fn a_prepared_geometry_solves_other_absorbers_and_thicknesses_as_a_fresh_solve() {
+    let sp = Spectrophotometer::new(Source::Disk, 8.0).unwrap();
+    let control = Control::default();
+    for (name, wl) in [
+        ("soybean-0219", vec![450.0, 680.0, 1450.0, 2100.0]),
+        ("corn-0141", vec![550.0, 1200.0, 1940.0]),
+        ("soybean-1997", vec![450.0, 550.0, 680.0]),
+    ] {
+        let leaf = presets::preset(name).unwrap();
+        let prepared =
+            exact::Prepared::new(&leaf, sp.emitter(), &BOTH, &wl, None, &control).unwrap();
+        let variants: Vec<Leaf> = match &leaf {
+            Leaf::Abmb(p) | Leaf::Abmu(p) => [(0.5, 1.0), (1.7, 1.3), (0.2, 0.6)]
+                .iter()
+                .map(|&(pigments, thickness)| {
+                    let mut q = p.clone();
+                    q.chlorophyll_a_g_cm3 *= pigments;
+                    q.chlorophyll_b_g_cm3 *= pigments;
+                    q.carotenoids_g_cm3 *= pigments;
+                    q.thickness_m *= thickness;
+                    q.mesophyll_fraction *= 0.9;
+                    match leaf {
+                        Leaf::Abmb(_) => Leaf::Abmb(q),
+                        _ => Leaf::Abmu(q),
+                    }
+                })
+                .collect(),
+            Leaf::Abm97(p) | Leaf::Abm97Reduced(p) => [(0.3, 0.5), (2.0, 1.4)]
+                .iter()
+                .map(|&(pigments, thickness)| {
+                    let mut q = p.clone();
+                    q.chlorophyll_ug_cm2 *= pigments;
+                    q.mesophyll_thickness_cm *= thickness;
+                    Leaf::Abm97(q)
+                })
+                .collect(),
+        };
+        for v in std::iter::once(&leaf).chain(&variants) {
+            let fresh = measure(v, Source::Disk, 8.0, &wl, Estimator::Exact, 1, None);
+            let reused = prepared.spectrum(v, &control).unwrap();
+            assert_eq!(fresh, reused, "{name}: {}", v.to_json());
+        }
+        // Another lobe is another geometry.
+        let other = match &leaf {
+            Leaf::Abmb(p) => Leaf::Abmb(Abm2006 {
+                spongy_cell_caps: 6.0,
+                ..p.clone()
+            }),
+            Leaf::Abmu(p) => Leaf::Abmu(Abm2006 {
+                epidermis_cell_caps: 4.0,
+                ..p.clone()
+            }),
+            Leaf::Abm97(p) | Leaf::Abm97Reduced(p) => Leaf::Abm97(Abm97 {
+                eta_m: 1.4,
+                ..p.clone()
+            }),
+        };
+        let e = prepared.spectrum(&other, &control).unwrap_err();
+        assert!(e.to_string().contains("prepared geometry"), "{e}");
+    }
+}
+
+/// `leaf` with the lobe `key` (a model parameter) set to `e`.
+fn with_lobe(leaf: &Leaf, key: &str, e: f64) -> Leaf {
+    match leaf {
+        Leaf::Abm97(p) => {
+            assert_eq!(key, "ob");
+            Leaf::Abm97(Abm97 { ob: e, ..p.clone() })
+        }
+        Leaf::Abmb(p) | Leaf::Abmu(p) => {
+            let mut q = p.clone();
+            match key {
+                "cuticle_undulations" => q.cuticle_undulations = e,
+                "epidermis_cell_caps" => q.epidermis_cell_caps = e,
+                "palisade_cell_caps" => q.palisade_cell_caps = Some(e),
+                "spongy_cell_caps" => q.spongy_cell_caps = e,
+                _ => panic!("{key}"),
+            }
+            match leaf {
+                Leaf::Abmb(_) => Leaf::Abmb(q),
+                _ => Leaf::Abmu(q),
+            }
+        }
+        Leaf::Abm97Reduced(_) => unreachable!(),
+    }
+}
+
+#[test]
+fn the_narrowest_lobes_agree_with_analog_monte_carlo_and_refinement() {
+    // Every lobe of every model at the largest exponent the solver takes, the rest as
+    // the preset: the analog walk at 3e5 rays within 4 combined standard errors, and
+    // the reported error covering the change to a grid of 96.
+    let cases = [
+        ("soybean-1997", "ob", vec![550.0, 680.0]),
+        ("soybean-0219", "cuticle_undulations", vec![550.0, 1450.0]),
+        ("soybean-0219", "epidermis_cell_caps", vec![550.0, 1450.0]),
+        ("soybean-0219", "palisade_cell_caps", vec![550.0, 1450.0]),
+        ("soybean-0219", "spongy_cell_caps", vec![550.0, 1450.0]),
+        ("corn-0141", "cuticle_undulations", vec![680.0, 1200.0]),
+        ("corn-0141", "epidermis_cell_caps", vec![680.0, 1200.0]),
+        ("corn-0141", "spongy_cell_caps", vec![680.0, 1200.0]),
+    ];
+    for (name, key, wl) in cases {
+        let leaf = with_lobe(&presets::preset(name).unwrap(), key, exact::MAX_EXPONENT);
+        let what = format!("{name} {key} = {}", exact::MAX_EXPONENT);
+        let t0 = std::time::Instant::now();
+        let ex = measure(&leaf, Source::Disk, 8.0, &wl, Estimator::Exact, 1, None);
+        println!(
+            "{what}: exact in {:.0} ms",
+            t0.elapsed().as_secs_f64() * 1e3
+        );
+        let mc = measure(
+            &leaf,
+            Source::Disk,
+            8.0,
+            &wl,
+            Estimator::Analog,
+            300_000,
+            None,
+        );
+        agree(&mc, &ex, &what);
+        let fine = measure(&leaf, Source::Disk, 8.0, &wl, Estimator::Exact, 1, Some(96));
+        let (worst, covered) = difference(&ex, &fine);
+        println!("{what}: {worst:.1e} from grid 96");
+        assert!(covered, "{what}: an error estimate below the actual error");
+    }
+}
+
+/// Every value finite, in `[0, 1]`, with `R + T + A = 1`.
+fn physical(s: &Spectrum, what: &str) {
+    for side in &s.sides {
+        for i in 0..side.wavelength_nm.len() {
+            let (r, t, a) = (
+                side.reflectance[i],
+                side.transmittance[i],
+                side.absorptance[i],
+            );
+            for (x, se) in [
+                (r, side.reflectance_se[i]),
+                (t, side.transmittance_se[i]),
+                (a, side.absorptance_se[i]),
+            ] {
+                assert!(
+                    (0.0..=1.0).contains(&x) && se.is_finite(),
+                    "{what}: {r} {t} {a}"
+                );
+            }
+            assert!((r + t + a - 1.0).abs() < 1e-15, "{what}: {r} + {t} + {a}");
+        }
+    }
+}
+
+#[test]
+fn refractive_indices_at_the_ends_of_one_to_three_agree_with_white_monte_carlo() {
+    let wl = [450.0, 550.0, 680.0];
+    for (key, n) in [
+        ("eta_c", 1.0),
+        ("eta_c", 3.0),
+        ("eta_m", 1.0),
+        ("eta_m", 3.0),
+        ("eta_a", 1.0),
+        ("eta_a", 3.0),
+    ] {
+        let mut p = Abm97::soybean_1997();
+        match key {
+            "eta_c" => p.eta_c = n,
+            "eta_m" => p.eta_m = n,
+            _ => p.eta_a = Some(n),
+        }
+        let leaf = Leaf::Abm97(p);
+        let what = format!("soybean-1997 {key} = {n}");
+        for (source, deg) in [(Source::Disk, 8.0), (Source::Collimated, 60.0)] {
+            let ex = measure(&leaf, source, deg, &wl, Estimator::Exact, 1, None);
+            physical(&ex, &what);
+            let mc = measure(&leaf, source, deg, &wl, Estimator::White, 400_000, None);
+            agree(&mc, &ex, &format!("{what} {source:?} {deg} deg"));
+        }
+    }
+}
+
+/// A hand-built stack (the first layer absorbing) through the whole solver:
+/// extrapolated, finished values, both sides.
+fn solve_stack(stack: &Stack, grid: usize) -> phyllo_core::Result<Spectrum> {
+    let sp = Spectrophotometer::new(Source::Disk, 8.0).unwrap();
+    let control = Control::default();
+    let p = exact::Prepared::of_stacks(
+        vec![stack.clone()],
+        &[550.0],
+        sp.emitter(),
+        &BOTH,
+        grid,
+        SPLIT_NODES,
+        &control,
+    )?;
+    p.spectrum_of_stacks(std::slice::from_ref(stack), &control)
+}
+
+#[test]
+fn the_largest_indices_and_exponents_give_physical_values_and_beyond_are_refused() {
+    let layer = |a: f64| {
+        Layer::Absorbing(Absorbing {
+            thickness_cm: 0.01,
+            absorption_per_cm: a,
+            split: Split::None,
+            sieve: false,
+        })
+    };
+    let lobed = |n_above: f64, n_below: f64, e: f64| Interface {
+        down_r: Some(e),
+        down_t: Some(e),
+        up_r: Some(e),
+        up_t: Some(e),
+        ..plain(n_above, n_below)
+    };
+    let big = exact::MAX_INDEX;
+    for (what, interfaces) in [
+        ("air / 1e6 / air", vec![plain(1.0, big), plain(big, 1.0)]),
+        ("1e6 / 1 / 1e6", vec![plain(big, 1.0), plain(1.0, big)]),
+        (
+            "lobes of 1000 at 1e6",
+            vec![lobed(1.0, big, 1000.0), lobed(big, 1.0, 1000.0)],
+        ),
+        (
+            "lobes of 0 and 1000, indices 3",
+            vec![lobed(1.0, 3.0, 0.0), lobed(3.0, 1.0, 1000.0)],
+        ),
+    ] {
+        for a in [0.0, 30.0] {
+            let stack = Stack::new(interfaces.clone(), vec![layer(a)]).unwrap();
+            let s = solve_stack(&stack, 16).unwrap();
+            physical(&s, &format!("{what}, a = {a}"));
+        }
+    }
+    // Beyond: refused before any work, naming the stack's field.
+    for (interfaces, field) in [
+        (
+            vec![plain(1.0, big * 1.01), plain(big * 1.01, 1.0)],
+            "stack.interface[1].n_below",
+        ),
+        (
+            vec![plain(1.0, 1.5), lobed(1.5, 1.0, 1000.5)],
+            "stack.interface[2].down_r",
+        ),
+    ] {
+        let stack = Stack::new(interfaces, vec![layer(1.0)]).unwrap();
+        let e = exact::check_stack(&stack).unwrap_err().to_string();
+        assert!(e.contains(field), "{e}");
+        let e = solve_stack(&stack, 16).unwrap_err().to_string();
+        assert!(e.contains(field), "{e}");
+    }
+}
+
+#[test]
+fn a_cancel_lands_within_a_tenth_of_a_second() {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    // A spectrum of a few seconds: a fine grid, a narrow lobe whose table is new to
+    // the process (its exponent used nowhere else), the split mesophyll.
+    let leaf = with_lobe(
+        &presets::preset("corn-0141").unwrap(),
+        "spongy_cell_caps",
+        987.25,
+    );
+    let wl: Vec<f64> = (0..=420).map(|i| 400.0 + 5.0 * i as f64).collect();
+    let sp = Spectrophotometer::new(Source::Disk, 8.0).unwrap();
+    let mut req = Request::new(BOTH.to_vec(), wl, 1, 0).with_estimator(Estimator::Exact);
+    req.grid = Some(128);
+    for delay_ms in [5, 60, 400] {
+        let cancel = AtomicBool::new(false);
+        let (result, late) = std::thread::scope(|s| {
+            let run = s.spawn(|| {
+                // Its own pool: other tests' work in the global one does not delay it.
+                let control = Control {
+                    cancel: Some(&cancel),
+                    threads: Some(2),
+                    ..Control::default()
+                };
+                let r = sp.measure(&leaf, &req, &control);
+                (r, std::time::Instant::now())
+            });
+            std::thread::sleep(std::time::Duration::from_millis(delay_ms));
+            let at = std::time::Instant::now();
+            cancel.store(true, Ordering::Relaxed);
+            let (r, done) = run.join().unwrap();
+            (r, done.saturating_duration_since(at))
+        });
+        println!("cancel after {delay_ms} ms: returned {late:?} later");
+        assert_eq!(result.unwrap_err(), phyllo_core::Error::Cancelled);
+        assert!(late.as_secs_f64() < 0.1, "after {delay_ms} ms: {late:?}");
     }
 }

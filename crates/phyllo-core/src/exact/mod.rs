@@ -6,23 +6,37 @@
 //! the azimuth never feeds back. So the expected result solves a linear transport
 //! problem on a grid of `mu`:
 //!
-//! - [`kernel`]: where a lobe (with its hemisphere rejection) sends an ideal cosine,
-//!   by quadrature in the lobe's polar angle with the azimuth in closed form,
-//!   tabulated once per exponent over both polar angles and kept as a low-rank sum,
-//!   so that the kernel on any layer's own grid costs one small product;
-//! - [`transfer`]: each interface met from each side as reflection and refraction
-//!   operators on the grid (Fresnel averaged over cells, Snell's law as a
-//!   conservative remap, the lobe kernel applied about the ideal direction), on
-//!   per-layer grids split at critical angles and, above the edge of light refracted
-//!   unperturbed from a less dense medium, uniform in that medium's cosine;
+//! - [`grid`]: per-layer grids of `mu` split at critical angles and, above the edge
+//!   of light refracted unperturbed from a less dense medium, uniform in that
+//!   medium's cosine; the cell averages of functions with square-root ends;
+//! - [`lobe_cdf`]: where a lobe (with its hemisphere rejection) sends an ideal
+//!   cosine, by quadrature in the lobe's polar angle with the azimuth in closed form;
+//!   tabulated once per exponent, over both polar angles and kept as a low-rank sum
+//!   for broad lobes ([`lobe_table`]), in the band where it is neither 0 nor 1 for
+//!   narrow ones ([`lobe_band`]); [`kernel`]: from them, the lobe's kernel on any
+//!   layer's own grid;
+//! - [`junction`]: what light meets between two layers, Fresnel's outcome at each
+//!   cosine ([`crate::fresnel`]) and Snell's law ([`crate::snell`]) as a
+//!   conservative remap; [`transfer`]: each interface met from each side as
+//!   reflection and refraction operators ([`op`]) on the grids, the lobe kernel
+//!   applied about the ideal direction, and clear layers without lobes (ABM-B's
+//!   antidermal wall) collapsed into one junction solved exactly per cosine;
+//!   [`loss`]: Beer's law ([`crate::beer`]) averaged over cells;
 //! - [`chain`]: the whole stack as one block-tridiagonal system, solved by block
 //!   elimination ([`dense`]: small hand-written LU and products), with the clear
-//!   layers outside the absorbing ones eliminated once per set of refractive indices,
-//!   the incident beam followed exactly until a lobe spreads it, and clear layers
-//!   without lobes (ABM-B's antidermal wall) collapsed into one junction solved
-//!   exactly per cosine;
+//!   layers outside the absorbing ones eliminated once per set of refractive
+//!   indices; [`specular`]: the incident beam followed exactly until a lobe spreads
+//!   it; [`geometry`]: all of it for one stack less its absorption on the nested
+//!   grids, and one wavelength's absorption solved on it;
 //! - [`incidence`]: the disk emitter's incidence cosines as a quadrature rule;
-//!   ABM-U's random split depth `p ~ U(0,1)` by Gauss-Legendre in `p`.
+//!   a random split depth `p ~ U(0,1)` (ABM-U's) by Gauss-Legendre in `p`
+//!   ([`quadrature`]).
+//!
+//! The files import one another one way (`tests/exact_imports.rs`), from [`grid`],
+//! [`dense`] and [`quadrature`] up to this one. Which model built a stack is known
+//! only to the model, which gives its default grid and split nodes
+//! ([`Leaf::exact_settings`]). Every geometry (a stack less its absorption) is solved
+//! once for all the wavelengths and leaves that share it ([`Prepared`]).
 //!
 //! Every value is computed on three nested grids: each layer's grid of about `N/4`
 //! cells (its cuts and edges as boundaries) and the same grid with every cell halved
@@ -41,51 +55,130 @@
 //! alike is the larger of `|R_N - R_{N/2}|` and `|T_N - T_{N/2}|` (one alone can pass
 //! through zero): conservative by design, in every case measured larger than the
 //! extrapolated values' errors (typically fifty to a hundred times; the soybean ABM-B
-//! spectrum at the default grid is within 6e-5 of a grid of 128).
+//! spectrum at the default grid is within 6e-5 of a grid of 128). A lobe much
+//! narrower than the coarsest grid's cells (exponents of several hundred, cells of
+//! `4/N`) makes that estimate grow to a few 1e-3 at the default grid: it still
+//! covers the actual error, and a finer grid shrinks both.
+//!
+//! Reported values are finite, in `[0, 1]` and sum with the absorptance to 1 for
+//! every stack [`check_stack`] takes (indices up to 1e6, exponents up to 1000).
 
 pub mod chain;
 pub mod dense;
+pub mod geometry;
+pub mod grid;
 pub mod incidence;
+pub mod junction;
 pub mod kernel;
+pub mod lobe_band;
+pub mod lobe_cdf;
+pub mod lobe_table;
+pub mod loss;
+pub mod op;
 pub mod quadrature;
+pub mod specular;
 pub mod transfer;
 
 use crate::control::Control;
 use crate::error::{Error, Result};
 use crate::measurement::{Request, SideSpectrum, Spectrum};
 use crate::models::Leaf;
-use crate::source::Emitter;
-use crate::source::Side;
-use crate::stack::{Layer, Split, Stack};
-use chain::{Loss, Operators, Reduced, Sources};
-use kernel::{AngleWeights, Kernels, LobeTable};
-use quadrature::gauss_legendre;
+use crate::source::{Emitter, Side};
+use crate::stack::{Layer, Stack};
+use geometry::{solve_one, Geometry, Values};
+use kernel::Kernels;
 use rayon::prelude::*;
-use std::sync::Arc;
 
-/// The default grid of `abmb`: every set of refractive indices (165 over 400-2500 nm)
-/// has its own operators. The lobe of light entering the abaxial epidermis from the
-/// antidermal wall (interface 5, `down_T`) needs a finer grid than the other lobes:
-/// the soybean spectrum is within 5.7e-5 of a grid of 128 at 32, 4.8e-4 at 16.
-pub const DEFAULT_GRID_ABMB: usize = 32;
+/// The largest lobe exponent the exact solver takes. A narrow lobe's table and
+/// kernels cost about the same at any exponent ([`lobe_band`]), but their accuracy is
+/// measured up to this one (masses within 1e-6 of the quadrature, spectra within the
+/// analog walk's errors).
+pub const MAX_EXPONENT: f64 = 1000.0;
 
-/// The default grid of `abmu`, whose corn leaf converges more slowly (its two
-/// mesophylls around an air gap scatter light back and forth): within 9e-5 of a grid
-/// of 128 at 32, 3e-4 at 16.
-pub const DEFAULT_GRID_ABMU: usize = 32;
+/// The largest refractive index the exact solver takes: Fresnel's reflectance is
+/// computed from `eta^4`-sized products, which overflow near `1e77`; physical indices
+/// are below 4.
+pub const MAX_INDEX: f64 = 1e6;
 
-/// The default for models whose indices do not vary with wavelength (`abm97`,
-/// `abm97-reduced`): one set of operators for every wavelength; the soybean spectrum
-/// is within 1e-5 of a grid of 256.
-pub const DEFAULT_GRID_CONSTANT_INDICES: usize = 24;
-
-/// The default grid for `leaf`.
-pub fn default_grid(leaf: &Leaf) -> usize {
-    match leaf {
-        Leaf::Abmb(_) => DEFAULT_GRID_ABMB,
-        Leaf::Abmu(_) => DEFAULT_GRID_ABMU,
-        Leaf::Abm97(_) | Leaf::Abm97Reduced(_) => DEFAULT_GRID_CONSTANT_INDICES,
+/// Check that the exact solver handles `stack`: lobe exponents up to [`MAX_EXPONENT`],
+/// refractive indices up to [`MAX_INDEX`] (the stack itself checks the rest). The
+/// error names the stack's field, as `Stack::new` does.
+pub fn check_stack(stack: &Stack) -> Result<()> {
+    for (k, i) in stack.interfaces().iter().enumerate() {
+        let field = |name: &str| format!("stack.interface[{}].{name}", k + 1);
+        for (name, n) in [("n_above", i.n_above), ("n_below", i.n_below)] {
+            if n > MAX_INDEX {
+                return Err(Error::invalid(
+                    &field(name),
+                    n,
+                    &format!("<= {MAX_INDEX:e} for the exact solver"),
+                ));
+            }
+        }
+        for (name, e) in [
+            ("down_r", i.down_r),
+            ("down_t", i.down_t),
+            ("up_r", i.up_r),
+            ("up_t", i.up_t),
+        ] {
+            if let Some(e) = e.filter(|&e| e > MAX_EXPONENT) {
+                return Err(Error::invalid(
+                    &field(name),
+                    e,
+                    &format!("a lobe exponent <= {MAX_EXPONENT} for the exact solver"),
+                ));
+            }
+        }
     }
+    Ok(())
+}
+
+/// The lobe exponents of `stacks` that perturb light staying in the leaf, each once: a
+/// lobe on an outcome that leaves (the outer reflections, refractions out of the
+/// leaf) changes nothing hemispherical, and the solver never tabulates it.
+fn exponents<'a>(stacks: impl IntoIterator<Item = &'a Stack>) -> Vec<f64> {
+    let mut out: Vec<f64> = Vec::new();
+    for s in stacks {
+        let last = s.len() - 1;
+        for (k, i) in s.interfaces().iter().enumerate() {
+            // Into the layer above (k > 0): down_r, up_t; below (k < last): down_t, up_r.
+            let above = [i.down_r, i.up_t].map(|e| e.filter(|_| k > 0));
+            let below = [i.down_t, i.up_r].map(|e| e.filter(|_| k < last));
+            for e in above.into_iter().chain(below).flatten() {
+                if !out.iter().any(|x| x.to_bits() == e.to_bits()) {
+                    out.push(e);
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Values this close outside `[0, 1]`, or with `R + T` this close above 1, are
+/// rounding (sums of thousands of products, then extrapolated) and are brought in; a
+/// larger excess would be a bug and is left to show.
+const ROUNDING: f64 = 1e-12;
+
+/// The reported `(R, T, A)` from the extrapolated `(R, T)`: each in `[0, 1]` where it
+/// left it by rounding, `R + T <= 1` likewise, and `A = 1 - R - T`.
+fn finish(r: f64, t: f64) -> (f64, f64, f64) {
+    let snap = |x: f64| {
+        if x < 0.0 && x > -ROUNDING {
+            0.0
+        } else if x > 1.0 && x < 1.0 + ROUNDING {
+            1.0
+        } else {
+            x
+        }
+    };
+    let (mut r, mut t) = (snap(r), snap(t));
+    let sum = r + t;
+    if sum > 1.0 && sum < 1.0 + ROUNDING {
+        r /= sum;
+        t /= sum;
+    }
+    let a = 1.0 - r - t;
+    (r, t, if a < 0.0 && a > -ROUNDING { 0.0 } else { a })
 }
 
 /// The smallest grid allowed (the coarsest of the three nested grids has 2 cells).
@@ -93,14 +186,6 @@ pub const MIN_GRID: usize = 8;
 
 /// The largest grid allowed.
 pub const MAX_GRID: usize = 256;
-
-/// Gauss-Legendre nodes in ABM-U's split depth `p` (the corn leaf's values move by at
-/// most 2e-7 from 12 to 24 nodes, 1.6e-5 with 8: strong absorption makes the
-/// integrand steep in `p`).
-pub const SPLIT_NODES: usize = 12;
-
-/// Reflectance and transmittance of each requested side at one wavelength.
-type Values = Vec<(f64, f64)>;
 
 /// Check a grid size: a multiple of 4 (the three nested grids halve it twice) from
 /// [`MIN_GRID`] to [`MAX_GRID`].
@@ -115,277 +200,220 @@ pub fn check_grid(n: usize) -> Result<usize> {
     Ok(n)
 }
 
-/// Everything about a geometry (the stack less its absorption coefficients) on one
-/// grid that every wavelength sharing it reuses.
-struct Geometry {
-    ops: Operators,
-    reduced: Reduced,
-    /// The lobe tables and boundary weights of the beam's lobes on the grid layers:
-    /// `(exponent, grid layer)`.
-    lobes: Lobes,
-    /// The core sources of each side, when they do not depend on the absorption.
-    sources: Vec<Option<Sources>>,
-}
-
-impl Geometry {
-    /// The geometries of `stack` on the nested grids of about `base` cells halved
-    /// `bisections` times, then once fewer, down to `base`: finest first. Only the
-    /// finest grids are integrated; each coarser set of operators and beam sources sums
-    /// the finer one's cell by cell.
-    fn nested(
-        stack: &Stack,
-        base: usize,
-        bisections: u32,
-        sides: &[Side],
-        incidence: &[(f64, f64)],
-        kernels: &Kernels,
-    ) -> Vec<Geometry> {
-        let mut ops = Operators::new(stack, base, bisections, kernels);
-        let all = layer_losses(stack, 0.5, &ops, false);
-        let absorbing: Vec<bool> = ops
-            .grid_losses(all.clone())
+/// Whether the exact solver treats `a` and `b` alike but for their absorption: the same
+/// interfaces (refractive indices and lobes) and layers of the same kinds (absorbing
+/// or clear, split and sieve alike), whatever the absorbing layers' thicknesses and
+/// coefficients. The walk sees an absorbing layer only through its optical depth
+/// `a t`, which is all the solver's losses hold.
+pub fn same_geometry(a: &Stack, b: &Stack) -> bool {
+    a.interfaces() == b.interfaces()
+        && a.layers().len() == b.layers().len()
+        && a.layers()
             .iter()
-            .map(Option::is_some)
-            .collect();
-        let mut lobes = Lobes::new();
-        let mut beams: Vec<(Sources, bool)> = sides
-            .iter()
-            .map(|&side| beam(&ops, &mut lobes, stack, &all, side, incidence))
-            .collect();
-        let mut out = Vec::with_capacity(bisections as usize + 1);
-        for level in 0..=bisections {
-            let next = (level < bisections).then(|| {
-                let b: Vec<(Sources, bool)> =
-                    beams.iter().map(|(s, d)| (s.coarsened(), *d)).collect();
-                (ops.coarsened(), b)
-            });
-            let reduced = Reduced::new(&mut ops.junctions, &absorbing);
-            // The beam's sources once, for all wavelengths, where they can be.
-            let sources = beams
-                .iter()
-                .map(|(src, depends)| (!depends).then(|| reduced.sources(&ops.junctions, src)))
-                .collect();
-            out.push(Geometry {
-                ops,
-                reduced,
-                lobes: std::mem::take(&mut lobes),
-                sources,
-            });
-            match next {
-                Some((o, b)) => {
-                    ops = o;
-                    beams = b;
+            .zip(b.layers())
+            .all(|(x, y)| match (x, y) {
+                (Layer::Clear, Layer::Clear) => true,
+                (Layer::Absorbing(x), Layer::Absorbing(y)) => {
+                    x.split == y.split && x.sieve == y.sieve
                 }
-                None => break,
-            }
-        }
-        out
-    }
-}
-
-/// Lobe tables and boundary weights by `(exponent, grid layer)`.
-type Lobes = Vec<((u64, usize), Arc<LobeTable>, AngleWeights)>;
-
-/// The sources on every grid layer of `ops` of the beam entering on `side` by the
-/// `incidence` rule, and whether they depend on `losses`.
-fn beam(
-    ops: &Operators,
-    lobes: &mut Lobes,
-    stack: &Stack,
-    losses: &[Option<Loss>],
-    side: Side,
-    incidence: &[(f64, f64)],
-) -> (Sources, bool) {
-    let from_top = side == Side::Adaxial;
-    let mut src = Sources::new(ops.grids());
-    let mut depends = false;
-    let mut masses = |e: f64, mu: f64, g: usize, out: &mut [f64]| {
-        let key = (e.to_bits(), g);
-        let i = match lobes.iter().position(|(k, _, _)| *k == key) {
-            Some(i) => i,
-            None => {
-                let table = LobeTable::get(e);
-                let w = kernel::boundary_weights(&table, &ops.grids()[g]);
-                lobes.push((key, table, w));
-                lobes.len() - 1
-            }
-        };
-        let (_, table, w) = &lobes[i];
-        table.masses(mu, w, out);
-    };
-    for &(mu0, wq) in incidence {
-        depends |= chain::specular(stack, losses, ops, mu0, from_top, wq, &mut src, &mut masses);
-    }
-    (src, depends)
-}
-
-/// The absorbing layers of `stack` for split depth `p` (`None` = clear), every layer,
-/// on its grid (collapsed layers are clear).
-pub fn losses(stack: &Stack, p: f64, ops: &Operators) -> Vec<Option<Loss>> {
-    layer_losses(stack, p, ops, true)
-}
-
-/// [`losses`], with the cell averages only when `cells`.
-fn layer_losses(stack: &Stack, p: f64, ops: &Operators, cells: bool) -> Vec<Option<Loss>> {
-    stack
-        .layers()
-        .iter()
-        .zip(&ops.layer_map)
-        .map(|(l, m)| match (l, m) {
-            (Layer::Absorbing(a), Some(g)) => {
-                let t = match a.split {
-                    Split::None => a.thickness_cm,
-                    Split::Upper => a.thickness_cm * p,
-                    Split::Lower => a.thickness_cm * (1.0 - p),
-                };
-                let depth = a.absorption_per_cm * t;
-                Some(if cells {
-                    Loss::new(depth, a.sieve, &ops.grids()[*g])
-                } else {
-                    Loss::point(depth, a.sieve)
-                })
-            }
-            _ => None,
-        })
-        .collect()
-}
-
-/// Reflectance and transmittance of `leaf` at every wavelength, each side, on `levels`
-/// nested grids: the layer grids of about `base` cells halved `levels - 1` times, once
-/// fewer, ..., down to `base` (finest first). The stacks, then the geometries, then
-/// every wavelength on every grid, each in one parallel pass.
-fn solve(
-    leaf: &Leaf,
-    wavelengths_nm: &[f64],
-    sides: &[Side],
-    incidence: &[(f64, f64)],
-    base: usize,
-    levels: u32,
-    control: &Control,
-) -> Result<Vec<Vec<Values>>> {
-    control.install(|| {
-        // In parallel; the first bad wavelength is the one reported.
-        let stacks: Vec<Result<Stack>> =
-            wavelengths_nm.par_iter().map(|&w| leaf.stack(w)).collect();
-        let stacks: Vec<Stack> = stacks.into_iter().collect::<Result<_>>()?;
-        // Consecutive wavelengths with the same geometry share one.
-        let mut group_of = Vec::with_capacity(stacks.len());
-        let mut reps: Vec<usize> = Vec::new();
-        for (i, s) in stacks.iter().enumerate() {
-            match reps.last() {
-                Some(&r) if stacks[r].same_geometry(s) => {}
-                _ => reps.push(i),
-            }
-            group_of.push(reps.len() - 1);
-        }
-        let kernels = Kernels::default();
-        let nested: Vec<Vec<Geometry>> = reps
-            .par_iter()
-            .map(|&r| Geometry::nested(&stacks[r], base, levels - 1, sides, incidence, &kernels))
-            .collect();
-        let per_wavelength: Vec<Vec<Values>> = stacks
-            .par_iter()
-            .zip(&group_of)
-            .map(|(stack, &g)| {
-                control.check_cancel()?;
-                Ok(solve_one(stack, &nested[g], sides, incidence))
+                _ => false,
             })
-            .collect::<Result<_>>()?;
-        // Level-major.
-        Ok((0..levels as usize)
-            .map(|l| per_wavelength.iter().map(|v| v[l].clone()).collect())
-            .collect())
-    })
 }
 
-/// One wavelength on each of the nested `geos` (finest first): average over the split
-/// depth, both sides from one elimination. The survival's cell averages of each
-/// coarser grid are those of the finer one merged.
-fn solve_one(
-    stack: &Stack,
-    geos: &[Geometry],
-    sides: &[Side],
-    incidence: &[(f64, f64)],
-) -> Vec<Values> {
-    let split: Vec<(f64, f64)> = if stack.has_split {
-        let (x, w) = gauss_legendre(SPLIT_NODES);
-        x.iter().copied().zip(w.iter().copied()).collect()
-    } else {
-        vec![(0.5, 1.0)]
-    };
-    let mut out = vec![vec![(0.0, 0.0); sides.len()]; geos.len()];
-    let mut lobes: Vec<Option<Lobes>> = vec![None; geos.len()];
-    for (p, wp) in split {
-        let mut grid = geos[0].ops.grid_losses(losses(stack, p, &geos[0].ops));
-        for (l, geo) in geos.iter().enumerate() {
-            if l > 0 {
-                grid = grid
-                    .iter()
-                    .map(|x| x.as_ref().map(Loss::coarsened))
-                    .collect();
+/// The nested grids' count: `N`, `N/2`, `N/4` (see the module documentation).
+const LEVELS: usize = 3;
+
+/// A leaf's geometry prepared once at every wavelength of a spectrum, to solve many
+/// absorptions on it: the operators of every interface, the clear layers eliminated,
+/// the lobe kernels and the incident beam's sources where they do not depend on the
+/// absorption, on the three nested grids. Look-up tables and inversions solve many
+/// leaves that differ only in their absorbers (pigments, water, dry matter) and
+/// thicknesses; each then costs only its wavelengths' eliminations of the absorbing
+/// core ([`Prepared::spectrum`]), with exactly the values [`measure`] gives.
+pub struct Prepared {
+    wavelengths_nm: Vec<f64>,
+    sides: Vec<Side>,
+    incidence: Vec<(f64, f64)>,
+    split_nodes: usize,
+    /// The stacks the geometry was prepared from, one per wavelength.
+    stacks: Vec<Stack>,
+    /// The geometry group of each wavelength (consecutive wavelengths with the same
+    /// geometry share one).
+    group_of: Vec<usize>,
+    /// Each group's geometries on the nested grids, finest first.
+    nested: Vec<Vec<Geometry>>,
+}
+
+impl Prepared {
+    /// The geometry of `leaf` at `wavelengths_nm`, measured on `sides` with light from
+    /// `emitter`, on a grid of `grid` cells (`None`: the model's,
+    /// [`Leaf::exact_settings`]).
+    pub fn new(
+        leaf: &Leaf,
+        emitter: &Emitter,
+        sides: &[Side],
+        wavelengths_nm: &[f64],
+        grid: Option<usize>,
+        control: &Control,
+    ) -> Result<Prepared> {
+        let settings = leaf.exact_settings();
+        let grid = check_grid(grid.unwrap_or(settings.grid))?;
+        let stacks = control.install(|| stacks_of(leaf, wavelengths_nm))?;
+        Prepared::of_stacks(
+            stacks,
+            wavelengths_nm,
+            emitter,
+            sides,
+            grid,
+            settings.split_nodes,
+            control,
+        )
+    }
+
+    /// The geometry of `stacks` (one per wavelength of `wavelengths_nm`), with
+    /// `split_nodes` Gauss-Legendre nodes in a random split depth.
+    pub fn of_stacks(
+        stacks: Vec<Stack>,
+        wavelengths_nm: &[f64],
+        emitter: &Emitter,
+        sides: &[Side],
+        grid: usize,
+        split_nodes: usize,
+        control: &Control,
+    ) -> Result<Prepared> {
+        let grid = check_grid(grid)?;
+        if sides.is_empty() {
+            return Err(Error::invalid("side", "(none)", "adaxial, abaxial or both"));
+        }
+        if stacks.is_empty() || stacks.len() != wavelengths_nm.len() {
+            return Err(Error::invalid(
+                "wavelengths",
+                wavelengths_nm.len(),
+                &format!("one per stack, at least one ({} stacks)", stacks.len()),
+            ));
+        }
+        if !(1..=quadrature::MAX_ORDER).contains(&split_nodes) {
+            return Err(Error::invalid(
+                "split_nodes",
+                split_nodes,
+                &format!("an integer from 1 to {}", quadrature::MAX_ORDER),
+            ));
+        }
+        stacks.iter().try_for_each(check_stack)?;
+        let incidence = incidence::rule(emitter);
+        control.install(|| {
+            // Consecutive wavelengths with the same geometry share one.
+            let mut group_of = Vec::with_capacity(stacks.len());
+            let mut reps: Vec<usize> = Vec::new();
+            for (i, s) in stacks.iter().enumerate() {
+                match reps.last() {
+                    Some(&r) if same_geometry(&stacks[r], s) => {}
+                    _ => reps.push(i),
+                }
+                group_of.push(reps.len() - 1);
             }
-            let core = &geo.reduced.ops;
-            let losses = &grid[geo.reduced.core.clone()];
-            let sweep = chain::sweep(core, losses);
-            for ((side, o), cached) in sides.iter().zip(out[l].iter_mut()).zip(&geo.sources) {
-                let computed;
-                let src = match cached {
-                    Some(s) => s,
-                    None => {
-                        // The beam crosses absorbing layers: its sources at this
-                        // wavelength.
-                        let lobes = lobes[l].get_or_insert_with(|| geo.lobes.clone());
-                        let all = layer_losses(stack, p, &geo.ops, false);
-                        let (full, _) = beam(&geo.ops, lobes, stack, &all, *side, incidence);
-                        computed = geo.reduced.sources(&geo.ops.junctions, &full);
-                        &computed
-                    }
-                };
-                let (top, bottom) = chain::respond(core, &sweep, losses, src);
-                let (r, t) = if *side == Side::Adaxial {
-                    (top, bottom)
-                } else {
-                    (bottom, top)
-                };
-                o.0 += wp * r;
-                o.1 += wp * t;
+            // The lobe tables once each, then the geometries sharing them.
+            let stop = || control.check_cancel().is_err();
+            if !kernel::prepare(&exponents(reps.iter().map(|&r| &stacks[r])), &stop) {
+                return Err(Error::Cancelled);
+            }
+            let kernels = Kernels::default();
+            let (base, bisections) = (grid / 4, LEVELS as u32 - 1);
+            let nested: Vec<Vec<Geometry>> = reps
+                .par_iter()
+                .map(|&r| {
+                    control.check_cancel()?;
+                    let stack = &stacks[r];
+                    Geometry::nested(stack, base, bisections, sides, &incidence, &kernels, &stop)
+                        .ok_or(Error::Cancelled)
+                })
+                .collect::<Result<_>>()?;
+            Ok(Prepared {
+                wavelengths_nm: wavelengths_nm.to_vec(),
+                sides: sides.to_vec(),
+                incidence,
+                split_nodes,
+                stacks,
+                group_of,
+                nested,
+            })
+        })
+    }
+
+    /// The wavelengths, nm.
+    pub fn wavelengths_nm(&self) -> &[f64] {
+        &self.wavelengths_nm
+    }
+
+    /// The spectrum of `leaf`, which must have the prepared geometry at every
+    /// wavelength ([`same_geometry`]: the same model, refractive indices and lobes;
+    /// absorbers and thicknesses free), extrapolated with its error estimates as
+    /// [`measure`] gives it.
+    pub fn spectrum(&self, leaf: &Leaf, control: &Control) -> Result<Spectrum> {
+        let stacks = control.install(|| stacks_of(leaf, &self.wavelengths_nm))?;
+        self.spectrum_of_stacks(&stacks, control)
+    }
+
+    /// The spectrum of `stacks`, one per wavelength, each with the prepared geometry.
+    pub fn spectrum_of_stacks(&self, stacks: &[Stack], control: &Control) -> Result<Spectrum> {
+        if stacks.len() != self.stacks.len() {
+            return Err(Error::invalid(
+                "stacks",
+                stacks.len(),
+                &format!("one per prepared wavelength ({})", self.stacks.len()),
+            ));
+        }
+        for (i, (s, p)) in stacks.iter().zip(&self.stacks).enumerate() {
+            if !same_geometry(s, p) {
+                return Err(Error::invalid(
+                    "leaf",
+                    format!("its stack at {} nm", self.wavelengths_nm[i]),
+                    "the prepared geometry (the same model, refractive indices and lobes; \
+                     absorbers and thicknesses may differ)",
+                ));
             }
         }
+        let values = control.install(|| {
+            stacks
+                .par_iter()
+                .zip(&self.group_of)
+                .map(|(stack, &g)| {
+                    let stop = || control.check_cancel().is_err();
+                    solve_one(
+                        stack,
+                        &self.nested[g],
+                        &self.sides,
+                        &self.incidence,
+                        self.split_nodes,
+                        &stop,
+                    )
+                    .ok_or(Error::Cancelled)
+                })
+                .collect::<Result<Vec<Vec<Values>>>>()
+        })?;
+        Ok(extrapolated(&self.sides, &self.wavelengths_nm, &values))
     }
-    out
 }
 
-/// Measure `leaf` with the exact solver on the three nested grids of `request.grid`
-/// cells (default [`default_grid`]), extrapolated, with the change between the two
-/// finer grids as the standard errors (see the module documentation).
-pub fn measure(
-    emitter: &Emitter,
-    leaf: &Leaf,
-    request: &Request,
-    control: &Control,
-) -> Result<Spectrum> {
-    request.validate()?;
-    let n = check_grid(request.grid.unwrap_or_else(|| default_grid(leaf)))?;
-    let incidence = incidence::rule(emitter);
-    let levels = solve(
-        leaf,
-        &request.wavelengths_nm,
-        &request.sides,
-        &incidence,
-        n / 4,
-        3,
-        control,
-    )?;
-    let (fine, mid, coarse) = (&levels[0], &levels[1], &levels[2]);
-    let nw = request.wavelengths_nm.len();
-    let sides = request
-        .sides
+/// The stacks of `leaf` at `wavelengths_nm`, in parallel; the first bad wavelength is
+/// the one reported.
+fn stacks_of(leaf: &Leaf, wavelengths_nm: &[f64]) -> Result<Vec<Stack>> {
+    let stacks: Vec<Result<Stack>> = wavelengths_nm.par_iter().map(|&w| leaf.stack(w)).collect();
+    stacks.into_iter().collect()
+}
+
+/// The spectrum of `values` (per wavelength, per nested grid finest first, per side):
+/// extrapolated from the three grids, with the change between the two finer grids as
+/// the standard errors (see the module documentation).
+fn extrapolated(sides: &[Side], wavelengths_nm: &[f64], values: &[Vec<Values>]) -> Spectrum {
+    let nw = wavelengths_nm.len();
+    let sides = sides
         .iter()
         .enumerate()
         .map(|(si, &side)| {
             let mut s = SideSpectrum {
                 side,
-                wavelength_nm: request.wavelengths_nm.clone(),
+                wavelength_nm: wavelengths_nm.to_vec(),
                 reflectance: Vec::with_capacity(nw),
                 reflectance_se: Vec::with_capacity(nw),
                 transmittance: Vec::with_capacity(nw),
@@ -396,81 +424,72 @@ pub fn measure(
                 walks: 0,
                 events: 0,
             };
-            for i in 0..nw {
-                let ((r, t), (rm, tm), (rc, tc)) = (fine[i][si], mid[i][si], coarse[i][si]);
+            for v in values {
+                let ((r, t), (rm, tm), (rc, tc)) = (v[0][si], v[1][si], v[2][si]);
                 // Richardson extrapolation of the h^2 and h^3 terms; the larger change
                 // between the two finer grids is the (conservative) error estimate of
                 // all three values (one of R and T alone can pass through zero).
                 let rx = r + (11.0 * (r - rm) - (rm - rc)) / 21.0;
                 let tx = t + (11.0 * (t - tm) - (tm - tc)) / 21.0;
                 let e = (r - rm).abs().max((t - tm).abs());
+                let (rx, tx, ax) = finish(rx, tx);
                 s.reflectance.push(rx);
                 s.reflectance_se.push(e);
                 s.transmittance.push(tx);
                 s.transmittance_se.push(e);
-                s.absorptance.push(1.0 - rx - tx);
+                s.absorptance.push(ax);
                 s.absorptance_se.push(e);
             }
             s
         })
         .collect();
-    Ok(Spectrum { sides })
+    Spectrum { sides }
+}
+
+/// Measure `leaf` with the exact solver on the three nested grids of `request.grid`
+/// cells (default the model's, [`Leaf::exact_settings`]), extrapolated, with the change
+/// between the two finer grids as the standard errors (see the module documentation).
+pub fn measure(
+    emitter: &Emitter,
+    leaf: &Leaf,
+    request: &Request,
+    control: &Control,
+) -> Result<Spectrum> {
+    request.validate()?;
+    let settings = leaf.exact_settings();
+    let grid = check_grid(request.grid.unwrap_or(settings.grid))?;
+    let stacks = control.install(|| stacks_of(leaf, &request.wavelengths_nm))?;
+    let prepared = Prepared::of_stacks(
+        stacks,
+        &request.wavelengths_nm,
+        emitter,
+        &request.sides,
+        grid,
+        settings.split_nodes,
+        control,
+    )?;
+    prepared.spectrum_of_stacks(&prepared.stacks, control)
 }
 
 /// Reflectance and transmittance of one stack for light entering with cosine `mu0`
 /// on `side`, on a grid of about `n` cells (the layer grids of `n / 2` cells halved,
-/// for even `n`; no error estimate, no extrapolation): for tests and studies.
-pub fn collimated(stack: &Stack, side: Side, mu0: f64, n: usize) -> (f64, f64) {
+/// for even `n`; no error estimate, no extrapolation), with `split_nodes`
+/// Gauss-Legendre nodes in a random split depth: for tests and studies.
+pub fn collimated(stack: &Stack, side: Side, mu0: f64, n: usize, split_nodes: usize) -> (f64, f64) {
     let incidence = [(mu0, 1.0)];
     let (base, bisections) = if n & 1 == 0 { (n / 2, 1) } else { (n, 0) };
+    let never = || false;
+    let kernels = Kernels::default();
     let geo = Geometry::nested(
         stack,
         base,
         bisections,
         &[side],
         &incidence,
-        &Kernels::default(),
-    );
-    solve_one(stack, &geo[..1], &[side], &incidence)[0][0]
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::presets;
-
-    #[test]
-    fn eliminating_the_clear_layers_once_changes_nothing() {
-        // ABM-B: clear layers above and below one mesophyll; ABM-U: around two
-        // mesophylls and the air gap between them.
-        for (name, w, p) in [("soybean-0219", 1450.0, 0.5), ("corn-0141", 800.0, 0.3)] {
-            let stack = presets::preset(name).unwrap().stack(w).unwrap();
-            let ops = Operators::new(&stack, 8, 1, &Kernels::default());
-            let all = losses(&stack, p, &ops);
-            let grid = ops.grid_losses(all.clone());
-            let absorbing: Vec<bool> = grid.iter().map(Option::is_some).collect();
-            let mut full = ops.junctions.clone();
-            let reduced = Reduced::new(&mut full, &absorbing);
-            let whole = Reduced::new(&mut ops.junctions.clone(), &vec![true; absorbing.len()]);
-            assert!(reduced.core.len() < whole.core.len(), "{name}");
-            for side in [Side::Adaxial, Side::Abaxial] {
-                let incidence = [(0.95, 0.6), (0.5, 0.4)];
-                let (src, depends) = beam(&ops, &mut Lobes::new(), &stack, &all, side, &incidence);
-                assert!(
-                    !depends,
-                    "{name}: the beam meets a lobe before the mesophyll"
-                );
-                let [a, b] = [&reduced, &whole].map(|r| {
-                    let l = grid[r.core.clone()].to_vec();
-                    let sweep = chain::sweep(&r.ops, &l);
-                    chain::respond(&r.ops, &sweep, &l, &r.sources(&full, &src))
-                });
-                assert!(
-                    (a.0 - b.0).abs() < 1e-13 && (a.1 - b.1).abs() < 1e-13,
-                    "{name} {side:?}: {a:?} vs {b:?}"
-                );
-                assert!(a.0 > 0.01 && a.1 > 0.01, "{name} {side:?}: {a:?}");
-            }
-        }
-    }
+        &kernels,
+        &never,
+    )
+    .expect("not stopped");
+    solve_one(stack, &geo[..1], &[side], &incidence, split_nodes, &never).expect("not stopped")[0]
+        [0]
 }
