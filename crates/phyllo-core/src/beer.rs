@@ -17,7 +17,8 @@
 //! estimator, the BSDF and the exact solver call these functions; they have no
 //! branches, so the lanes vectorise them.
 
-use crate::fastmath::{cos_unit_with, exp_neg};
+use crate::fastmath::exp_neg;
+use crate::real::Real;
 use crate::stack::Split;
 
 impl Split {
@@ -36,17 +37,21 @@ impl Split {
 /// The share `s0 + s1 p` of a layer's thickness crossed by a ray of split depth `p`
 /// (see [`Split::coefficient`]).
 #[inline(always)]
-pub fn share(s1: f64, p: f64) -> f64 {
-    let s0 = if s1 > 0.0 { 0.0 } else { 1.0 };
+pub fn share<F: Real>(s1: F, p: F) -> F {
+    let s0 = if s1 > F::of(0.0) {
+        F::of(0.0)
+    } else {
+        F::of(1.0)
+    };
     s0 + s1 * p
 }
 
 /// The cosine the slant path divides by: `mu`, or `cos(mu)` with the sieve and detour
 /// effects (the reference multiplies the free path by `cos(cos(theta))`).
 #[inline(always)]
-pub fn slant<const FUSED: bool>(mu: f64, sieve: bool) -> f64 {
+pub fn slant<F: Real, const FUSED: bool>(mu: F, sieve: bool) -> F {
     if sieve {
-        cos_unit_with::<FUSED>(mu)
+        mu.cos_unit::<FUSED>()
     } else {
         mu
     }
@@ -56,11 +61,11 @@ pub fn slant<const FUSED: bool>(mu: f64, sieve: bool) -> f64 {
 /// `x = a t` its optical depth (the exponent of its survival) or `x = t` its slant path
 /// length (cm). A crossing of nothing (`x s = 0`) stays 0 even at a grazing angle.
 #[inline(always)]
-pub fn crossing<const FUSED: bool>(x: f64, s1: f64, p: f64, mu: f64, sieve: bool) -> f64 {
+pub fn crossing<F: Real, const FUSED: bool>(x: F, s1: F, p: F, mu: F, sieve: bool) -> F {
     let normal = x * share(s1, p);
-    let d = normal / slant::<FUSED>(mu, sieve);
-    if normal == 0.0 {
-        0.0
+    let d = normal / slant::<F, FUSED>(mu, sieve);
+    if normal == F::of(0.0) {
+        F::of(0.0)
     } else {
         d
     }
@@ -78,8 +83,19 @@ pub fn survival(depth: f64) -> f64 {
 /// path (spec 4.2).
 #[inline(always)]
 pub fn attenuation(a: f64, path_cm: f64) -> f64 {
-    let x = if a == 0.0 { 0.0 } else { -a * path_cm };
-    exp_neg(x)
+    attenuation_with::<f64, false>(a, path_cm)
+}
+
+/// [`attenuation`] in `F`, fused multiply-adds in its polynomial when `FUSED` (the
+/// lanes' roulette and the vectorised credit of a walk at every wavelength).
+#[inline(always)]
+pub fn attenuation_with<F: Real, const FUSED: bool>(a: F, path_cm: F) -> F {
+    let x = if a == F::of(0.0) {
+        F::of(0.0)
+    } else {
+        -a * path_cm
+    };
+    x.exp_neg::<FUSED>()
 }
 
 #[cfg(test)]
@@ -100,21 +116,24 @@ mod tests {
     fn survival_is_beers_law_along_the_slant_path() {
         for (mu, sieve) in [(1.0, false), (0.5, false), (0.2, true), (0.9, true)] {
             let m: f64 = if sieve { f64::cos(mu) } else { mu };
-            let d = crossing::<false>(0.7, 0.0, 0.3, mu, sieve);
+            let d = crossing::<f64, false>(0.7, 0.0, 0.3, mu, sieve);
             assert!((survival(d) - (-0.7 / m).exp()).abs() < 1e-15);
         }
         // The sieve effect lengthens the path less than plain Beer's law for mu < 0.739.
         assert!(
-            crossing::<false>(1.0, 0.0, 0.0, 0.3, true)
-                < crossing::<false>(1.0, 0.0, 0.0, 0.3, false)
+            crossing::<f64, false>(1.0, 0.0, 0.0, 0.3, true)
+                < crossing::<f64, false>(1.0, 0.0, 0.0, 0.3, false)
         );
     }
 
     #[test]
     fn nothing_to_cross_absorbs_nothing_even_at_grazing() {
-        assert_eq!(crossing::<false>(0.0, 0.0, 0.5, 0.0, false), 0.0);
-        assert_eq!(crossing::<false>(1.0, 1.0, 0.0, 0.0, false), 0.0);
-        assert_eq!(survival(crossing::<false>(2.0, 0.0, 0.5, 0.0, false)), 0.0);
+        assert_eq!(crossing::<f64, false>(0.0, 0.0, 0.5, 0.0, false), 0.0);
+        assert_eq!(crossing::<f64, false>(1.0, 1.0, 0.0, 0.0, false), 0.0);
+        assert_eq!(
+            survival(crossing::<f64, false>(2.0, 0.0, 0.5, 0.0, false)),
+            0.0
+        );
         assert_eq!(attenuation(0.0, f64::INFINITY), 1.0);
         assert_eq!(attenuation(1.0, f64::INFINITY), 0.0);
         assert!((attenuation(2.0, 0.5) - (-1.0f64).exp()).abs() < 1e-15);

@@ -1,7 +1,10 @@
-//! Two elementary functions the hot loops need faster than libm gives them, each
-//! tested against libm: the walk's azimuth `sincos(2 pi u)` and the path-reuse
-//! estimator's `exp(x)` for `x <= 0`, written without branches so that the compiler
-//! vectorises the loop over wavelengths.
+//! The elementary functions the hot loops need faster than libm gives them, each
+//! tested against libm: the walk's azimuth `sincos(2 pi u)`, the lobe's and the
+//! absorption budget's `ln(u)` for `u` in `(0, 1]`, the sieve effect's `cos(mu)` and
+//! the path-reuse estimator's `exp(x)` for `x <= 0`, written without branches so that
+//! loops over lanes and wavelengths vectorise. Each in `f64` (to about 1e-15) and in
+//! `f32` for the SIMD lanes (to about 2e-7, with polynomials of the degree that needs;
+//! [`crate::real`]).
 
 use std::f64::consts::{FRAC_1_SQRT_2, FRAC_PI_2};
 
@@ -222,6 +225,120 @@ pub fn cos_unit_with<const FUSED: bool>(x: f64) -> f64 {
     1.0 - x2 * (0.5 + x2 * p)
 }
 
+/// [`horner`] in `f32`.
+#[inline(always)]
+fn horner_f32<const FUSED: bool>(x: f32, c: &[f32]) -> f32 {
+    let mut p = c[0];
+    for &k in &c[1..] {
+        p = if FUSED { p.mul_add(x, k) } else { p * x + k };
+    }
+    p
+}
+
+/// [`ln_unit`] in `f32` (the lanes' `ln(1 - xi)`): relative error below 3e-7 for a
+/// normal `u` in `(0, 1]`.
+///
+/// The same reduction (`u = m 2^e`, `m` in `[sqrt(1/2), sqrt(2))`, `ln m = 2 atanh(s)`)
+/// with the series to `s^9` (remainder below 2e-9) and fdlibm's two-part `ln 2` for
+/// `f32`; the exponent converts as a 32-bit integer, which every SIMD unit does.
+#[inline(always)]
+pub fn ln_unit_f32<const FUSED: bool>(u: f32) -> f32 {
+    const LN2_HI: f32 = 0.693_138_1; // 0x3f317180: e LN2_HI is exact
+    const LN2_LO: f32 = 9.058_001e-6; // 0x3717f7d1
+    const SERIES: [f32; 5] = [1.0 / 9.0, 1.0 / 7.0, 1.0 / 5.0, 1.0 / 3.0, 1.0];
+    let bits = u.to_bits();
+    let e0 = ((bits >> 23) & 0xff) as i32 - 127;
+    let m0 = f32::from_bits((bits & 0x007f_ffff) | 0x3f80_0000);
+    let big = m0 > std::f32::consts::SQRT_2;
+    let m = if big { 0.5 * m0 } else { m0 };
+    let e = (e0 + i32::from(big)) as f32;
+    let s = (m - 1.0) / (m + 1.0);
+    let p = horner_f32::<FUSED>(s * s, &SERIES);
+    e * LN2_HI + (2.0 * s * p + e * LN2_LO)
+}
+
+/// [`exp_neg`] in `f32`: `exp(x)` for `x <= 0`, relative error below 2e-7 down to
+/// `x = -87` (the smallest normal `f32` result); 0 below.
+///
+/// Cody-Waite reduction with Cephes' two-part `ln 2` for `f32`, `k` rounded by the
+/// `1.5 * 2^23` trick, and Taylor's polynomial of degree 7 for `exp(r)`,
+/// `|r| <= ln2/2` (remainder below 5e-9).
+#[inline(always)]
+pub fn exp_neg_f32<const FUSED: bool>(x: f32) -> f32 {
+    const MAGIC: f32 = 12_582_912.0; // 1.5 * 2^23
+    const LN2_HI: f32 = 0.693_359_4; // 0x3f318000: k LN2_HI is exact
+    const LN2_LO: f32 = -2.121_944_4e-4;
+    const TAYLOR: [f32; 8] = [
+        1.0 / 5040.0,
+        1.0 / 720.0,
+        1.0 / 120.0,
+        1.0 / 24.0,
+        1.0 / 6.0,
+        0.5,
+        1.0,
+        1.0,
+    ];
+    let xc = x.max(-87.0);
+    let t = xc * std::f32::consts::LOG2_E + MAGIC;
+    let kf = t - MAGIC;
+    let r = (xc - kf * LN2_HI) - kf * LN2_LO;
+    let p = horner_f32::<FUSED>(r, &TAYLOR);
+    let k = (t.to_bits() as i32).wrapping_sub(MAGIC.to_bits() as i32);
+    let scale = f32::from_bits(((k + 127) as u32) << 23);
+    if x < -87.0 {
+        0.0
+    } else {
+        p * scale
+    }
+}
+
+/// [`sincos_2pi`] in `f32`: `(sin, cos)` of `2 pi u` for `u` in `[0, 1)`, to within
+/// 2e-7. The same exact quadrant and rotation by `pi/4`; Taylor to degree 9/10.
+#[inline(always)]
+pub fn sincos_2pi_f32<const FUSED: bool>(u: f32) -> (f32, f32) {
+    const SIN: [f32; 5] = [1.0 / 362_880.0, -1.0 / 5040.0, 1.0 / 120.0, -1.0 / 6.0, 1.0];
+    const COS: [f32; 6] = [
+        -1.0 / 3_628_800.0,
+        1.0 / 40_320.0,
+        -1.0 / 720.0,
+        1.0 / 24.0,
+        -0.5,
+        1.0,
+    ];
+    #[allow(clippy::manual_clamp)] // clamp keeps NaN; max(NaN, 0) is 0
+    let x = (4.0 * u).max(0.0).min(3.999_999_8);
+    // SAFETY: x is finite and in [0, 4), so it fits an i32.
+    let q: i32 = unsafe { x.to_int_unchecked() };
+    let t = (x - q as f32 - 0.5) * std::f32::consts::FRAC_PI_2;
+    let t2 = t * t;
+    let (s, c) = (
+        horner_f32::<FUSED>(t2, &SIN) * t,
+        horner_f32::<FUSED>(t2, &COS),
+    );
+    let s1 = (s + c) * std::f32::consts::FRAC_1_SQRT_2;
+    let c1 = (c - s) * std::f32::consts::FRAC_1_SQRT_2;
+    let odd = q & 1 != 0;
+    let (a, b) = if odd { (c1, s1) } else { (s1, c1) };
+    let neg_sin = q & 2 != 0;
+    let neg_cos = (q ^ (q >> 1)) & 1 != 0;
+    (if neg_sin { -a } else { a }, if neg_cos { -b } else { b })
+}
+
+/// [`cos_unit`] in `f32`: `cos(x)` for `|x| <= 1`, Taylor to `x^10` (remainder below
+/// 3e-9).
+#[inline(always)]
+pub fn cos_unit_f32<const FUSED: bool>(x: f32) -> f32 {
+    const C: [f32; 4] = [
+        1.0 / 3_628_800.0, // 1/10!
+        -1.0 / 40_320.0,   // 1/8!
+        1.0 / 720.0,       // 1/6!
+        -1.0 / 24.0,       // 1/4!
+    ];
+    let x2 = x * x;
+    let p = horner_f32::<FUSED>(x2, &C);
+    1.0 - x2 * (0.5 + x2 * p)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -289,5 +406,77 @@ mod tests {
         assert_eq!(exp_neg(-709.0), 0.0);
         assert_eq!(exp_neg(f64::NEG_INFINITY), 0.0);
         assert_eq!(exp_neg(0.0), 1.0);
+    }
+
+    /// The largest relative error of an `f32` function against libm in `f64` over
+    /// `xs`, where the exact value's magnitude is at least `floor` (an absolute error
+    /// relative to `floor` below it).
+    fn worst_f32(
+        xs: impl Iterator<Item = f32>,
+        f: impl Fn(f32) -> f32,
+        exact: impl Fn(f64) -> f64,
+        floor: f64,
+    ) -> f64 {
+        xs.map(|x| {
+            let e = exact(f64::from(x));
+            (f64::from(f(x)) - e).abs() / e.abs().max(floor)
+        })
+        .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn fast_f32_ln_matches_libm() {
+        // Every uniform the lanes draw has 24 bits: 1 - xi on the grid of 2^-24, and
+        // beyond it a log-spaced sweep of (0, 1].
+        let grid = (1..=1u32 << 24)
+            .step_by(7)
+            .map(|i| i as f32 / (1u32 << 24) as f32);
+        let logs = (0..200_000).map(|i| (-(i as f64) * 87.0 / 200_000.0).exp() as f32);
+        for (name, worst) in [
+            (
+                "grid",
+                worst_f32(grid, ln_unit_f32::<false>, f64::ln, 1e-30),
+            ),
+            (
+                "log-spaced",
+                worst_f32(logs, ln_unit_f32::<true>, f64::ln, 1e-30),
+            ),
+        ] {
+            // Near 1, ln u is tiny: relative to its magnitude the error is rounding of u.
+            assert!(worst < 3e-7, "{name}: worst relative error {worst}");
+        }
+        assert_eq!(ln_unit_f32::<false>(1.0), 0.0);
+    }
+
+    #[test]
+    fn fast_f32_exp_matches_libm() {
+        let xs = (0..=400_000).map(|i| -(i as f32) * 87.0 / 400_000.0);
+        let worst = worst_f32(xs, exp_neg_f32::<true>, f64::exp, 0.0);
+        assert!(worst < 2e-7, "worst relative error {worst}");
+        let xs = (0..=100_000).map(|i| -(i as f32) / 100_000.0);
+        let worst = worst_f32(xs, exp_neg_f32::<false>, f64::exp, 0.0);
+        assert!(worst < 2e-7, "worst relative error near 0: {worst}");
+        assert_eq!(exp_neg_f32::<false>(0.0), 1.0);
+        assert_eq!(exp_neg_f32::<false>(-88.0), 0.0);
+        assert_eq!(exp_neg_f32::<false>(f32::NEG_INFINITY), 0.0);
+    }
+
+    #[test]
+    fn fast_f32_sincos_matches_libm() {
+        let mut worst: f64 = 0.0;
+        for i in 0..(1u32 << 20) {
+            let u = i as f32 / (1u32 << 20) as f32;
+            let (s, c) = sincos_2pi_f32::<true>(u);
+            let (s0, c0) = (std::f64::consts::TAU * f64::from(u)).sin_cos();
+            worst = worst.max((f64::from(s) - s0).abs().max((f64::from(c) - c0).abs()));
+        }
+        assert!(worst < 2e-7, "worst absolute error {worst}");
+    }
+
+    #[test]
+    fn fast_f32_cos_matches_libm() {
+        let xs = (0..=100_000).map(|i| i as f32 / 100_000.0);
+        let worst = worst_f32(xs, cos_unit_f32::<false>, f64::cos, 0.0);
+        assert!(worst < 2e-7, "worst relative error {worst}");
     }
 }

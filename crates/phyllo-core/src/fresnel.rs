@@ -13,8 +13,9 @@
 //! only parameter: `r_s = (eta mu - cos_t) / (eta mu + cos_t)`,
 //! `r_p = (eta cos_t - mu) / (eta cos_t + mu)`, which [`reflectance`] evaluates over
 //! one common denominator, without branches (the walk's SIMD lanes run it on many rays
-//! at once; every walk, the exact solver and the BSDF call it).
+//! at once, in `f32`; every walk, the exact solver and the BSDF call it).
 
+use crate::real::Real;
 use crate::snell;
 
 /// The result of meeting an interface: the reflectance and the transmitted cosine.
@@ -31,13 +32,13 @@ pub struct Fresnel {
 /// Snell's `sin^2 t` and `cos_t` ([`snell::sin2_t`], [`snell::cos_t`]): 1 under total
 /// internal reflection.
 #[inline(always)]
-pub fn reflectance(eta: f64, mu: f64, sin2_t: f64, cos_t: f64) -> f64 {
+pub fn reflectance<F: Real>(eta: F, mu: F, sin2_t: F, cos_t: F) -> F {
     let (ns, ds) = (eta * mu - cos_t, eta * mu + cos_t);
     let (np, dp) = (eta * cos_t - mu, eta * cos_t + mu);
     let (ns2, ds2, np2, dp2) = (ns * ns, ds * ds, np * np, dp * dp);
-    let f = 0.5 * (ns2 * dp2 + np2 * ds2) / (ds2 * dp2);
-    if sin2_t >= 1.0 {
-        1.0
+    let f = F::of(0.5) * (ns2 * dp2 + np2 * ds2) / (ds2 * dp2);
+    if sin2_t >= F::of(1.0) {
+        F::of(1.0)
     } else {
         f
     }

@@ -27,6 +27,7 @@ pub mod options;
 pub mod patches;
 pub mod pathset;
 pub mod presets;
+pub mod real;
 pub mod records;
 pub mod rng;
 pub mod schedule;

@@ -11,10 +11,11 @@
 //! paper, `alpha = arccos(sqrt(xi1))`, is the lobe with `e = 1`. A drawn direction that
 //! lies in the other z-hemisphere from the one the ray must travel in ([`travels`]) is
 //! discarded and drawn again by the walk (rejection); the sampler itself is one draw
-//! from two uniforms, written once, without branches, for every walk (the one-ray walk,
-//! the SIMD lanes, the BSDF); the exact solver integrates the same density.
+//! from two uniforms, written once, without branches, for every walk (the one-ray walk
+//! in `f64`, the SIMD lanes in `f32`, the BSDF); the exact solver integrates the same
+//! density.
 
-use crate::fastmath::{exp_neg_with, ln_unit_with, sincos_2pi_with};
+use crate::real::Real;
 use crate::vec3::Vec3;
 
 /// An exponentiated-cosine lobe of exponent `e >= 0`.
@@ -38,30 +39,30 @@ impl Lobe {
     /// `cos alpha = (1 - xi1)^(1/(e+1))` (eq. 5).
     #[inline(always)]
     pub fn cos_alpha(&self, xi1: f64) -> f64 {
-        cos_alpha::<false>(self.k, xi1)
+        cos_alpha::<f64, false>(self.k, xi1)
     }
 
     /// One direction drawn from the lobe around the unit vector `w`, from two uniforms.
     #[inline(always)]
     pub fn sample(&self, w: Vec3, xi1: f64, xi2: f64) -> Vec3 {
-        around::<false>(w, self.cos_alpha(xi1), xi2)
+        around::<f64, false>(w, self.cos_alpha(xi1), xi2)
     }
 }
 
 /// `cos alpha = (1 - xi1)^k` with `k = 1/(e+1)` (eq. 5), as `exp(k ln(1 - xi1))` for
 /// `xi1` in `[0, 1)`; fused multiply-adds in the polynomials when `FUSED`.
 #[inline(always)]
-pub fn cos_alpha<const FUSED: bool>(k: f64, xi1: f64) -> f64 {
+pub fn cos_alpha<F: Real, const FUSED: bool>(k: F, xi1: F) -> F {
     // 1 - xi1 lies in (0, 1], so k ln(1 - xi1) <= 0: the fast kernels apply.
-    exp_neg_with::<FUSED>(ln_unit_with::<FUSED>(1.0 - xi1) * k)
+    ((F::of(1.0) - xi1).ln_unit::<FUSED>() * k).exp_neg::<FUSED>()
 }
 
 /// The unit direction at polar angle `alpha` (given by `cos_a`) and azimuth
 /// `beta = 2 pi xi2` around the unit vector `w` (eqs. 5-6).
 #[inline(always)]
-pub fn around<const FUSED: bool>(w: Vec3, cos_a: f64, xi2: f64) -> Vec3 {
-    let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
-    let (s, c) = sincos_2pi_with::<FUSED>(xi2);
+pub fn around<F: Real, const FUSED: bool>(w: Vec3<F>, cos_a: F, xi2: F) -> Vec3<F> {
+    let sin_a = (F::of(1.0) - cos_a * cos_a).max(F::of(0.0)).sqrt();
+    let (s, c) = xi2.sincos_2pi::<FUSED>();
     let (t1, t2) = w.frame();
     t1 * (sin_a * c) + t2 * (sin_a * s) + w * cos_a
 }
@@ -69,11 +70,11 @@ pub fn around<const FUSED: bool>(w: Vec3, cos_a: f64, xi2: f64) -> Vec3 {
 /// Whether `d` travels the way the ray must (`down`: `d.z < 0`; up: `d.z > 0`); a lobe
 /// draw that does not is rejected.
 #[inline(always)]
-pub fn travels(d: Vec3, down: bool) -> bool {
+pub fn travels<F: Real>(d: Vec3<F>, down: bool) -> bool {
     if down {
-        d.z < 0.0
+        d.z < F::of(0.0)
     } else {
-        d.z > 0.0
+        d.z > F::of(0.0)
     }
 }
 
@@ -118,7 +119,7 @@ mod tests {
                 let exact = (1.0 - xi).powf(1.0 / (e + 1.0));
                 assert!((lobe.cos_alpha(xi) - exact).abs() < 1e-14, "e={e}");
                 assert!(
-                    (cos_alpha::<true>(lobe.k, xi) - exact).abs() < 1e-14,
+                    (cos_alpha::<f64, true>(lobe.k, xi) - exact).abs() < 1e-14,
                     "e={e}"
                 );
             }

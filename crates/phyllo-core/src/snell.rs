@@ -14,31 +14,32 @@
 //! exact solver and the BSDF call these functions; they have no branches, so the
 //! walk's SIMD lanes vectorise them.
 
+use crate::real::Real;
 use crate::vec3::Vec3;
 
 /// `sin^2 t = eta^2 (1 - mu^2)` for a ray with cosine `mu` and relative index
 /// `eta = n1 / n2`; `>= 1` means total internal reflection.
 #[inline(always)]
-pub fn sin2_t(eta: f64, mu: f64) -> f64 {
-    eta * eta * (1.0 - mu * mu)
+pub fn sin2_t<F: Real>(eta: F, mu: F) -> F {
+    eta * eta * (F::of(1.0) - mu * mu)
 }
 
 /// The refracted cosine `cos_t = sqrt(1 - sin^2 t)`, 0 under total internal
 /// reflection.
 #[inline(always)]
-pub fn cos_t(sin2_t: f64) -> f64 {
-    (1.0 - sin2_t).max(0.0).sqrt()
+pub fn cos_t<F: Real>(sin2_t: F) -> F {
+    (F::of(1.0) - sin2_t).max(F::of(0.0)).sqrt()
 }
 
 /// The reflected direction (eq. 3): `d.z -> -d.z`.
 #[inline(always)]
-pub fn reflect(d: Vec3) -> Vec3 {
+pub fn reflect<F: Real>(d: Vec3<F>) -> Vec3<F> {
     Vec3::new(d.x, d.y, -d.z)
 }
 
 /// The refracted direction (eq. 4): `(eta d.x, eta d.y, sign(d.z) cos_t)`.
 #[inline(always)]
-pub fn refract(d: Vec3, eta: f64, cos_t: f64) -> Vec3 {
+pub fn refract<F: Real>(d: Vec3<F>, eta: F, cos_t: F) -> Vec3<F> {
     Vec3::new(d.x * eta, d.y * eta, cos_t.copysign(d.z))
 }
 

@@ -1,39 +1,44 @@
 //! A unit direction in the leaf's frame (normal along +z, adaxial side up).
 
+use crate::real::Real;
 use std::ops::{Add, Mul, Neg, Sub};
 
-/// A 3-vector; the walk uses it for unit directions only.
+/// A 3-vector; the walk uses it for unit directions only. Components are `f64` unless
+/// stated (the SIMD lanes hold `f32` directions, [`crate::real`]).
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
-pub struct Vec3 {
-    pub x: f64,
-    pub y: f64,
-    pub z: f64,
+pub struct Vec3<F = f64> {
+    pub x: F,
+    pub y: F,
+    pub z: F,
 }
 
-impl Vec3 {
+impl<F> Vec3<F> {
     /// Build from components.
     #[inline(always)]
-    pub const fn new(x: f64, y: f64, z: f64) -> Self {
+    pub const fn new(x: F, y: F, z: F) -> Self {
         Vec3 { x, y, z }
     }
+}
+
+impl<F: Real> Vec3<F> {
     /// Dot product.
     #[inline(always)]
-    pub fn dot(self, o: Vec3) -> f64 {
+    pub fn dot(self, o: Self) -> F {
         self.x * o.x + self.y * o.y + self.z * o.z
     }
     /// Euclidean length.
     #[inline(always)]
-    pub fn length(self) -> f64 {
+    pub fn length(self) -> F {
         self.dot(self).sqrt()
     }
     /// This vector scaled to unit length.
     #[inline(always)]
-    pub fn normalized(self) -> Vec3 {
-        self * (1.0 / self.length())
+    pub fn normalized(self) -> Self {
+        self * (F::of(1.0) / self.length())
     }
     /// Cross product.
     #[inline(always)]
-    pub fn cross(self, o: Vec3) -> Vec3 {
+    pub fn cross(self, o: Self) -> Self {
         Vec3::new(
             self.y * o.z - self.z * o.y,
             self.z * o.x - self.x * o.z,
@@ -43,42 +48,51 @@ impl Vec3 {
     /// An orthonormal frame `(t1, t2)` completing the unit vector `self` to a
     /// right-handed basis (Duff et al. 2017, "Building an orthonormal basis, revisited").
     #[inline(always)]
-    pub fn frame(self) -> (Vec3, Vec3) {
-        let sign = 1.0f64.copysign(self.z);
-        let a = -1.0 / (sign + self.z);
+    pub fn frame(self) -> (Self, Self) {
+        let one = F::of(1.0);
+        let sign = one.copysign(self.z);
+        let a = -one / (sign + self.z);
         let b = self.x * self.y * a;
         (
-            Vec3::new(1.0 + sign * self.x * self.x * a, sign * b, -sign * self.x),
+            Vec3::new(one + sign * self.x * self.x * a, sign * b, -sign * self.x),
             Vec3::new(b, sign + self.y * self.y * a, -self.y),
         )
     }
 }
 
-impl Add for Vec3 {
-    type Output = Vec3;
+impl Vec3<f32> {
+    /// This `f32` direction as `f64`, scaled to unit length in `f64` (a lane's exit).
+    #[inline]
+    pub fn to_unit_f64(self) -> Vec3 {
+        Vec3::new(f64::from(self.x), f64::from(self.y), f64::from(self.z)).normalized()
+    }
+}
+
+impl<F: Real> Add for Vec3<F> {
+    type Output = Self;
     #[inline(always)]
-    fn add(self, o: Vec3) -> Vec3 {
+    fn add(self, o: Self) -> Self {
         Vec3::new(self.x + o.x, self.y + o.y, self.z + o.z)
     }
 }
-impl Sub for Vec3 {
-    type Output = Vec3;
+impl<F: Real> Sub for Vec3<F> {
+    type Output = Self;
     #[inline(always)]
-    fn sub(self, o: Vec3) -> Vec3 {
+    fn sub(self, o: Self) -> Self {
         Vec3::new(self.x - o.x, self.y - o.y, self.z - o.z)
     }
 }
-impl Mul<f64> for Vec3 {
-    type Output = Vec3;
+impl<F: Real> Mul<F> for Vec3<F> {
+    type Output = Self;
     #[inline(always)]
-    fn mul(self, s: f64) -> Vec3 {
+    fn mul(self, s: F) -> Self {
         Vec3::new(self.x * s, self.y * s, self.z * s)
     }
 }
-impl Neg for Vec3 {
-    type Output = Vec3;
+impl<F: Real> Neg for Vec3<F> {
+    type Output = Self;
     #[inline(always)]
-    fn neg(self) -> Vec3 {
+    fn neg(self) -> Self {
         Vec3::new(-self.x, -self.y, -self.z)
     }
 }

@@ -151,7 +151,7 @@ pub fn walk<A: Absorption>(
             k
         };
         if let Layer::Absorbing(a) = &stack.layers()[layer] {
-            let path = beer::crossing::<false>(
+            let path = beer::crossing::<f64, false>(
                 a.thickness_cm,
                 a.split.coefficient(),
                 p,

@@ -382,8 +382,8 @@ fn run_lanes<const FUSED: bool, S: RaySource>(
 
             // The lobe around the ideal direction (spec 1.1 step 3; eqs. 5-6); a draw
             // that travels the wrong way stays pending for the next step.
-            let cos_a = lobe::cos_alpha::<FUSED>(ke, u_polar);
-            let d = lobe::around::<FUSED>(Vec3::new(ix, iy, iz), cos_a, u_azimuth);
+            let cos_a = lobe::cos_alpha::<f64, FUSED>(ke, u_polar);
+            let d = lobe::around::<f64, FUSED>(Vec3::new(ix, iy, iz), cos_a, u_azimuth);
             let ok = lobe::travels(d, down);
             let take = perturb && ok;
             x = if take { d.x } else { x };
@@ -406,7 +406,7 @@ fn run_lanes<const FUSED: bool, S: RaySource>(
             };
             let (at, s1) = (t.at[layer], t.s1[layer]);
             let sieve = at.is_sign_negative();
-            let depth = beer::crossing::<FUSED>(at.abs(), s1, s.p[i], z.abs(), sieve);
+            let depth = beer::crossing::<f64, FUSED>(at.abs(), s1, s.p[i], z.abs(), sieve);
             let tau = if moving && at != 0.0 {
                 s.tau[i] - depth
             } else {
