@@ -12,8 +12,7 @@ use crate::models::Leaf;
 use crate::rng::{uniform, WalkRng};
 use crate::source::Side;
 use crate::stack::Stack;
-use crate::vec3::Vec3;
-use crate::walk::{walk, Absorption, Exit};
+use crate::walk::{Absorption, Exit};
 
 /// Counts of an analog run.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -349,11 +348,14 @@ pub fn pad4(a: &[f64]) -> Vec<f64> {
     v
 }
 
-/// Shoot `rays` path-reuse rays into the absorption-free geometry `stack`, crediting
-/// each exiting ray with `exp(-a_j L)` for every coefficient `a_j` (1/cm, padded with
-/// [`pad4`]) of the one absorbing medium (spec 4.2). Roulette plays on the largest
-/// weight, that of the smallest coefficient `a_min` (the minimum over the requested
-/// wavelengths, not over the padding); `a_min = 0` turns it off.
+/// Shoot `rays` path-reuse rays into the absorption-free geometry `stack` from `side`
+/// (directions from `source`, as [`analog_block`]), crediting each exiting ray with
+/// `exp(-a_j L)` for every coefficient `a_j` (1/cm, padded with [`pad4`]) of the one
+/// absorbing medium (spec 4.2). Roulette plays on the largest weight, that of the
+/// smallest coefficient `a_min` (the minimum over the requested wavelengths, not over
+/// the padding); `a_min = 0` turns it off. The walks run [`crate::lanes::LANES`] at a
+/// time ([`crate::lanes::run_white`]), the same walk as [`white_block_one_ray`] in
+/// another order of work.
 pub fn white_block(
     stack: &Stack,
     side: Side,
@@ -361,47 +363,53 @@ pub fn white_block(
     rng: &mut WalkRng,
     a_padded: &[f64],
     a_min: f64,
-    source: impl FnMut(&mut WalkRng) -> Vec3,
+    source: impl crate::source::RaySource,
 ) -> WhiteTally {
-    let mut t = WhiteTally::new(a_padded.len());
-    t.rays = rays;
-    t.events = white_walks(
-        stack,
-        side,
-        rays,
-        rng,
-        a_min,
-        source,
-        |exit, l, f| match exit {
-            Exit::Top => t.top.add(a_padded, l, f),
-            Exit::Bottom => t.bottom.add(a_padded, l, f),
-            Exit::Absorbed => t.killed += 1,
-        },
-    );
-    t
+    white_block_on(false, stack, side, rays, rng, a_padded, a_min, source)
 }
 
-/// Walk `rays` path-reuse rays through the absorption-free `stack` and hand each
-/// ray's end, slant path `L` (cm) and roulette factor to `sink`; roulette uses the
-/// smallest coefficient `a_min` (1/cm; 0 turns it off). Returns the interface visits.
-pub fn white_walks(
+/// [`white_block`] one walk after another with [`crate::walk::walk`] and [`PathRecorder`] (the
+/// definition the lanes are tested against).
+pub fn white_block_one_ray(
     stack: &Stack,
     side: Side,
     rays: u64,
     rng: &mut WalkRng,
+    a_padded: &[f64],
     a_min: f64,
-    mut source: impl FnMut(&mut WalkRng) -> Vec3,
-    mut sink: impl FnMut(Exit, f64, f64),
-) -> u64 {
-    let mut events = 0u64;
-    for _ in 0..rays {
-        let d = source(rng);
-        let mut rec = PathRecorder::new(a_min, a_min > 0.0);
-        let o = walk(stack, side, d, rng, &mut rec);
-        events += o.events as u64;
-        sink(o.exit, rec.path_cm, rec.factor);
+    source: impl crate::source::RaySource,
+) -> WhiteTally {
+    white_block_on(true, stack, side, rays, rng, a_padded, a_min, source)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn white_block_on(
+    one_ray: bool,
+    stack: &Stack,
+    side: Side,
+    rays: u64,
+    rng: &mut WalkRng,
+    a_padded: &[f64],
+    a_min: f64,
+    source: impl crate::source::RaySource,
+) -> WhiteTally {
+    let mut t = WhiteTally::new(a_padded.len());
+    t.rays = rays;
+    let mut sink = |e: &crate::lanes::End| {
+        t.events += u64::from(e.events);
+        match e.exit {
+            Exit::Top => t.top.add(a_padded, e.path_cm, e.factor),
+            Exit::Bottom => t.bottom.add(a_padded, e.path_cm, e.factor),
+            Exit::Absorbed => t.killed += 1,
+        }
+    };
+    if one_ray {
+        crate::lanes::run_white_one_ray(stack, side, rays, rng, &source, a_min, &mut sink);
+    } else {
+        let isa = crate::lanes::Isa::best();
+        crate::lanes::run_white(isa, stack, side, rays, rng, &source, a_min, &mut sink);
     }
-    events
+    t
 }
 
 /// The stacks of `leaf` at every wavelength, their common geometry and the absorption

@@ -20,7 +20,7 @@
 use crate::control::Control;
 use crate::error::{Error, Result};
 use crate::estimator::white_geometry;
-use crate::estimator::{white_walks, Estimate};
+use crate::estimator::Estimate;
 use crate::fastmath::exp_neg;
 use crate::measurement::{Request, SideSpectrum, Spectrum};
 use crate::models::Leaf;
@@ -281,17 +281,21 @@ impl PathSet {
                 let mut rng = stream(request.seed, &[side as u64, PATHS_STREAM, b]);
                 let mut sp = empty(side);
                 sp.rays = n;
-                sp.events = white_walks(
+                crate::lanes::run_white(
+                    crate::lanes::Isa::best(),
                     &geometry,
                     side,
                     n,
                     &mut rng,
+                    &instrument.rays_into(side),
                     0.0,
-                    |r| instrument.sample(side, r),
-                    |exit, l, _| match exit {
-                        Exit::Top => sp.top.add(l / t),
-                        Exit::Bottom => sp.bottom.add(l / t),
-                        Exit::Absorbed => unreachable!("no absorption without roulette"),
+                    &mut |e| {
+                        sp.events += u64::from(e.events);
+                        match e.exit {
+                            Exit::Top => sp.top.add(e.path_cm / t),
+                            Exit::Bottom => sp.bottom.add(e.path_cm / t),
+                            Exit::Absorbed => unreachable!("no absorption without roulette"),
+                        }
                     },
                 );
                 sp

@@ -174,9 +174,15 @@ impl Spectrophotometer {
             |task, b, n| {
                 let side = request.sides[task];
                 let mut rng = stream(request.seed, &[side as u64, WHITE_STREAM, b]);
-                white_block(&geometry, side, n, &mut rng, &a_padded, a_min, |r| {
-                    self.sample(side, r)
-                })
+                white_block(
+                    &geometry,
+                    side,
+                    n,
+                    &mut rng,
+                    &a_padded,
+                    a_min,
+                    self.rays_into(side),
+                )
             },
             |acc, t| acc.merge(&t),
             |task, t| {

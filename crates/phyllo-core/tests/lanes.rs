@@ -324,3 +324,180 @@ fn the_portable_build_agrees_with_the_one_ray_walk() {
         fractions_agree(&a, &b, &format!("{preset} {nm} nm"));
     }
 }
+
+/// Per-walk sums of a path-reuse run: for each exit (top, bottom) and each coefficient
+/// `a`, the sum and sum of squares of the weights `f exp(-a L)`; walks ended by
+/// roulette; interface visits and their squares.
+#[derive(Default)]
+struct WhiteSums {
+    w: [[(f64, f64); 4]; 2],
+    killed: u64,
+    events: (f64, f64),
+}
+
+/// The coefficients (1/cm) the weights are compared at: none, soybean's green and
+/// blue, and strong.
+const A_PER_CM: [f64; 4] = [0.0, 20.0, 150.0, 600.0];
+
+fn white_sums(run: impl FnOnce(&mut lanes::FinishedWhite)) -> WhiteSums {
+    let mut s = WhiteSums::default();
+    run(&mut |e: &lanes::End| {
+        let ev = f64::from(e.events);
+        s.events.0 += ev;
+        s.events.1 += ev * ev;
+        let side = match e.exit {
+            Exit::Top => 0,
+            Exit::Bottom => 1,
+            Exit::Absorbed => {
+                s.killed += 1;
+                return;
+            }
+        };
+        assert!(e.path_cm >= 0.0 && e.factor >= 1.0);
+        for (j, &a) in A_PER_CM.iter().enumerate() {
+            let w = e.factor * phyllo_core::beer::attenuation(a, e.path_cm);
+            s.w[side][j].0 += w;
+            s.w[side][j].1 += w * w;
+        }
+    });
+    s
+}
+
+/// z of the difference of two means from their sums and sums of squares over n each.
+fn z_mean(a: (f64, f64), b: (f64, f64), n: u64) -> f64 {
+    let nf = n as f64;
+    let var = |(s, s2): (f64, f64)| ((s2 - s * s / nf) / (nf - 1.0)).max(0.0) / nf;
+    let se = (var(a) + var(b)).sqrt();
+    if se == 0.0 {
+        assert_eq!(a.0, b.0);
+        0.0
+    } else {
+        (a.0 - b.0) / nf / se
+    }
+}
+
+/// Compare the path-reuse lanes with the one-ray walk (`PathRecorder`) on the
+/// absorption-free `geometry`: every mean weight, the walks ended by roulette and the
+/// mean visits within 4 standard errors.
+fn white_agree(geometry: &Stack, sp: &Spectrophotometer, a_min: f64, n: u64, what: &str) {
+    for side in [Side::Adaxial, Side::Abaxial] {
+        let source = sp.rays_into(side);
+        let l = white_sums(|f| {
+            lanes::run_white(
+                Isa::best(),
+                geometry,
+                side,
+                n,
+                &mut stream(31, &[]),
+                &source,
+                a_min,
+                f,
+            )
+        });
+        let o = white_sums(|f| {
+            lanes::run_white_one_ray(geometry, side, n, &mut stream(32, &[]), &source, a_min, f)
+        });
+        for (exit, name) in [(0, "top"), (1, "bottom")] {
+            for (j, a) in A_PER_CM.iter().enumerate() {
+                let z = z_mean(l.w[exit][j], o.w[exit][j], n);
+                assert!(
+                    z.abs() < 4.0,
+                    "{what} {side:?} {name} weight at a = {a}/cm: z = {z:.2}"
+                );
+            }
+        }
+        let z = z_fraction(l.killed, o.killed, n);
+        assert!(
+            z.abs() < 4.0,
+            "{what} {side:?} roulette: {} vs {}, z = {z:.2}",
+            l.killed,
+            o.killed
+        );
+        if a_min == 0.0 {
+            assert_eq!(
+                (l.killed, o.killed),
+                (0, 0),
+                "{what}: no roulette, no kills"
+            );
+        } else {
+            assert!(l.killed > n / 20, "{what}: roulette ends walks");
+        }
+        let z = z_mean(l.events, o.events, n);
+        assert!(z.abs() < 4.0, "{what} {side:?} visits: z = {z:.2}");
+    }
+}
+
+#[test]
+fn white_lanes_agree_with_the_one_ray_walk() {
+    // The path-reuse walk (no absorption, the slant path recorded, roulette on the
+    // largest weight) in lanes against PathRecorder's one-ray walk: soybean's geometry
+    // without roulette, with the roulette of its blue end, and a hand-built slab with
+    // a split layer and the sieve effect.
+    let disk = Spectrophotometer::new(Source::Disk, 8.0).unwrap();
+    let grazing = Spectrophotometer::new(Source::Collimated, 80.0).unwrap();
+    let soy = presets::preset("soybean-1997").unwrap();
+    let (geometry, a) = phyllo_core::estimator::white_geometry(&soy, &[420.0, 550.0]).unwrap();
+    for (sp, name) in [(&disk, "disk"), (&grazing, "80 deg")] {
+        white_agree(
+            &geometry,
+            sp,
+            0.0,
+            100_000,
+            &format!("soybean {name}, no roulette"),
+        );
+        white_agree(
+            &geometry,
+            sp,
+            a[0],
+            100_000,
+            &format!("soybean {name}, roulette"),
+        );
+    }
+    let slab = |split: Split, sieve: bool| {
+        Stack::new(
+            vec![plain(1.0, 1.5, Some(2.0)), plain(1.5, 1.0, Some(1.0))],
+            vec![Layer::Absorbing(Absorbing {
+                thickness_cm: 0.01,
+                absorption_per_cm: 0.0,
+                split,
+                sieve,
+            })],
+        )
+        .unwrap()
+    };
+    white_agree(
+        &slab(Split::Upper, false),
+        &disk,
+        100.0,
+        100_000,
+        "upper split",
+    );
+    white_agree(&slab(Split::None, true), &disk, 100.0, 100_000, "sieve");
+}
+
+#[test]
+fn white_lanes_report_every_walk_once_without_absorption() {
+    // Without roulette every walk leaves the leaf: rho + tau = 1 per walk (spec 5).
+    let soy = presets::preset("soybean-1997").unwrap();
+    let (geometry, _) = phyllo_core::estimator::white_geometry(&soy, &[550.0]).unwrap();
+    let sp = Spectrophotometer::new(Source::Disk, 8.0).unwrap();
+    for rays in [0u64, 1, 31, 33, 5000] {
+        let mut seen = 0;
+        lanes::run_white(
+            Isa::best(),
+            &geometry,
+            Side::Adaxial,
+            rays,
+            &mut stream(5, &[]),
+            &sp.rays_into(Side::Adaxial),
+            0.0,
+            &mut |e| {
+                seen += 1;
+                assert_ne!(e.exit, Exit::Absorbed);
+                assert_eq!(e.factor, 1.0);
+                assert!((e.direction.length() - 1.0).abs() < 1e-9);
+            },
+        );
+        assert_eq!(seen, rays);
+    }
+}

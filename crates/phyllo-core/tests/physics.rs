@@ -200,7 +200,8 @@ fn value_stability_for_a_fixed_seed() {
     // Pins the exact counts for one seed, for the lanes (what the instruments run) and
     // for the one-ray walk: a change here means the random streams or the walk changed,
     // which must be deliberate (update the numbers and say why). The lanes' numbers
-    // changed when the lanes came (the same walk, another use of the random numbers).
+    // differ from the one-ray walk's: the same walk, in f32, on the lanes' xoshiro128++
+    // streams (another use of the random numbers).
     let leaf = presets::preset("soybean-1997").unwrap();
     let stack = leaf.stack(550.0).unwrap();
     let sp = Spectrophotometer::new(Source::Disk, 8.0).unwrap();
@@ -228,5 +229,5 @@ fn value_stability_for_a_fixed_seed() {
     assert_eq!(got, PINNED_LANES);
 }
 
-const PINNED_LANES: (u64, u64, u64, u64) = (969, 1450, 7581, 29352);
+const PINNED_LANES: (u64, u64, u64, u64) = (982, 1488, 7530, 29568);
 const PINNED: (u64, u64, u64, u64) = (976, 1448, 7576, 28909);

@@ -1,36 +1,55 @@
-//! What feeds the lanes: a xoshiro256++ stream per lane, and the queue of new rays'
-//! incident directions, split depths and absorption budgets, drawn [`LANES`] at a time.
+//! What feeds the lanes: a xoshiro128++ stream per lane, and the instrument's queue of
+//! new rays (incident directions, split depths and absorption budgets, drawn [`LANES`]
+//! at a time).
 
 // Lanes are indexed in step across several arrays: the loops that vectorise.
 #![allow(clippy::needless_range_loop)]
 
-use super::LANES;
-use crate::fastmath::ln_unit_with;
+use super::{Start, LANES};
 use crate::rng::{splitmix_state, WalkRng};
 use crate::source::RaySource;
 use crate::vec3::Vec3;
 use rand_core::Rng;
 
-/// xoshiro256++ on every lane at once (the generator of [`WalkRng`]).
-pub(super) struct LaneRng {
-    pub(super) s: [[u64; LANES]; 4],
+/// xoshiro128++ (Blackman & Vigna) on every lane at once: 32-bit words, so that a
+/// vector holds as many generators as it holds `f32` lanes.
+pub(crate) struct LaneRng {
+    pub(super) s: [[u32; LANES]; 4],
 }
 
 impl LaneRng {
-    pub(super) fn new(block: &mut WalkRng) -> LaneRng {
-        let mut s = [[0u64; LANES]; 4];
+    /// Every lane seeded from the next output of the block's stream.
+    pub(crate) fn new(block: &mut WalkRng) -> LaneRng {
+        let mut r = LaneRng {
+            s: [[0u32; LANES]; 4],
+        };
         for i in 0..LANES {
-            let w = splitmix_state(block.next_u64());
-            for j in 0..4 {
-                s[j][i] = w[j];
-            }
+            r.seed(i, block.next_u64());
         }
-        LaneRng { s }
+        r
+    }
+
+    /// Seed lane `i` from `seed` as `Xoshiro128PlusPlus::seed_from_u64(seed)` does
+    /// (the state from two SplitMix64 outputs; never all zero).
+    pub(crate) fn seed(&mut self, i: usize, seed: u64) {
+        let w = splitmix_state(seed);
+        let mut s = [
+            w[0] as u32,
+            (w[0] >> 32) as u32,
+            w[1] as u32,
+            (w[1] >> 32) as u32,
+        ];
+        if s == [0; 4] {
+            s[0] = 1;
+        }
+        for j in 0..4 {
+            self.s[j][i] = s[j];
+        }
     }
 
     /// One uniform in `[0, 1)` per lane ([`next_uniform`] on each lane's state).
     #[inline(always)]
-    fn uniform(&mut self) -> [f64; LANES] {
+    fn uniform(&mut self) -> [f32; LANES] {
         let mut out = [0.0; LANES];
         for (i, o) in out.iter_mut().enumerate() {
             let mut w = [self.s[0][i], self.s[1][i], self.s[2][i], self.s[3][i]];
@@ -43,36 +62,44 @@ impl LaneRng {
     }
 }
 
-/// One step of xoshiro256++ on the state `w`, as a uniform in `[0, 1)` on a grid of
-/// `2^-52` (the 52 high bits of the output as a mantissa), as [`LaneRng::uniform`].
+/// One step of xoshiro128++ on the state `w`, as a uniform in `[0, 1)` on the grid of
+/// `2^-24` (the 24 high bits of the output, as `rand` makes an `f32`).
 #[inline(always)]
-pub(super) fn next_uniform(w: &mut [u64; 4]) -> f64 {
-    let r = w[0].wrapping_add(w[3]).rotate_left(23).wrapping_add(w[0]);
-    let t = w[1] << 17;
+pub(crate) fn next_uniform(w: &mut [u32; 4]) -> f32 {
+    let r = w[0].wrapping_add(w[3]).rotate_left(7).wrapping_add(w[0]);
+    let t = w[1] << 9;
     w[2] ^= w[0];
     w[3] ^= w[1];
     w[1] ^= w[2];
     w[0] ^= w[3];
     w[2] ^= t;
-    w[3] = w[3].rotate_left(45);
-    f64::from_bits((r >> 12) | 0x3ff0_0000_0000_0000) - 1.0
+    w[3] = w[3].rotate_left(11);
+    // The 24-bit integer converts exactly (as a 32-bit signed integer, which SIMD
+    // units convert in one instruction).
+    ((r >> 8) as i32) as f32 * (1.0 / (1u32 << 24) as f32)
 }
 
-/// The next rays' incident directions, split depths and absorption budgets, drawn
-/// [`LANES`] at a time from the lanes' streams.
+/// The optical depth a ray crosses before it is absorbed, Exp(1), from a uniform `u`:
+/// `-ln(1 - u)`, with `1 - u` in `[2^-24, 1]` (so at most 16.6: a ray is absorbed in
+/// the crossing that takes it past 16.6 optical depths, which a ray survives with
+/// probability 6e-8).
+#[inline(always)]
+pub(crate) fn exp1<const FUSED: bool>(u: f32) -> f32 {
+    -crate::fastmath::ln_unit_f32::<FUSED>(1.0 - u)
+}
+
+/// The next rays of an instrument's source, drawn [`LANES`] at a time from the lanes'
+/// streams: incident direction, split depth and absorption budget.
 pub(super) struct Queue {
-    dx: [f64; LANES],
-    dy: [f64; LANES],
-    dz: [f64; LANES],
-    p: [f64; LANES],
-    tau: [f64; LANES],
+    dx: [f32; LANES],
+    dy: [f32; LANES],
+    dz: [f32; LANES],
+    p: [f32; LANES],
+    tau: [f32; LANES],
     /// The next one to hand out, and how many were drawn.
     head: usize,
     len: usize,
 }
-
-/// A new ray: direction, split depth (0 without a split) and absorption budget.
-pub(super) type Fresh = (Vec3, f64, f64);
 
 impl Queue {
     pub(super) fn new() -> Queue {
@@ -87,38 +114,46 @@ impl Queue {
         }
     }
 
-    /// The next ray.
+    /// The next ray into the leaf going `down` (or up): an analog one with its budget,
+    /// or with `white = Some(a_min)` a path-reuse one with its roulette's coefficient.
     #[inline(always)]
     pub(super) fn pop<const FUSED: bool, S: RaySource>(
         &mut self,
         lanes: &mut LaneRng,
         source: &S,
         split: bool,
-    ) -> Fresh {
+        down: bool,
+        white: Option<f32>,
+    ) -> Start {
         while self.head == self.len {
-            self.refill::<FUSED, S>(lanes, source, split);
+            self.refill::<FUSED, S>(lanes, source, split, white.is_none());
         }
         let i = self.head;
         self.head += 1;
-        (
-            Vec3::new(self.dx[i], self.dy[i], self.dz[i]),
-            self.p[i],
-            self.tau[i],
-        )
+        Start {
+            d: Vec3::new(self.dx[i], self.dy[i], self.dz[i]),
+            down,
+            p: self.p[i],
+            budget: self.tau[i],
+            a_min: white.unwrap_or(0.0),
+            stack: 0,
+        }
     }
 
-    /// Draw [`LANES`] candidates and keep those the source accepts, in lane order.
+    /// Draw [`LANES`] candidates and keep those the source accepts, in lane order;
+    /// their budgets only with `budget` (0 otherwise: a path-reuse walk's path).
     #[inline(always)]
     fn refill<const FUSED: bool, S: RaySource>(
         &mut self,
         lanes: &mut LaneRng,
         source: &S,
         split: bool,
+        budget: bool,
     ) {
-        let mut d = [[0.0; 3]; LANES];
+        let mut d = [[0.0f32; 3]; LANES];
         let mut ok = [true; LANES];
         if let Some(v) = source.fixed() {
-            d = [[v.x, v.y, v.z]; LANES];
+            d = [[v.x as f32, v.y as f32, v.z as f32]; LANES];
         } else {
             let u = [
                 lanes.uniform(),
@@ -128,18 +163,24 @@ impl Queue {
                 lanes.uniform(),
             ];
             for i in 0..LANES {
-                let (v, keep) = source.direction([u[0][i], u[1][i], u[2][i], u[3][i], u[4][i]]);
+                let (v, keep) = source.direction([
+                    f64::from(u[0][i]),
+                    f64::from(u[1][i]),
+                    f64::from(u[2][i]),
+                    f64::from(u[3][i]),
+                    f64::from(u[4][i]),
+                ]);
                 ok[i] = keep;
-                d[i] = [v.x, v.y, v.z];
+                d[i] = [v.x as f32, v.y as f32, v.z as f32];
             }
         }
         let p = if split { lanes.uniform() } else { [0.0; LANES] };
-        // The optical depth the ray will cross before it is absorbed: Exp(1), as
-        // -ln(1 - u) with 1 - u in (0, 1].
-        let u = lanes.uniform();
         let mut tau = [0.0; LANES];
-        for i in 0..LANES {
-            tau[i] = -ln_unit_with::<FUSED>(1.0 - u[i]);
+        if budget {
+            let u = lanes.uniform();
+            for i in 0..LANES {
+                tau[i] = exp1::<FUSED>(u[i]);
+            }
         }
         self.head = 0;
         self.len = 0;
@@ -159,18 +200,22 @@ impl Queue {
 mod tests {
     use super::*;
     use rand_core::SeedableRng;
+    use rand_xoshiro::Xoshiro128PlusPlus;
 
     #[test]
-    fn lane_generator_is_xoshiro256plusplus() {
+    fn lane_generator_is_xoshiro128plusplus() {
         // The lanes' generator gives the same outputs as rand_xoshiro's from the same
-        // SplitMix64 seeding, as uniforms from their 52 high bits.
+        // SplitMix64 seeding, as uniforms from their 24 high bits.
         for seed in [0u64, 1, 2026, u64::MAX] {
-            let mut w = splitmix_state(seed);
-            let mut r = WalkRng::seed_from_u64(seed);
+            let mut lanes = LaneRng {
+                s: [[0u32; LANES]; 4],
+            };
+            lanes.seed(3, seed);
+            let mut r = Xoshiro128PlusPlus::seed_from_u64(seed);
             for _ in 0..64 {
-                let x = r.next_u64();
-                let expect = f64::from_bits((x >> 12) | 0x3ff0_0000_0000_0000) - 1.0;
-                assert_eq!(next_uniform(&mut w), expect);
+                let x = r.next_u32();
+                let expect = (x >> 8) as f32 / (1u32 << 24) as f32;
+                assert_eq!(lanes.uniform()[3], expect);
             }
         }
     }

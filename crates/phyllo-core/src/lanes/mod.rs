@@ -1,38 +1,52 @@
-//! The analog walk of [`crate::walk::walk`] run on [`LANES`] rays at once.
+//! The walk of [`crate::walk::walk`] run on [`LANES`] rays at once, in `f32`, for the
+//! analog estimator (spec 4.1) and the path-reuse estimator (spec 4.2).
 //!
-//! Same physics, step for step (spec 1.1; paper eqs. 2-8): at every interface visit a
-//! ray meets Fresnel (eq. 2, here with both amplitudes divided by `n2`, so the face's
-//! `n1/n2` is all it needs), reflects (eq. 3) or refracts (eq. 4), is perturbed by the
-//! face's exponentiated-cosine lobe (eqs. 5-6, redrawn until it travels the required
-//! way) and, when it crosses an absorbing layer, is absorbed with probability
-//! `1 - exp(-a t / mu)` (eqs. 7-8; `t / cos(mu)` with the sieve effect, `p t` and
-//! `(1 - p) t` for ABM-U's split mesophyll). Only the order of work changes: the lanes
-//! hold independent rays, every step advances each of them by one interface visit with
-//! the same arithmetic and no branches, and a lane whose ray has ended is refilled with
-//! the next ray of the block. The per-lane loops compile to SIMD instructions: AVX-512
-//! or AVX2 where the processor has them, chosen at run time ([`Isa`]), both with fused
-//! multiply-adds and bit-identical to each other; a portable build without fusing
-//! otherwise (its last bits differ, never its statistics).
+//! Same physics, step for step (spec 1.1; paper eqs. 2-8), through the same kernel
+//! ([`snell`], [`fresnel`], [`lobe`], [`beer`], in `f32`; [`crate::real`]): at every
+//! interface visit a ray meets Fresnel (eq. 2, here with both amplitudes divided by
+//! `n2`, so the face's `n1/n2` is all it needs), reflects (eq. 3) or refracts (eq. 4),
+//! is perturbed by the face's exponentiated-cosine lobe (eqs. 5-6, redrawn until it
+//! travels the required way) and, when it crosses an absorbing layer, is absorbed with
+//! probability `1 - exp(-a t / mu)` (eqs. 7-8; `t / cos(mu)` with the sieve effect,
+//! `p t` and `(1 - p) t` for ABM-U's split mesophyll). Only the order of work and the
+//! precision change: the lanes hold independent rays, every step advances each of them
+//! by one interface visit with the same arithmetic and no branches, and a lane whose
+//! ray has ended is refilled with the next ray. The per-lane loops compile to SIMD
+//! instructions, 8 lanes to a vector on AVX2 and 16 on AVX-512, chosen at run time
+//! ([`Isa`]), both with fused multiply-adds and bit-identical to each other; a portable
+//! build otherwise (without fusing on x86-64, so its last bits differ, never its
+//! statistics; with fusing on aarch64, where NEON always has it).
 //!
-//! Three things differ from the one-ray walk, none in distribution:
-//! - which random number serves which decision: each lane has its own xoshiro256++
-//!   stream seeded from the block's stream, and draws a number for every decision of
-//!   every step (also where the one-ray walk would not need one); every number is used
-//!   at most once. Incident directions (the instrument's [`RaySource`]) and ABM-U's
-//!   split depths are drawn [`LANES`] rays at a time from the lanes' streams;
+//! What differs from the one-ray walk, none of it in distribution:
+//! - precision: `f32` (relative 1e-7; the walk's probabilities are exact to 1e-6 or
+//!   better, and directions do not drift; see [`crate::real`]);
+//! - which random number serves which decision: each lane has its own xoshiro128++
+//!   stream (seeded from the block's stream, or for the BSDF from the query's key) and
+//!   draws a uniform on the grid of `2^-24` for every decision of every step (also
+//!   where the one-ray walk would not need one); every number is used at most once.
+//!   Incident directions (the instrument's [`RaySource`]) and ABM-U's split depths are
+//!   drawn [`LANES`] rays at a time from the lanes' streams;
 //! - a lobe draw that travels the wrong way is redrawn at the lane's next step (while
 //!   the other lanes make their next visit), not at once: the same rejection sampler;
-//! - absorption: each ray carries one optical-depth budget `tau ~ Exp(1)` drawn when
-//!   it starts, and each absorbing crossing spends `a t / mu` of it; the ray is
+//! - analog absorption: each ray carries one optical-depth budget `tau ~ Exp(1)` drawn
+//!   when it starts, and each absorbing crossing spends `a t / mu` of it; the ray is
 //!   absorbed in the crossing that overdraws it. By the memoryless property of the
 //!   exponential, `P(absorbed in a crossing | not before) = 1 - exp(-a t / mu)`, which
 //!   is eqs. 7-8's draw per crossing, so the two are the same random process, with one
 //!   logarithm per ray instead of an exponential per crossing.
 //!
+//! The path-reuse walk ([`run_white`]) is the walk without absorption that records the
+//! slant path `L` through absorbing layers ([`beer::crossing`] with `x = t`) and plays
+//! Russian roulette as [`crate::estimator::PathRecorder`] does: at each absorbing
+//! crossing, when the largest weight `f exp(-a_min L)` is below
+//! [`crate::estimator::ROULETTE_THRESHOLD`], the walk survives with probability
+//! `w / threshold` and its factor `f` is divided by it.
+//!
 //! `tests/lanes.rs` checks the lanes against the one-ray walk (every model, both sides,
 //! two sources, hand-built stacks with wide lobes, total internal reflection and split
-//! layers), the instruction sets against each other, and the spectra for any thread
-//! count; the analog tests against the exact solver run through the lanes too.
+//! layers; the path-reuse walk's exits, paths and weights), the instruction sets
+//! against each other, and the spectra for any thread count; the analog tests against
+//! the exact solver run through the lanes too.
 //!
 //! Stacks of more than [`MAX_INTERFACES`] interfaces fall back to the one-ray walk.
 
@@ -41,13 +55,16 @@
 
 mod feed;
 
+pub(crate) use feed::LaneRng;
+
+use crate::estimator::{PathRecorder, ROULETTE_THRESHOLD};
 use crate::rng::WalkRng;
 use crate::source::{draw, RaySource, Side};
 use crate::stack::{Layer, Stack};
 use crate::vec3::Vec3;
 use crate::walk::{Exit, MAX_EVENTS};
 use crate::{beer, fresnel, lobe, snell};
-use feed::{next_uniform, Fresh, LaneRng, Queue};
+use feed::{next_uniform, Queue};
 
 /// Rays in flight per block: enough independent work to hide the latency of one step's
 /// divisions and square roots.
@@ -58,90 +75,190 @@ pub const MAX_INTERFACES: usize = 16;
 
 const FACES: usize = 2 * MAX_INTERFACES;
 
-/// The stack as flat tables indexed by face `2 k + down` and by layer `k`, packed so
-/// that a step gathers five numbers per lane.
-struct Tables {
-    /// `n1 / n2`, the relative index of the face (Fresnel and Snell need no other).
-    eta: [f64; FACES],
-    /// `1/(e+1)` of the reflection and transmission lobes; `-1` where there is none.
-    kr: [f64; FACES],
-    kt: [f64; FACES],
-    /// Layer `k`: `a t` (coefficient times thickness; 0 for a clear layer), negative
-    /// (`-a t`, also `-0.0`) with the sieve effect.
-    at: [f64; MAX_INTERFACES],
-    /// The split of layer `k` as `t (s0 + s1 p)`: `s1` = 0 (whole), 1 (upper part, `p t`)
-    /// or -1 (lower part, `(1 - p) t`); `s0 = 1` unless `s1 = 1`.
-    s1: [f64; MAX_INTERFACES],
-    last: u64,
+/// What a step needs of the face `f = 2 k + down` a ray arrives at, as one row (so that
+/// a step loads one row per lane, and its vectorised loop has no gathers):
+/// `[eta, kr, kt, xr, xt, s1r, s1t, 0]`.
+///
+/// - `eta = n1 / n2`, the relative index of the face (Fresnel and Snell need no other);
+/// - `kr`, `kt`: `1/(e+1)` of the reflection and transmission lobes; `-1` where there
+///   is none;
+/// - `xr`, `s1r`: the layer the ray crosses next if it reflects, `xt`, `s1t` if it
+///   refracts (or is still drawing its lobe): `x` of [`beer::crossing`] (0 for a clear
+///   layer or none), `a t` (the optical depth, analog) or `t` (the slant path, path
+///   reuse), negative (`-x`, also `-0.0`) with the sieve effect; and the layer's split
+///   as `t (s0 + s1 p)`, `s1` = 0 (whole), 1 (upper part, `p t`) or -1 (lower part,
+///   `(1 - p) t`), `s0 = 1` unless `s1 = 1`.
+type Row = [f32; 8];
+
+/// One stack's rows, indexed by face.
+#[derive(Debug, Clone)]
+pub(crate) struct StackTable {
+    rows: [Row; FACES],
+}
+
+/// The stacks the lanes walk: one, or (for the BSDF's hero wavelengths) one per ray,
+/// all with the same number of interfaces.
+#[derive(Debug, Clone)]
+pub(crate) struct Tables {
+    stacks: Vec<StackTable>,
+    /// The last interface's index.
+    last: u32,
+    split: bool,
 }
 
 impl Tables {
-    fn new(stack: &Stack) -> Option<Tables> {
-        let n = stack.len();
-        if n > MAX_INTERFACES {
+    /// Tables for analog walks of `stacks` (`None` if one is too deep for the lanes or
+    /// they differ in depth).
+    pub(crate) fn analog(stacks: &[&Stack]) -> Option<Tables> {
+        Tables::new(stacks, false)
+    }
+
+    /// Tables for path-reuse walks of the absorption-free `geometry`.
+    pub(crate) fn white(geometry: &Stack) -> Option<Tables> {
+        Tables::new(&[geometry], true)
+    }
+
+    fn new(stacks: &[&Stack], path: bool) -> Option<Tables> {
+        let n = stacks.first()?.len();
+        if n > MAX_INTERFACES || stacks.iter().any(|s| s.len() != n) {
             return None;
         }
-        let mut t = Tables {
-            eta: [1.0; FACES],
-            kr: [-1.0; FACES],
-            kt: [-1.0; FACES],
-            at: [0.0; MAX_INTERFACES],
-            s1: [0.0; MAX_INTERFACES],
-            last: (n - 1) as u64,
+        let k_of = |l: Option<lobe::Lobe>| l.map_or(-1.0, |l| l.k as f32);
+        let table = |stack: &Stack| {
+            // Layer j's (x, s1); none beyond the stack.
+            let layer = |j: usize| match stack.layers().get(j) {
+                Some(Layer::Absorbing(a)) => {
+                    let x = if path {
+                        a.thickness_cm
+                    } else {
+                        a.absorption_per_cm * a.thickness_cm
+                    } as f32;
+                    (if a.sieve { -x } else { x }, a.split.coefficient() as f32)
+                }
+                _ => (0.0, 0.0),
+            };
+            // The layer below interface k (going down) or above it (going up).
+            let next = |k: usize, down: bool| {
+                if down {
+                    layer(k)
+                } else {
+                    k.checked_sub(1).map_or((0.0, 0.0), layer)
+                }
+            };
+            let mut t = StackTable {
+                rows: [[1.0, -1.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0]; FACES],
+            };
+            for k in 0..n {
+                for (down, face) in [(false, &stack.up[k]), (true, &stack.down[k])] {
+                    let (xr, s1r) = next(k, !down);
+                    let (xt, s1t) = next(k, down);
+                    t.rows[2 * k + usize::from(down)] = [
+                        face.eta as f32,
+                        k_of(face.lobe_r),
+                        k_of(face.lobe_t),
+                        xr,
+                        xt,
+                        s1r,
+                        s1t,
+                        0.0,
+                    ];
+                }
+            }
+            t
         };
-        let k_of = |l: Option<lobe::Lobe>| l.map_or(-1.0, |l| l.k);
-        for k in 0..n {
-            for (down, face) in [(0usize, &stack.up[k]), (1, &stack.down[k])] {
-                let f = 2 * k + down;
-                t.eta[f] = face.eta;
-                t.kr[f] = k_of(face.lobe_r);
-                t.kt[f] = k_of(face.lobe_t);
-            }
-        }
-        for (k, layer) in stack.layers().iter().enumerate() {
-            if let Layer::Absorbing(a) = layer {
-                let at = a.absorption_per_cm * a.thickness_cm;
-                t.at[k] = if a.sieve { -at } else { at };
-                t.s1[k] = a.split.coefficient();
-            }
-        }
-        Some(t)
+        Some(Tables {
+            stacks: stacks.iter().map(|s| table(s)).collect(),
+            last: (n - 1) as u32,
+            split: stacks.iter().any(|s| s.has_split),
+        })
     }
 }
 
-/// The rays in flight.
-struct State {
-    dx: [f64; LANES],
-    dy: [f64; LANES],
-    dz: [f64; LANES],
-    /// Interface index and direction of travel (1 = down).
-    k: [u64; LANES],
-    down: [u64; LANES],
-    /// ABM-U's split depth.
-    p: [f64; LANES],
-    /// The optical depth still to cross before absorption.
-    tau: [f64; LANES],
-    events: [u32; LANES],
+/// A ray entering a lane.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Start {
+    /// Its direction into the leaf.
+    pub(crate) d: Vec3<f32>,
+    /// True when it enters at interface 1 going down (the adaxial side), false at
+    /// interface K going up.
+    pub(crate) down: bool,
+    /// ABM-U's split depth (0 without a split).
+    pub(crate) p: f32,
+    /// Analog: its optical-depth budget, Exp(1).
+    pub(crate) budget: f32,
+    /// Path reuse: the smallest absorption coefficient over its wavelengths, 1/cm (0:
+    /// no roulette).
+    pub(crate) a_min: f32,
+    /// The index of its stack in [`Tables`] (0 with one stack).
+    pub(crate) stack: u32,
 }
 
-impl State {
-    /// Put a new ray into lane `i`.
-    #[inline(always)]
-    fn start(&mut self, i: usize, (d, p, tau): Fresh, k0: u64, down0: u64) {
-        self.tau[i] = tau;
-        self.dx[i] = d.x;
-        self.dy[i] = d.y;
-        self.dz[i] = d.z;
-        self.k[i] = k0;
-        self.down[i] = down0;
-        self.p[i] = p;
-        self.events[i] = 0;
-    }
+/// How a ray ended.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct End {
+    /// Where it ended ([`Exit::Absorbed`] also for a path-reuse walk ended by roulette).
+    pub exit: Exit,
+    /// Its last direction (the exit direction when it left), unit in `f64`.
+    pub direction: Vec3,
+    /// Interface visits.
+    pub events: u32,
+    /// Path reuse: the slant path `L` through absorbing layers, cm.
+    pub path_cm: f64,
+    /// Path reuse: the roulette factor (1 until roulette is survived).
+    pub factor: f64,
+}
+
+/// What gives the lanes their rays and takes them back.
+pub(crate) trait Feed {
+    /// The next ray for lane `i`, or `None` when none is left. It may draw from the
+    /// lanes' streams or seed lane `i`'s.
+    fn start(&mut self, lanes: &mut LaneRng, i: usize) -> Option<Start>;
+    /// The ray in lane `i` ended.
+    fn end(&mut self, i: usize, end: &End);
 }
 
 /// What [`run`] reports for every finished ray: where it ended, its last direction and
 /// its interface visits (as [`crate::walk::Outcome`]).
 pub type Finished<'a> = dyn FnMut(Exit, Vec3, u32) + 'a;
+
+/// What [`run_white`] reports for every finished walk.
+pub type FinishedWhite<'a> = dyn FnMut(&End) + 'a;
+
+/// The rays of an instrument's source (the spectrophotometer's and the
+/// goniophotometer's), drawn [`LANES`] at a time ([`Queue`]).
+struct SourceFeed<'a, S: RaySource, C: FnMut(&End), const FUSED: bool> {
+    queue: Queue,
+    source: &'a S,
+    split: bool,
+    down: bool,
+    /// Path reuse (no budget, roulette on `a_min`), or analog.
+    white: bool,
+    a_min: f32,
+    left: u64,
+    finished: C,
+}
+
+impl<S: RaySource, C: FnMut(&End), const FUSED: bool> Feed for SourceFeed<'_, S, C, FUSED> {
+    #[inline(always)]
+    fn start(&mut self, lanes: &mut LaneRng, _: usize) -> Option<Start> {
+        if self.left == 0 {
+            return None;
+        }
+        self.left -= 1;
+        Some(self.queue.pop::<FUSED, S>(
+            lanes,
+            self.source,
+            self.split,
+            self.down,
+            self.white.then_some(self.a_min),
+        ))
+    }
+
+    #[inline(always)]
+    fn end(&mut self, _: usize, end: &End) {
+        (self.finished)(end)
+    }
+}
 
 /// Walk `rays` analog rays into `stack` from `side`, [`LANES`] at a time. `rng` is the
 /// block's stream; it seeds the lanes. `source` is the instrument's source: the
@@ -189,17 +306,59 @@ pub enum Isa {
     Avx512,
     /// AVX2 with FMA.
     Avx2,
-    /// Whatever the build targets (SSE2 on x86-64), without fused multiply-adds.
+    /// Whatever the build targets (SSE2 on x86-64, NEON on aarch64), fused
+    /// multiply-adds only where the target always has them (aarch64).
     Portable,
 }
 
+/// The environment variable that picks the lanes' instruction set (`avx512`, `avx2` or
+/// `portable`) instead of the fastest one this processor runs.
+pub const ISA_VAR: &str = "PHYLLO_ISA";
+
 impl Isa {
-    /// The fastest one this processor runs (what [`run`] uses).
+    /// The instruction set the lanes run: the one [`ISA_VAR`] names if this processor
+    /// runs it (the portable build if it does not), else the fastest one.
     pub fn best() -> Isa {
-        [Isa::Avx512, Isa::Avx2]
-            .into_iter()
-            .find(|i| i.available())
-            .unwrap_or(Isa::Portable)
+        static CHOSEN: std::sync::OnceLock<Isa> = std::sync::OnceLock::new();
+        *CHOSEN.get_or_init(|| {
+            let fastest = [Isa::Avx512, Isa::Avx2]
+                .into_iter()
+                .find(|i| i.available())
+                .unwrap_or(Isa::Portable);
+            match std::env::var(ISA_VAR).ok().as_deref().map(Isa::parse) {
+                Some(Some(i)) if i.available() => i,
+                Some(Some(_)) => Isa::Portable,
+                _ => fastest,
+            }
+        })
+    }
+
+    /// The instruction set named `avx512`, `avx2` or `portable`.
+    pub fn parse(name: &str) -> Option<Isa> {
+        match name {
+            "avx512" => Some(Isa::Avx512),
+            "avx2" => Some(Isa::Avx2),
+            "portable" => Some(Isa::Portable),
+            _ => None,
+        }
+    }
+
+    /// `avx512`, `avx2` or `portable`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Isa::Avx512 => "avx512",
+            Isa::Avx2 => "avx2",
+            Isa::Portable => "portable",
+        }
+    }
+
+    /// `f32` lanes to a vector.
+    pub fn width(self) -> usize {
+        match self {
+            Isa::Avx512 => 16,
+            Isa::Avx2 => 8,
+            Isa::Portable => 4,
+        }
     }
 
     /// Whether this processor runs it.
@@ -235,119 +394,283 @@ pub fn run_on<S: RaySource>(
     source: &S,
     finished: &mut Finished,
 ) {
-    let Some(tables) = Tables::new(stack) else {
+    let Some(tables) = Tables::analog(&[stack]) else {
         return run_one_ray(stack, side, rays, rng, source, finished);
     };
-    let split = stack.has_split;
-    #[cfg(target_arch = "x86_64")]
-    {
-        if isa == Isa::Avx512 && isa.available() {
-            // SAFETY: the features the function is compiled for are present.
-            return unsafe { run_avx512(&tables, split, side, rays, rng, source, finished) };
-        }
-        if isa == Isa::Avx2 && isa.available() {
-            // SAFETY: as above.
-            return unsafe { run_avx2(&tables, split, side, rays, rng, source, finished) };
-        }
-    }
-    let _ = isa;
-    run_lanes::<false, S>(&tables, split, side, rays, rng, source, finished)
+    let lanes = LaneRng::new(rng);
+    let c = |e: &End| finished(e.exit, e.direction, e.events);
+    with_source::<false, S, _>(isa, &tables, lanes, source, side, rays, 0.0, c);
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
-unsafe fn run_avx512<S: RaySource>(
-    t: &Tables,
-    split: bool,
+/// Walk `rays` path-reuse rays into the absorption-free `geometry` from `side`,
+/// [`LANES`] at a time, with roulette on the smallest coefficient `a_min` (1/cm; 0
+/// turns it off); `rng` and `source` as in [`run`]. `finished` is called once per
+/// walk with its end, slant path and roulette factor. Stacks too deep for the lanes
+/// run [`crate::estimator::white_walks`]' one-ray walk on `rng` instead.
+#[allow(clippy::too_many_arguments)] // run's arguments and the roulette's a_min
+pub fn run_white<S: RaySource>(
+    isa: Isa,
+    geometry: &Stack,
     side: Side,
     rays: u64,
     rng: &mut WalkRng,
     source: &S,
-    finished: &mut Finished,
+    a_min: f64,
+    finished: &mut FinishedWhite,
 ) {
-    run_lanes::<true, S>(t, split, side, rays, rng, source, finished)
+    let Some(tables) = Tables::white(geometry) else {
+        return run_white_one_ray(geometry, side, rays, rng, source, a_min, finished);
+    };
+    let lanes = LaneRng::new(rng);
+    let c = |e: &End| finished(e);
+    with_source::<true, S, _>(isa, &tables, lanes, source, side, rays, a_min as f32, c);
+}
+
+/// [`run_white`] one walk after another with [`crate::walk::walk`] and
+/// [`PathRecorder`] on `rng` (the definition the lanes are tested against).
+pub fn run_white_one_ray<S: RaySource>(
+    geometry: &Stack,
+    side: Side,
+    rays: u64,
+    rng: &mut WalkRng,
+    source: &S,
+    a_min: f64,
+    finished: &mut FinishedWhite,
+) {
+    for _ in 0..rays {
+        let d = draw(source, rng);
+        let mut rec = PathRecorder::new(a_min, a_min > 0.0);
+        let o = crate::walk::walk(geometry, side, d, rng, &mut rec);
+        finished(&End {
+            exit: o.exit,
+            direction: o.direction,
+            events: o.events,
+            path_cm: rec.path_cm,
+            factor: rec.factor,
+        });
+    }
+}
+
+/// The walks of an instrument's source on `isa`.
+#[allow(clippy::too_many_arguments)]
+fn with_source<const WHITE: bool, S: RaySource, C: FnMut(&End)>(
+    isa: Isa,
+    tables: &Tables,
+    mut lanes: LaneRng,
+    source: &S,
+    side: Side,
+    rays: u64,
+    a_min: f32,
+    finished: C,
+) {
+    macro_rules! feed {
+        ($fused:expr) => {
+            SourceFeed::<S, C, { $fused }> {
+                queue: Queue::new(),
+                source,
+                split: tables.split,
+                down: side == Side::Adaxial,
+                white: WHITE,
+                a_min,
+                left: rays,
+                finished,
+            }
+        };
+    }
+    #[cfg(target_arch = "x86_64")]
+    {
+        if isa == Isa::Avx512 && isa.available() {
+            let mut f = feed!(true);
+            // SAFETY: the features the function is compiled for are present.
+            return unsafe {
+                walk_avx512::<WHITE, false, _>(
+                    &tables.stacks,
+                    tables.last,
+                    tables.split,
+                    &mut lanes,
+                    &mut f,
+                )
+            };
+        }
+        if isa == Isa::Avx2 && isa.available() {
+            let mut f = feed!(true);
+            // SAFETY: as above.
+            return unsafe {
+                walk_avx2::<WHITE, false, _>(
+                    &tables.stacks,
+                    tables.last,
+                    tables.split,
+                    &mut lanes,
+                    &mut f,
+                )
+            };
+        }
+    }
+    let _ = isa;
+    let mut f = feed!(PORTABLE_FUSED);
+    walk::<PORTABLE_FUSED, WHITE, false, _>(
+        &tables.stacks,
+        tables.last,
+        tables.split,
+        &mut lanes,
+        &mut f,
+    )
+}
+
+/// Whether the portable build fuses multiply-adds: on aarch64, whose NEON always has
+/// them (and then gives the bits of AVX2), not on x86-64 without AVX2.
+const PORTABLE_FUSED: bool = cfg!(target_arch = "aarch64");
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
+unsafe fn walk_avx512<const WHITE: bool, const MULTI: bool, Q: Feed>(
+    stacks: &[StackTable],
+    last: u32,
+    split: bool,
+    lanes: &mut LaneRng,
+    feed: &mut Q,
+) {
+    walk::<true, WHITE, MULTI, Q>(stacks, last, split, lanes, feed)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn run_avx2<S: RaySource>(
-    t: &Tables,
+unsafe fn walk_avx2<const WHITE: bool, const MULTI: bool, Q: Feed>(
+    stacks: &[StackTable],
+    last: u32,
     split: bool,
-    side: Side,
-    rays: u64,
-    rng: &mut WalkRng,
-    source: &S,
-    finished: &mut Finished,
+    lanes: &mut LaneRng,
+    feed: &mut Q,
 ) {
-    run_lanes::<true, S>(t, split, side, rays, rng, source, finished)
+    walk::<true, WHITE, MULTI, Q>(stacks, last, split, lanes, feed)
 }
 
-/// The instruction-set-independent kernel (inlined into each variant above).
+/// The rays in flight.
+struct State {
+    dx: [f32; LANES],
+    dy: [f32; LANES],
+    dz: [f32; LANES],
+    /// Interface index and direction of travel (1 = down).
+    k: [u32; LANES],
+    down: [u32; LANES],
+    /// ABM-U's split depth.
+    p: [f32; LANES],
+    /// Analog: the optical depth still to cross before absorption. Path reuse: the
+    /// slant path `L` so far, cm.
+    tau: [f32; LANES],
+    /// Path reuse: the roulette factor and the smallest coefficient (1/cm).
+    factor: [f32; LANES],
+    a_min: [f32; LANES],
+    /// The stack of the ray (an index into [`Tables`]).
+    stack: [u32; LANES],
+    events: [u32; LANES],
+}
+
+impl State {
+    /// Put a new ray into lane `i`.
+    #[inline(always)]
+    fn start(&mut self, i: usize, s: &Start, last: u32) {
+        self.dx[i] = s.d.x;
+        self.dy[i] = s.d.y;
+        self.dz[i] = s.d.z;
+        self.k[i] = if s.down { 0 } else { last };
+        self.down[i] = u32::from(s.down);
+        self.p[i] = s.p;
+        self.tau[i] = s.budget;
+        self.factor[i] = 1.0;
+        self.a_min[i] = s.a_min;
+        self.stack[i] = s.stack;
+        self.events[i] = 0;
+    }
+}
+
+/// The instruction-set-independent kernel (inlined into each variant above): the rays
+/// of `feed` through `stacks` ([`Tables`]; the tables are an argument of their own, so
+/// that the compiler knows no lane's store changes them, and vectorises the loads).
 #[inline(always)]
-fn run_lanes<const FUSED: bool, S: RaySource>(
-    t: &Tables,
+fn walk<const FUSED: bool, const WHITE: bool, const MULTI: bool, Q: Feed>(
+    stacks: &[StackTable],
+    last: u32,
     split: bool,
-    side: Side,
-    rays: u64,
-    rng: &mut WalkRng,
-    source: &S,
-    finished: &mut Finished,
+    lanes: &mut LaneRng,
+    feed: &mut Q,
 ) {
-    let (k0, down0) = match side {
-        Side::Adaxial => (0u64, 1u64),
-        Side::Abaxial => (t.last, 0u64),
-    };
-    let mut lanes = LaneRng::new(rng);
+    let one: &StackTable = &stacks[0];
+    // The rows of the faces the lanes arrive at, fetched at the start of each step.
+    let mut row = [[0.0f32; LANES]; 7];
     let mut s = State {
         dx: [0.0; LANES],
         dy: [0.0; LANES],
         dz: [1.0; LANES],
-        k: [k0; LANES],
-        down: [down0; LANES],
+        k: [0; LANES],
+        down: [0; LANES],
         p: [0.0; LANES],
         tau: [0.0; LANES],
+        factor: [1.0; LANES],
+        a_min: [0.0; LANES],
+        stack: [0; LANES],
         events: [0; LANES],
     };
-    // Lanes holding a ray (bit i); the rays not yet started.
+    // Lanes holding a ray (bit i, and 1 in `alive`).
     let mut live: u64 = 0;
-    let mut left = rays;
-    let mut queue = Queue::new();
+    let mut alive = [0u32; LANES];
     for i in 0..LANES {
-        if left == 0 {
-            break;
+        match feed.start(lanes, i) {
+            Some(r) => {
+                s.start(i, &r, last);
+                live |= 1 << i;
+                alive[i] = 1;
+            }
+            None => break,
         }
-        s.start(
-            i,
-            queue.pop::<FUSED, S>(&mut lanes, source, split),
-            k0,
-            down0,
-        );
-        live |= 1 << i;
-        left -= 1;
     }
     // The ideal direction and lobe of a lane whose perturbation is still to be drawn
     // (`pending`): a draw that travels the wrong way is redrawn at the next step, while
     // the other lanes go on, so no step repeats for one lane's rejection.
-    let mut wx = [0.0; LANES];
-    let mut wy = [0.0; LANES];
-    let mut wz = [0.0; LANES];
-    let mut kexp = [1.0; LANES];
-    let mut pending = [0u64; LANES];
-    let mut done = [0u8; LANES];
+    let mut wx = [0.0f32; LANES];
+    let mut wy = [0.0f32; LANES];
+    let mut wz = [0.0f32; LANES];
+    let mut kexp = [1.0f32; LANES];
+    let mut pending = [0u32; LANES];
+    let mut done = [0u32; LANES];
     while live != 0 {
+        // Every lane's row, scalar: the loop below then has no gathers (which would
+        // make the vectoriser choose half the width). Without a split layer the
+        // splits stay 0.
+        macro_rules! fetch {
+            ($columns:expr) => {
+                for i in 0..LANES {
+                    let f = ((2 * s.k[i] + s.down[i]) % FACES as u32) as usize;
+                    let r = if MULTI {
+                        &stacks[s.stack[i] as usize].rows[f]
+                    } else {
+                        &one.rows[f]
+                    };
+                    for j in 0..$columns {
+                        row[j][i] = r[j];
+                    }
+                }
+            };
+        }
+        if split {
+            fetch!(7);
+        } else {
+            fetch!(5);
+        }
         // One interface visit of every lane, in one loop: a lane's state stays in
         // registers through the step, and the build interleaves the loop's vector
-        // iterations (`-force-vector-interleave=4` in `.cargo/config.toml`), so that
-        // four groups of lanes hide each other's latencies.
+        // iterations (`.cargo/config.toml`), so that groups of lanes hide each other's
+        // latencies.
         for i in 0..LANES {
             let mut w = [lanes.s[0][i], lanes.s[1][i], lanes.s[2][i], lanes.s[3][i]];
             let u_fresnel = next_uniform(&mut w);
             let u_polar = next_uniform(&mut w);
             let u_azimuth = next_uniform(&mut w);
+            let u_roulette = if WHITE { next_uniform(&mut w) } else { 0.0 };
             for j in 0..4 {
                 lanes.s[j][i] = w[j];
             }
-            let alive = (live >> i) & 1 != 0;
+            let alive = alive[i] != 0;
             let (mut x, mut y, mut z) = (s.dx[i], s.dy[i], s.dz[i]);
             let k = s.k[i];
             let mut down = s.down[i] != 0;
@@ -355,8 +678,7 @@ fn run_lanes<const FUSED: bool, S: RaySource>(
 
             // Fresnel, reflect or refract (spec 1.1 step 2; eqs. 2-4), unless the lane
             // is still drawing its last perturbation.
-            let f = ((2 * k + u64::from(down)) as usize) % FACES;
-            let eta = t.eta[f];
+            let eta = row[0][i];
             let mu = z.abs();
             let sin2_t = snell::sin2_t(eta, mu);
             let cos_t = snell::cos_t(sin2_t);
@@ -368,7 +690,7 @@ fn run_lanes<const FUSED: bool, S: RaySource>(
                 snell::refract(Vec3::new(x, y, z), eta, cos_t)
             };
             let (nx, ny, nz) = (moved.x, moved.y, moved.z);
-            let (kr, kt) = (t.kr[f], t.kt[f]);
+            let (kr, kt) = (row[1][i], row[2][i]);
             let kl = if refl { kr } else { kt };
             let ix = if waiting { wx[i] } else { nx };
             let iy = if waiting { wy[i] } else { ny };
@@ -382,8 +704,8 @@ fn run_lanes<const FUSED: bool, S: RaySource>(
 
             // The lobe around the ideal direction (spec 1.1 step 3; eqs. 5-6); a draw
             // that travels the wrong way stays pending for the next step.
-            let cos_a = lobe::cos_alpha::<f64, FUSED>(ke, u_polar);
-            let d = lobe::around::<f64, FUSED>(Vec3::new(ix, iy, iz), cos_a, u_azimuth);
+            let cos_a = lobe::cos_alpha::<f32, FUSED>(ke, u_polar);
+            let d = lobe::around::<f32, FUSED>(Vec3::new(ix, iy, iz), cos_a, u_azimuth);
             let ok = lobe::travels(d, down);
             let take = perturb && ok;
             x = if take { d.x } else { x };
@@ -392,10 +714,9 @@ fn run_lanes<const FUSED: bool, S: RaySource>(
             let still = perturb && !ok;
 
             // Leave, or cross the next layer (spec 1.1 step 1; eqs. 7-8), once the
-            // direction is settled: the crossing spends a t / mu of the ray's budget.
-            let bottom = down && k == t.last;
+            // direction is settled.
+            let bottom = down && k == last;
             let top = !down && k == 0;
-            let layer = (if down { k } else { k.wrapping_sub(1) } as usize) % MAX_INTERFACES;
             let moving = !(bottom || top || still);
             let k_next = if !moving {
                 k
@@ -404,13 +725,31 @@ fn run_lanes<const FUSED: bool, S: RaySource>(
             } else {
                 k - 1
             };
-            let (at, s1) = (t.at[layer], t.s1[layer]);
-            let sieve = at.is_sign_negative();
-            let depth = beer::crossing::<f64, FUSED>(at.abs(), s1, s.p[i], z.abs(), sieve);
-            let tau = if moving && at != 0.0 {
-                s.tau[i] - depth
+            let reflected = refl && !waiting;
+            let xl = if reflected { row[3][i] } else { row[4][i] };
+            let s1 = if reflected { row[5][i] } else { row[6][i] };
+            let sieve = xl.is_sign_negative();
+            let cross = moving && xl != 0.0;
+            let depth = beer::crossing::<f32, FUSED>(xl.abs(), s1, s.p[i], z.abs(), sieve);
+            let mut tau = s.tau[i];
+            let mut factor = s.factor[i];
+            let ended_inside = if WHITE {
+                // The slant path grows; roulette on the largest weight (PathRecorder).
+                tau = if cross { tau + depth } else { tau };
+                let w_max = factor * beer::attenuation_with::<f32, FUSED>(s.a_min[i], tau);
+                let play = cross && w_max < ROULETTE_THRESHOLD as f32;
+                let keep = w_max * (1.0 / ROULETTE_THRESHOLD as f32);
+                let survive = u_roulette < keep;
+                factor = if play && survive {
+                    factor / keep
+                } else {
+                    factor
+                };
+                play && !survive
             } else {
-                s.tau[i]
+                // The crossing spends a t / mu of the ray's budget.
+                tau = if cross { tau - depth } else { tau };
+                tau < 0.0
             };
             let events = s.events[i] + u32::from(!waiting);
             let stuck = events >= MAX_EVENTS;
@@ -421,23 +760,24 @@ fn run_lanes<const FUSED: bool, S: RaySource>(
                 1
             } else if bottom {
                 2
-            } else if tau < 0.0 || stuck {
+            } else if ended_inside || stuck {
                 3
             } else {
                 0
             };
             s.tau[i] = tau;
+            s.factor[i] = factor;
             s.dx[i] = x;
             s.dy[i] = y;
             s.dz[i] = z;
             s.k[i] = k_next;
-            s.down[i] = u64::from(down);
+            s.down[i] = u32::from(down);
             s.events[i] = events;
             wx[i] = ix;
             wy[i] = iy;
             wz[i] = iz;
             kexp[i] = ke;
-            pending[i] = u64::from(still);
+            pending[i] = u32::from(still);
         }
         // Report the ended rays and refill their lanes.
         let mut ended = 0u64;
@@ -453,17 +793,22 @@ fn run_lanes<const FUSED: bool, S: RaySource>(
                 2 => Exit::Bottom,
                 _ => Exit::Absorbed,
             };
-            finished(exit, Vec3::new(s.dx[i], s.dy[i], s.dz[i]), s.events[i]);
-            if left > 0 {
-                s.start(
-                    i,
-                    queue.pop::<FUSED, S>(&mut lanes, source, split),
-                    k0,
-                    down0,
-                );
-                left -= 1;
-            } else {
-                live &= !(1 << i);
+            feed.end(
+                i,
+                &End {
+                    exit,
+                    direction: Vec3::new(s.dx[i], s.dy[i], s.dz[i]).to_unit_f64(),
+                    events: s.events[i],
+                    path_cm: if WHITE { f64::from(s.tau[i]) } else { 0.0 },
+                    factor: f64::from(s.factor[i]),
+                },
+            );
+            match feed.start(lanes, i) {
+                Some(r) => s.start(i, &r, last),
+                None => {
+                    live &= !(1 << i);
+                    alive[i] = 0;
+                }
             }
         }
     }
