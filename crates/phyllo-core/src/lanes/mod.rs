@@ -90,10 +90,12 @@ const FACES: usize = 2 * MAX_INTERFACES;
 ///   `(1 - p) t`), `s0 = 1` unless `s1 = 1`.
 type Row = [f32; 8];
 
-/// One stack's rows, indexed by face.
+/// One stack's rows, indexed by face, and the same numbers by column (`cols[j][f] =
+/// rows[f][j]`, for look-ups of eight lanes at once by permutes).
 #[derive(Debug, Clone)]
 pub(crate) struct StackTable {
     rows: [Row; FACES],
+    cols: [[f32; FACES]; 7],
 }
 
 /// The stacks the lanes walk: one, or (for the BSDF's hero wavelengths) one per ray,
@@ -147,6 +149,7 @@ impl Tables {
             };
             let mut t = StackTable {
                 rows: [[1.0, -1.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0]; FACES],
+                cols: [[0.0; FACES]; 7],
             };
             for k in 0..n {
                 for (down, face) in [(false, &stack.up[k]), (true, &stack.down[k])] {
@@ -162,6 +165,11 @@ impl Tables {
                         s1t,
                         0.0,
                     ];
+                }
+            }
+            for f in 0..FACES {
+                for j in 0..7 {
+                    t.cols[j][f] = t.rows[f][j];
                 }
             }
             t
@@ -508,7 +516,7 @@ fn with_source<const WHITE: bool, S: RaySource, C: FnMut(&End)>(
     }
     let _ = isa;
     let mut f = feed!(PORTABLE_FUSED);
-    walk::<PORTABLE_FUSED, WHITE, false, _>(
+    walk::<PORTABLE_FUSED, false, WHITE, false, _>(
         &tables.stacks,
         tables.last,
         tables.split,
@@ -530,7 +538,7 @@ unsafe fn walk_avx512<const WHITE: bool, const MULTI: bool, Q: Feed>(
     lanes: &mut LaneRng,
     feed: &mut Q,
 ) {
-    walk::<true, WHITE, MULTI, Q>(stacks, last, split, lanes, feed)
+    walk::<true, true, WHITE, MULTI, Q>(stacks, last, split, lanes, feed)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -542,7 +550,7 @@ unsafe fn walk_avx2<const WHITE: bool, const MULTI: bool, Q: Feed>(
     lanes: &mut LaneRng,
     feed: &mut Q,
 ) {
-    walk::<true, WHITE, MULTI, Q>(stacks, last, split, lanes, feed)
+    walk::<true, true, WHITE, MULTI, Q>(stacks, last, split, lanes, feed)
 }
 
 /// The rays in flight.
@@ -588,7 +596,7 @@ impl State {
 /// of `feed` through `stacks` ([`Tables`]; the tables are an argument of their own, so
 /// that the compiler knows no lane's store changes them, and vectorises the loads).
 #[inline(always)]
-fn walk<const FUSED: bool, const WHITE: bool, const MULTI: bool, Q: Feed>(
+fn walk<const FUSED: bool, const PERMUTE: bool, const WHITE: bool, const MULTI: bool, Q: Feed>(
     stacks: &[StackTable],
     last: u32,
     split: bool,
@@ -634,28 +642,37 @@ fn walk<const FUSED: bool, const WHITE: bool, const MULTI: bool, Q: Feed>(
     let mut pending = [0u32; LANES];
     let mut done = [0u32; LANES];
     while live != 0 {
-        // Every lane's row, scalar: the loop below then has no gathers (which would
-        // make the vectoriser choose half the width). Without a split layer the
-        // splits stay 0.
-        macro_rules! fetch {
-            ($columns:expr) => {
-                for i in 0..LANES {
-                    let f = ((2 * s.k[i] + s.down[i]) % FACES as u32) as usize;
-                    let r = if MULTI {
-                        &stacks[s.stack[i] as usize].rows[f]
-                    } else {
-                        &one.rows[f]
-                    };
-                    for j in 0..$columns {
-                        row[j][i] = r[j];
-                    }
-                }
-            };
+        // Every lane's row, before the step: the loop below then has no gathers
+        // (which would make the vectoriser choose half the width). With one stack and
+        // AVX2, eight lanes at a time by permutes of the table's columns; otherwise
+        // lane by lane. Without a split layer the splits stay 0.
+        #[cfg(target_arch = "x86_64")]
+        if PERMUTE && !MULTI {
+            let columns = if split { 7 } else { 5 };
+            // SAFETY: PERMUTE is set only by the AVX2 and AVX-512 builds.
+            unsafe { fetch_avx2(one, columns, &s.k, &s.down, &mut row) };
         }
-        if split {
-            fetch!(7);
-        } else {
-            fetch!(5);
+        if !(cfg!(target_arch = "x86_64") && PERMUTE && !MULTI) {
+            macro_rules! fetch {
+                ($columns:expr) => {
+                    for i in 0..LANES {
+                        let f = ((2 * s.k[i] + s.down[i]) % FACES as u32) as usize;
+                        let r = if MULTI {
+                            &stacks[s.stack[i] as usize].rows[f]
+                        } else {
+                            &one.rows[f]
+                        };
+                        for j in 0..$columns {
+                            row[j][i] = r[j];
+                        }
+                    }
+                };
+            }
+            if split {
+                fetch!(7);
+            } else {
+                fetch!(5);
+            }
         }
         // One interface visit of every lane, in one loop: a lane's state stays in
         // registers through the step, and the build interleaves the loop's vector
@@ -690,8 +707,15 @@ fn walk<const FUSED: bool, const WHITE: bool, const MULTI: bool, Q: Feed>(
                 snell::refract(Vec3::new(x, y, z), eta, cos_t)
             };
             let (nx, ny, nz) = (moved.x, moved.y, moved.z);
-            let (kr, kt) = (row[1][i], row[2][i]);
-            let kl = if refl { kr } else { kt };
+            // The lobe of the outcome and, below, its layer, each picked as
+            // `r a + (1 - r) b` with r = 0 or 1 (exact for finite numbers; only the sign
+            // of a zero can change, which a crossing of nothing ignores): a select of
+            // two loads would become a load from a selected address, a gather.
+            let pick = |r: bool, a: f32, b: f32| {
+                let r = if r { 1.0f32 } else { 0.0 };
+                a * r + b * (1.0 - r)
+            };
+            let kl = pick(refl, row[1][i], row[2][i]);
             let ix = if waiting { wx[i] } else { nx };
             let iy = if waiting { wy[i] } else { ny };
             let iz = if waiting { wz[i] } else { nz };
@@ -725,9 +749,9 @@ fn walk<const FUSED: bool, const WHITE: bool, const MULTI: bool, Q: Feed>(
             } else {
                 k - 1
             };
-            let reflected = refl && !waiting;
-            let xl = if reflected { row[3][i] } else { row[4][i] };
-            let s1 = if reflected { row[5][i] } else { row[6][i] };
+            let outcome = refl && !waiting;
+            let xl = pick(outcome, row[3][i], row[4][i]);
+            let s1 = pick(outcome, row[5][i], row[6][i]);
             let sieve = xl.is_sign_negative();
             let cross = moving && xl != 0.0;
             let depth = beer::crossing::<f32, FUSED>(xl.abs(), s1, s.p[i], z.abs(), sieve);
@@ -810,6 +834,42 @@ fn walk<const FUSED: bool, const WHITE: bool, const MULTI: bool, Q: Feed>(
                     alive[i] = 0;
                 }
             }
+        }
+    }
+}
+
+/// The first `columns` numbers of every lane's row from `table`, eight lanes at a time:
+/// each column's 32 faces in four registers, looked up by the lanes' faces
+/// `2 k + down` with permutes and blends on the face's bits 3 and 4.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn fetch_avx2(
+    table: &StackTable,
+    columns: usize,
+    k: &[u32; LANES],
+    down: &[u32; LANES],
+    row: &mut [[f32; LANES]; 7],
+) {
+    use std::arch::x86_64::*;
+    for g in (0..LANES).step_by(8) {
+        // SAFETY (all loads and stores): 8 numbers from g < LANES - 7 in arrays of
+        // LANES, and from 0, 8, 16, 24 in arrays of FACES = 32.
+        let kv = _mm256_loadu_si256(k[g..].as_ptr().cast());
+        let dv = _mm256_loadu_si256(down[g..].as_ptr().cast());
+        let face = _mm256_and_si256(
+            _mm256_add_epi32(_mm256_slli_epi32(kv, 1), dv),
+            _mm256_set1_epi32(FACES as i32 - 1),
+        );
+        // Bits 3 and 4 of the face in the sign bits that blends read.
+        let bit3 = _mm256_castsi256_ps(_mm256_slli_epi32(face, 28));
+        let bit4 = _mm256_castsi256_ps(_mm256_slli_epi32(face, 27));
+        for (j, col) in table.cols.iter().enumerate().take(columns) {
+            let t =
+                |q: usize| _mm256_permutevar8x32_ps(_mm256_loadu_ps(col[8 * q..].as_ptr()), face);
+            let lo = _mm256_blendv_ps(t(0), t(1), bit3);
+            let hi = _mm256_blendv_ps(t(2), t(3), bit3);
+            _mm256_storeu_ps(row[j][g..].as_mut_ptr(), _mm256_blendv_ps(lo, hi, bit4));
         }
     }
 }
