@@ -83,7 +83,18 @@ pub fn survival(depth: f64) -> f64 {
 /// path (spec 4.2).
 #[inline(always)]
 pub fn attenuation(a: f64, path_cm: f64) -> f64 {
-    attenuation_with::<f64, false>(a, path_cm)
+    exp_neg(attenuation_exponent(a, path_cm))
+}
+
+/// The exponent of [`attenuation`]: `-a L`, and 0 where the medium does not absorb
+/// (`attenuation(a, L) == exp_neg(attenuation_exponent(a, L))`, to the bit).
+#[inline(always)]
+pub fn attenuation_exponent(a: f64, path_cm: f64) -> f64 {
+    if a == 0.0 {
+        0.0
+    } else {
+        -a * path_cm
+    }
 }
 
 /// [`attenuation`] in `F`, fused multiply-adds in its polynomial when `FUSED` (the

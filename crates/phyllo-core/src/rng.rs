@@ -13,7 +13,7 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 pub type WalkRng = Xoshiro256PlusPlus;
 
 /// SplitMix64's finaliser (Steele, Lea & Flood 2014): a bijective 64-bit mixer.
-#[inline]
+#[inline(always)]
 fn mix64(mut z: u64) -> u64 {
     z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
@@ -24,26 +24,27 @@ fn mix64(mut z: u64) -> u64 {
 /// The stream for one block: `keys` are the block's coordinates (e.g. side, wavelength
 /// bits, block index). Distinct coordinates give independent streams.
 pub fn stream(seed: u64, keys: &[u64]) -> WalkRng {
-    let mut h = mix64(seed);
-    for &k in keys {
-        h = mix64(h ^ k);
-    }
-    WalkRng::seed_from_u64(h)
+    WalkRng::seed_from_u64(stream_key(seed, keys))
 }
 
-/// Four words of generator state from one 64-bit seed by SplitMix64, as
-/// `seed_from_u64` fills xoshiro256++ (never all zero).
-pub(crate) fn splitmix_state(seed: u64) -> [u64; 4] {
-    let mut z = seed;
-    let mut w = [0u64; 4];
-    for x in &mut w {
-        *x = mix64(z);
-        z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    }
-    if w == [0; 4] {
-        w[0] = 1;
-    }
-    w
+/// The 64-bit key [`stream`] seeds its generator from (the lanes seed theirs from it
+/// too).
+pub fn stream_key(seed: u64, keys: &[u64]) -> u64 {
+    keys.iter().fold(mix64(seed), |h, &k| chain_key(h, k))
+}
+
+/// The key of one more coordinate `k` after the key `h`:
+/// `stream_key(seed, [a, b]) == chain_key(stream_key(seed, [a]), b)`.
+#[inline]
+pub fn chain_key(h: u64, k: u64) -> u64 {
+    mix64(h ^ k)
+}
+
+/// Two words of generator state from one 64-bit seed by SplitMix64, as
+/// `seed_from_u64` fills a 128-bit state (xoshiro128++).
+#[inline]
+pub(crate) fn splitmix_pair(seed: u64) -> [u64; 2] {
+    [mix64(seed), mix64(seed.wrapping_add(0x9E37_79B9_7F4A_7C15))]
 }
 
 /// A uniform number in `[0, 1)` with 53 random bits.
@@ -66,6 +67,11 @@ mod tests {
         let xc: Vec<u64> = (0..4).map(|_| c.next_u64()).collect();
         assert_eq!(xa, xb);
         assert_ne!(xa, xc);
+    }
+
+    #[test]
+    fn keys_chain() {
+        assert_eq!(stream_key(7, &[1, 2]), chain_key(stream_key(7, &[1]), 2));
     }
 
     #[test]

@@ -444,3 +444,148 @@ fn eval_is_continuous_across_patch_edges() {
         at(35.0, 0.0)
     );
 }
+
+/// Chi-square homogeneity of two equal-size samples of counts: (chi-square, degrees of
+/// freedom) over the bins either sample reaches.
+fn homogeneity(a: &[f64], b: &[f64]) -> (f64, f64) {
+    let mut chi2 = 0.0;
+    let mut bins = 0usize;
+    for (x, y) in a.iter().zip(b) {
+        if x + y > 0.0 {
+            chi2 += (x - y) * (x - y) / (x + y);
+            bins += 1;
+        }
+    }
+    (chi2, (bins.max(2) - 1) as f64)
+}
+
+/// The lanes' batch (`sample_batch`) against the one-ray `sample` (`sample_batch_one_ray`)
+/// for light from `incidence_deg` on each side: the mean weight of reflection and
+/// transmission at every wavelength within 4 standard errors, and the exits over the
+/// table's patches by a chi-square test of homogeneity.
+fn batch_agrees_with_one_ray(
+    leaf: &Leaf,
+    incidence_deg: f64,
+    lam: &[f64],
+    roulette: bool,
+    n: usize,
+) {
+    let bsdf = LeafBsdf::new(leaf).unwrap();
+    let k = lam.len();
+    let p = DEFAULT_PATCHES;
+    let np = p.len();
+    for side in [Side::Adaxial, Side::Abaxial] {
+        let w = wi(side, incidence_deg, 20.0);
+        let dirs = vec![[w.x, w.y, w.z]; n];
+        let c = Control::default();
+        let lanes = bsdf
+            .sample_batch(&dirs, lam, k, 3, None, roulette, &c)
+            .unwrap();
+        let one = bsdf
+            .sample_batch_one_ray(&dirs, lam, k, 4, None, roulette, &c)
+            .unwrap();
+        let what = format!(
+            "{} {side:?} {incidence_deg} deg roulette {roulette}",
+            leaf.model()
+        );
+        for (j, nm) in lam.iter().enumerate() {
+            for t in [false, true] {
+                let pick = |b: &phyllo_core::bsdf::SampleBatch| -> Vec<f64> {
+                    (0..n)
+                        .map(|i| {
+                            if b.is_transmission[i] == t && !b.absorbed[i] {
+                                b.weight[i * k + j]
+                            } else {
+                                0.0
+                            }
+                        })
+                        .collect()
+                };
+                let ((ma, sa), (mb, sb)) = (mean_se(&pick(&lanes)), mean_se(&pick(&one)));
+                let z = (ma - mb) / (sa * sa + sb * sb).sqrt();
+                assert!(
+                    z.abs() < 4.0,
+                    "{what} {nm} nm transmission {t}: lanes {ma:.5} +- {sa:.5}, one ray {mb:.5} +- {sb:.5} (z = {z:.2})"
+                );
+            }
+        }
+        let counts = |b: &phyllo_core::bsdf::SampleBatch| {
+            let mut c = vec![0.0; 2 * np + 1];
+            for i in 0..n {
+                let bin = if b.absorbed[i] {
+                    2 * np
+                } else {
+                    let o = Vec3::new(b.wo[i][0], b.wo[i][1], b.wo[i][2]);
+                    usize::from(b.is_transmission[i]) * np + patch_of(&p, w, o)
+                };
+                c[bin] += 1.0;
+            }
+            c
+        };
+        let (chi2, dof) = homogeneity(&counts(&lanes), &counts(&one));
+        let z = (chi2 - dof) / (2.0 * dof).sqrt();
+        assert!(
+            z < 4.0,
+            "{what}: exits chi2 {chi2:.1} on {dof} degrees of freedom (z = {z:.2})"
+        );
+    }
+}
+
+#[test]
+fn batches_in_lanes_agree_with_the_one_ray_sampler() {
+    // abm97: path reuse with and without roulette; ABM-B: the hero wavelength, analog.
+    let soy = presets::preset("soybean-1997").unwrap();
+    let lam = [420.0, 495.0, 570.0, 645.0];
+    batch_agrees_with_one_ray(&soy, 30.0, &lam, true, 200_000);
+    batch_agrees_with_one_ray(&soy, 70.0, &lam, false, 200_000);
+    let abmb = presets::preset("soybean-0219").unwrap();
+    batch_agrees_with_one_ray(&abmb, 10.0, &[550.0, 1200.0, 1940.0], true, 200_000);
+}
+
+#[test]
+fn a_query_samples_the_same_in_any_batch() {
+    // Each query walks on its own stream, keyed by (seed, key): the same sample alone,
+    // in a batch of others, first or last, on any thread count.
+    for preset in ["soybean-1997", "soybean-0219"] {
+        let bsdf = LeafBsdf::new(&presets::preset(preset).unwrap()).unwrap();
+        let n = 3000;
+        let dirs: Vec<[f64; 3]> = (0..n)
+            .map(|i| {
+                let side = if i % 3 == 0 {
+                    Side::Abaxial
+                } else {
+                    Side::Adaxial
+                };
+                let w = wi(side, (i % 85) as f64, i as f64);
+                [w.x, w.y, w.z]
+            })
+            .collect();
+        let lam: Vec<f64> = (0..n * 2).map(|i| 450.0 + (i % 300) as f64).collect();
+        let keys: Vec<u64> = (0..n as u64).map(|i| i * 7 + 1).collect();
+        let c = Control::default();
+        let all = bsdf
+            .sample_batch(&dirs, &lam, 2, 9, Some(&keys), true, &c)
+            .unwrap();
+        for q in [0usize, 17, n - 1] {
+            let one = bsdf
+                .sample_batch(
+                    &dirs[q..q + 1],
+                    &lam[2 * q..2 * q + 2],
+                    2,
+                    9,
+                    Some(&keys[q..q + 1]),
+                    true,
+                    &c,
+                )
+                .unwrap();
+            assert_eq!(one.wo[0], all.wo[q], "{preset} query {q}");
+            assert_eq!(
+                one.weight,
+                all.weight[2 * q..2 * q + 2],
+                "{preset} query {q}"
+            );
+            assert_eq!(one.is_transmission[0], all.is_transmission[q]);
+            assert_eq!(one.absorbed[0], all.absorbed[q]);
+        }
+    }
+}

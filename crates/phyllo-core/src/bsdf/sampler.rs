@@ -6,15 +6,18 @@ use crate::beer;
 use crate::control::Control;
 use crate::error::{Error, Result};
 use crate::estimator::PathRecorder;
+use crate::lanes::{self, End, Feed, Isa, LaneRng, Start, Tables};
 use crate::models::Leaf;
-use crate::rng::{stream, uniform, WalkRng};
+use crate::rng::{chain_key, stream, stream_key, uniform, WalkRng};
 use crate::source::Side;
 use crate::stack::Stack;
 use crate::vec3::Vec3;
 use crate::walk::{walk, AnalogAbsorption, Exit};
 use rayon::prelude::*;
 
-/// Key of the sampling streams: query `i` walks on `stream(seed, [SAMPLE_STREAM, key_i])`.
+/// Key of the sampling streams: query `i` walks on the stream keyed by
+/// `(seed, [SAMPLE_STREAM, key_i])`: [`stream`] for [`LeafBsdf::sample`], a lane's
+/// xoshiro128++ seeded from the same key for [`LeafBsdf::sample_batch`].
 const SAMPLE_STREAM: u64 = 0x4253_4446; // "BSDF"
 
 /// How the walk serves the wavelengths of one sample.
@@ -26,6 +29,8 @@ enum Sampler {
         geometry: Stack,
         start_nm: f64,
         a_per_cm: Vec<f64>,
+        /// The geometry for the lanes (`None`: too deep for them).
+        tables: Option<Tables>,
     },
     /// Hero wavelength, analog walk on the stack of that wavelength. The model's
     /// stacks are piecewise constant over bins of `step_nm` from `start_nm` (the
@@ -35,6 +40,8 @@ enum Sampler {
         start_nm: f64,
         step_nm: f64,
         stacks: Vec<Stack>,
+        /// Every stack for the lanes, which walk each ray on its own (`None`: too deep).
+        tables: Option<Tables>,
     },
 }
 
@@ -83,6 +90,7 @@ impl LeafBsdf {
             let nodes: Vec<f64> = (0..n).map(|i| start + i as f64).collect();
             let (geometry, a) = crate::estimator::white_geometry(leaf, &nodes)?;
             Sampler::White {
+                tables: Tables::white(&geometry),
                 geometry,
                 start_nm: start,
                 a_per_cm: a,
@@ -100,6 +108,7 @@ impl LeafBsdf {
                 .map(|i| leaf.stack((start + step * i as f64).min(range_nm.1)))
                 .collect::<Result<Vec<_>>>()?;
             Sampler::Hero {
+                tables: Tables::analog(&stacks.iter().collect::<Vec<_>>()),
                 start_nm: start,
                 step_nm: step,
                 stacks,
@@ -131,10 +140,13 @@ impl LeafBsdf {
     /// An error unless every wavelength lies in [`wavelength_range_nm`](Self::wavelength_range_nm).
     pub fn check_wavelengths(&self, wavelengths_nm: &[f64]) -> Result<()> {
         let (lo, hi) = self.range_nm;
-        match wavelengths_nm
-            .iter()
-            .find(|w| !(w.is_finite() && **w >= lo && **w <= hi))
-        {
+        // In range (NaN is not; infinities are not); counted over every wavelength
+        // (a loop that vectorises), the first bad one found only if there is one.
+        let good = |w: &f64| *w >= lo && *w <= hi;
+        if wavelengths_nm.iter().fold(true, |ok, w| ok & good(w)) {
+            return Ok(());
+        }
+        match wavelengths_nm.iter().find(|w| !good(w)) {
             None => Ok(()),
             Some(w) => Err(Error::invalid(
                 "wavelengths_nm",
@@ -149,12 +161,45 @@ impl LeafBsdf {
     #[inline]
     fn white_coefficient(start_nm: f64, a: &[f64], w: f64) -> f64 {
         let x = w - start_nm;
-        let i = (x.floor().max(0.0) as usize).min(a.len() - 1);
+        // The floor of x clamped to [0, n - 1], by truncation (floor is a call on
+        // x86-64 without SSE4.1, and a conversion to i64 one instruction).
+        // A table of a few hundred nanometres: its length converts as a u32.
+        let xc = x.max(0.0).min(f64::from((a.len() - 1) as u32));
+        // SAFETY: xc is finite (so is w, checked) and in [0, n - 1], n < 2^31.
+        let i = unsafe { xc.to_int_unchecked::<i32>() } as usize;
         if i + 1 >= a.len() {
             return a[i];
         }
         let f = x - i as f64;
         a[i] * (1.0 - f) + a[i + 1] * f
+    }
+
+    /// The index of the stack of wavelength `w` among `n` bins of `step_nm` from
+    /// `start_nm`.
+    #[inline]
+    fn hero_stack(start_nm: f64, step_nm: f64, n: usize, w: f64) -> usize {
+        let x = (w - start_nm) / step_nm;
+        let xc = (x + 1e-9).max(0.0).min(f64::from((n - 1) as u32));
+        // SAFETY: xc is finite (so is w, checked) and in [0, n - 1], n < 2^31 (a few
+        // hundred bins).
+        unsafe { xc.to_int_unchecked::<i32>() as usize }
+    }
+
+    /// The direction into the leaf and the side lit for light from `wi`, or `None` for
+    /// a grazing or degenerate `wi` (an absorbed sample).
+    #[inline]
+    fn entry(wi: Vec3) -> Option<(Vec3, Side)> {
+        let len = wi.length();
+        if !(len.is_finite() && len > 0.0 && wi.z != 0.0) {
+            return None;
+        }
+        let wi = wi * (1.0 / len);
+        let side = if wi.z > 0.0 {
+            Side::Adaxial
+        } else {
+            Side::Abaxial
+        };
+        Some((-wi, side))
     }
 
     /// Sample one exit for light from `wi` at `wavelengths_nm` (each checked by the
@@ -175,17 +220,9 @@ impl LeafBsdf {
             is_transmission: false,
             absorbed: true,
         };
-        let len = wi.length();
-        if !(len.is_finite() && len > 0.0 && wi.z != 0.0) || wavelengths_nm.is_empty() {
+        let Some((d0, side)) = Self::entry(wi).filter(|_| !wavelengths_nm.is_empty()) else {
             return absorbed;
-        }
-        let wi = wi * (1.0 / len);
-        let side = if wi.z > 0.0 {
-            Side::Adaxial
-        } else {
-            Side::Abaxial
         };
-        let d0 = -wi;
         let exit_of = |e: Exit, wo: Vec3| match e {
             Exit::Absorbed => absorbed,
             Exit::Top | Exit::Bottom => BsdfSample {
@@ -199,6 +236,7 @@ impl LeafBsdf {
                 geometry,
                 start_nm,
                 a_per_cm,
+                ..
             } => {
                 let mut a_min = f64::INFINITY;
                 for (w, &l) in weight.iter_mut().zip(wavelengths_nm) {
@@ -222,11 +260,11 @@ impl LeafBsdf {
                 start_nm,
                 step_nm,
                 stacks,
+                ..
             } => {
                 let k = wavelengths_nm.len();
                 let j = ((uniform(rng) * k as f64) as usize).min(k - 1);
-                let x = (wavelengths_nm[j] - start_nm) / step_nm;
-                let i = ((x + 1e-9).floor().max(0.0) as usize).min(stacks.len() - 1);
+                let i = Self::hero_stack(*start_nm, *step_nm, stacks.len(), wavelengths_nm[j]);
                 let o = walk(&stacks[i], side, d0, rng, &mut AnalogAbsorption);
                 let s = exit_of(o.exit, o.direction);
                 if !s.absorbed {
@@ -239,11 +277,47 @@ impl LeafBsdf {
 
     /// Sample `wi.len()` queries in parallel: query `i` with wavelengths
     /// `wavelengths_nm[i * k..(i + 1) * k]` (or the same `k` for all when
-    /// `wavelengths_nm.len() == k`), on the stream keyed by `(seed, keys[i])` (`i`
-    /// without keys): the same result for any thread count.
+    /// `wavelengths_nm.len() == k`), each on its own stream keyed by `(seed, keys[i])`
+    /// (`i` without keys), so that a query's sample depends on nothing else: the same
+    /// result for any thread count and any batch it comes in. The walks run
+    /// [`lanes::LANES`] queries at a time ([`crate::lanes`]; each lane's generator
+    /// seeded from its query's key), the same walks as [`sample`](Self::sample) in
+    /// another order of work and precision.
     #[allow(clippy::too_many_arguments)] // the batch call's parameters, as Python's
     pub fn sample_batch(
         &self,
+        wi: &[[f64; 3]],
+        wavelengths_nm: &[f64],
+        k: usize,
+        seed: u64,
+        keys: Option<&[u64]>,
+        roulette: bool,
+        control: &Control,
+    ) -> Result<SampleBatch> {
+        self.batch(false, wi, wavelengths_nm, k, seed, keys, roulette, control)
+    }
+
+    /// [`sample_batch`](Self::sample_batch) one query after another with
+    /// [`sample`](Self::sample) on the stream `stream(seed, [SAMPLE_STREAM, key_i])`
+    /// (the definition the lanes are tested against; for tests and benchmarks).
+    #[allow(clippy::too_many_arguments)] // as sample_batch
+    pub fn sample_batch_one_ray(
+        &self,
+        wi: &[[f64; 3]],
+        wavelengths_nm: &[f64],
+        k: usize,
+        seed: u64,
+        keys: Option<&[u64]>,
+        roulette: bool,
+        control: &Control,
+    ) -> Result<SampleBatch> {
+        self.batch(true, wi, wavelengths_nm, k, seed, keys, roulette, control)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn batch(
+        &self,
+        one_ray: bool,
         wi: &[[f64; 3]],
         wavelengths_nm: &[f64],
         k: usize,
@@ -280,41 +354,33 @@ impl LeafBsdf {
             is_transmission: vec![false; n],
             absorbed: vec![false; n],
         };
-        const CHUNK: usize = 1024;
-        let run = |c: usize,
-                   wo: &mut [[f64; 3]],
-                   weight: &mut [f64],
-                   tr: &mut [bool],
-                   ab: &mut [bool]| {
-            for q in 0..wo.len() {
-                let i = c * CHUNK + q;
-                let key = keys.map_or(i as u64, |k| k[i]);
-                let mut rng = stream(seed, &[SAMPLE_STREAM, key]);
-                let lam = if shared {
-                    wavelengths_nm
-                } else {
-                    &wavelengths_nm[i * k..(i + 1) * k]
-                };
-                let [x, y, z] = wi[i];
-                let s = self.sample(
-                    Vec3::new(x, y, z),
-                    lam,
-                    &mut rng,
-                    roulette,
-                    &mut weight[q * k..(q + 1) * k],
-                );
-                wo[q] = [s.wo.x, s.wo.y, s.wo.z];
-                tr[q] = s.is_transmission;
-                ab[q] = s.absorbed;
+        // Enough queries per task that the lanes are rarely idle at its end.
+        const CHUNK: usize = 4096;
+        let queries = Queries {
+            wi,
+            wavelengths_nm,
+            k,
+            shared,
+            seed,
+            keys,
+            roulette,
+        };
+        let run = |c: usize, chunk: Chunk| {
+            if one_ray || self.tables().is_none() {
+                self.chunk_one_ray(&queries, c * CHUNK, chunk);
+            } else {
+                self.chunk_lanes(&queries, c * CHUNK, chunk);
             }
         };
         if n <= CHUNK {
             run(
                 0,
-                &mut out.wo,
-                &mut out.weight,
-                &mut out.is_transmission,
-                &mut out.absorbed,
+                Chunk {
+                    wo: &mut out.wo,
+                    weight: &mut out.weight,
+                    is_transmission: &mut out.is_transmission,
+                    absorbed: &mut out.absorbed,
+                },
             );
             return Ok(out);
         }
@@ -325,13 +391,265 @@ impl LeafBsdf {
                 .zip(out.is_transmission.par_chunks_mut(CHUNK))
                 .zip(out.absorbed.par_chunks_mut(CHUNK))
                 .enumerate()
-                .try_for_each(|(c, (((wo, w), tr), ab))| {
+                .try_for_each(|(c, (((wo, weight), tr), ab))| {
                     control.check_cancel()?;
-                    run(c, wo, w, tr, ab);
-                    control.report(wo.len() as u64);
+                    let len = wo.len() as u64;
+                    run(
+                        c,
+                        Chunk {
+                            wo,
+                            weight,
+                            is_transmission: tr,
+                            absorbed: ab,
+                        },
+                    );
+                    control.report(len);
                     Ok(())
                 })
         })?;
         Ok(out)
+    }
+
+    /// The lanes' tables of the sampler.
+    fn tables(&self) -> Option<&Tables> {
+        match &self.sampler {
+            Sampler::White { tables, .. } | Sampler::Hero { tables, .. } => tables.as_ref(),
+        }
+    }
+
+    /// Queries `first..first + chunk.len()` one after another with [`Self::sample`].
+    fn chunk_one_ray(&self, q: &Queries, first: usize, chunk: Chunk) {
+        let k = q.k;
+        for j in 0..chunk.wo.len() {
+            let i = first + j;
+            let mut rng = stream(q.seed, &[SAMPLE_STREAM, q.key(i)]);
+            let [x, y, z] = q.wi[i];
+            let s = self.sample(
+                Vec3::new(x, y, z),
+                q.wavelengths(i),
+                &mut rng,
+                q.roulette,
+                &mut chunk.weight[j * k..(j + 1) * k],
+            );
+            chunk.wo[j] = [s.wo.x, s.wo.y, s.wo.z];
+            chunk.is_transmission[j] = s.is_transmission;
+            chunk.absorbed[j] = s.absorbed;
+        }
+    }
+
+    /// Queries `first..first + chunk.len()` in the lanes.
+    fn chunk_lanes(&self, q: &Queries, first: usize, chunk: Chunk) {
+        let Some(tables) = self.tables() else {
+            return self.chunk_one_ray(q, first, chunk);
+        };
+        let len = chunk.wo.len();
+        let mut feed = QueryFeed {
+            bsdf: self,
+            q,
+            prefix: stream_key(q.seed, &[SAMPLE_STREAM]),
+            first,
+            next: 0,
+            out: chunk,
+            factor: vec![0.0; len],
+            lane_query: [0; lanes::LANES],
+            lane_side: [Side::Adaxial; lanes::LANES],
+            lane_hero: [0; lanes::LANES],
+        };
+        // Every lane is seeded from its query's key when the query starts.
+        let mut rng = LaneRng::unseeded();
+        let isa = Isa::best();
+        match self.sampler {
+            Sampler::White { .. } => {
+                lanes::walk_on::<true, false, _>(isa, tables, &mut rng, &mut feed);
+                finish_white(feed.out.weight, &feed.factor, q.k);
+            }
+            Sampler::Hero { .. } => {
+                lanes::walk_on::<false, true, _>(isa, tables, &mut rng, &mut feed)
+            }
+        }
+    }
+}
+
+/// The path-reuse weights of a chunk of queries: `weight` holds each query's exponents
+/// `-a L` (`k` per query), `factor` its roulette factor (0 when absorbed); each weight
+/// becomes `factor exp(-a L)` (spec 4.2; [`beer::attenuation`] to the bit), in one
+/// loop over the chunk that vectorises.
+fn finish_white(weight: &mut [f64], factor: &[f64], k: usize) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if Isa::Avx2.available() {
+            // SAFETY: the features the function is compiled for are present.
+            unsafe { exp_all_avx2(weight) };
+        } else {
+            exp_all(weight);
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    exp_all(weight);
+    for (w, &f) in weight.chunks_exact_mut(k).zip(factor) {
+        w.iter_mut().for_each(|w| *w *= f);
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn exp_all_avx2(x: &mut [f64]) {
+    exp_all(x)
+}
+
+#[inline(always)]
+fn exp_all(x: &mut [f64]) {
+    for v in x {
+        *v = crate::fastmath::exp_neg(*v);
+    }
+}
+
+/// The queries of a batch.
+struct Queries<'a> {
+    wi: &'a [[f64; 3]],
+    wavelengths_nm: &'a [f64],
+    k: usize,
+    shared: bool,
+    seed: u64,
+    keys: Option<&'a [u64]>,
+    roulette: bool,
+}
+
+impl Queries<'_> {
+    /// The stream key of query `i`.
+    fn key(&self, i: usize) -> u64 {
+        self.keys.map_or(i as u64, |k| k[i])
+    }
+
+    /// The wavelengths of query `i`.
+    fn wavelengths(&self, i: usize) -> &[f64] {
+        if self.shared {
+            self.wavelengths_nm
+        } else {
+            &self.wavelengths_nm[i * self.k..(i + 1) * self.k]
+        }
+    }
+}
+
+/// The rows of a batch's output one chunk of queries writes.
+struct Chunk<'a> {
+    wo: &'a mut [[f64; 3]],
+    weight: &'a mut [f64],
+    is_transmission: &'a mut [bool],
+    absorbed: &'a mut [bool],
+}
+
+/// A chunk's queries as the lanes' rays: each lane's generator seeded from its
+/// query's key when the query starts; a query's results written when its walk ends.
+struct QueryFeed<'a> {
+    bsdf: &'a LeafBsdf,
+    q: &'a Queries<'a>,
+    /// `stream_key(seed, [SAMPLE_STREAM])`, which each query's key extends.
+    prefix: u64,
+    /// The chunk's first query, and the next one (relative to it) to start.
+    first: usize,
+    next: usize,
+    out: Chunk<'a>,
+    /// Path reuse: each query's roulette factor (0 when absorbed) until
+    /// [`finish_white`] makes its weights.
+    factor: Vec<f64>,
+    /// The query (relative), the side it lights and its hero wavelength, per lane.
+    lane_query: [usize; lanes::LANES],
+    lane_side: [Side; lanes::LANES],
+    lane_hero: [usize; lanes::LANES],
+}
+
+impl Feed for QueryFeed<'_> {
+    #[inline(always)]
+    fn start(&mut self, rng: &mut LaneRng, lane: usize) -> Option<Start> {
+        let k = self.q.k;
+        while self.next < self.out.wo.len() {
+            let j = self.next;
+            self.next += 1;
+            let i = self.first + j;
+            let weight = &mut self.out.weight[j * k..(j + 1) * k];
+            weight.iter_mut().for_each(|w| *w = 0.0);
+            let [x, y, z] = self.q.wi[i];
+            let Some((d0, side)) = LeafBsdf::entry(Vec3::new(x, y, z)) else {
+                self.out.wo[j] = [0.0; 3];
+                self.out.is_transmission[j] = false;
+                self.out.absorbed[j] = true;
+                continue;
+            };
+            rng.seed(lane, chain_key(self.prefix, self.q.key(i)));
+            self.lane_query[lane] = j;
+            self.lane_side[lane] = side;
+            let lam = self.q.wavelengths(i);
+            let mut start = Start {
+                d: Vec3::new(d0.x as f32, d0.y as f32, d0.z as f32),
+                down: side == Side::Adaxial,
+                p: 0.0,
+                budget: 0.0,
+                a_min: 0.0,
+                stack: 0,
+            };
+            match &self.bsdf.sampler {
+                Sampler::White {
+                    start_nm, a_per_cm, ..
+                } => {
+                    // The coefficients wait in the weights until the walk ends.
+                    let mut a_min = f64::INFINITY;
+                    for (w, &l) in weight.iter_mut().zip(lam) {
+                        *w = LeafBsdf::white_coefficient(*start_nm, a_per_cm, l);
+                        a_min = a_min.min(*w);
+                    }
+                    if self.q.roulette && a_min > 0.0 {
+                        start.a_min = a_min as f32;
+                    }
+                }
+                Sampler::Hero {
+                    start_nm,
+                    step_nm,
+                    stacks,
+                    tables,
+                } => {
+                    let h = ((rng.uniform_of(lane) * k as f32) as usize).min(k - 1);
+                    self.lane_hero[lane] = h;
+                    start.stack =
+                        LeafBsdf::hero_stack(*start_nm, *step_nm, stacks.len(), lam[h]) as u32;
+                    if tables.as_ref().is_some_and(|t| t.split()) {
+                        start.p = rng.uniform_of(lane);
+                    }
+                    start.budget = lanes::exp1::<false>(rng.uniform_of(lane));
+                }
+            }
+            return Some(start);
+        }
+        None
+    }
+
+    #[inline(always)]
+    fn end(&mut self, lane: usize, e: &End) {
+        let (j, side) = (self.lane_query[lane], self.lane_side[lane]);
+        let k = self.q.k;
+        let weight = &mut self.out.weight[j * k..(j + 1) * k];
+        let left = e.exit != Exit::Absorbed;
+        self.out.absorbed[j] = !left;
+        self.out.is_transmission[j] = left && (e.exit == Exit::Bottom) == (side == Side::Adaxial);
+        self.out.wo[j] = if left {
+            [e.direction.x, e.direction.y, e.direction.z]
+        } else {
+            [0.0; 3]
+        };
+        match &self.bsdf.sampler {
+            Sampler::White { .. } => {
+                // spec 4.2: the weight f exp(-a L) per wavelength; the exponent here,
+                // the exponential for the whole chunk at once (`finish_white`).
+                for w in weight.iter_mut() {
+                    *w = beer::attenuation_exponent(*w, e.path_cm);
+                }
+                self.factor[j] = if left { e.factor } else { 0.0 };
+            }
+            Sampler::Hero { .. } => {
+                if left {
+                    weight[self.lane_hero[lane]] = k as f64;
+                }
+            }
+        }
     }
 }

@@ -6,7 +6,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::{Start, LANES};
-use crate::rng::{splitmix_state, WalkRng};
+use crate::rng::{splitmix_pair, WalkRng};
 use crate::source::RaySource;
 use crate::vec3::Vec3;
 use rand_core::Rng;
@@ -29,22 +29,36 @@ impl LaneRng {
         r
     }
 
+    /// Lanes to be seeded one by one ([`Self::seed`]) before they draw.
+    pub(crate) fn unseeded() -> LaneRng {
+        LaneRng {
+            s: [[0u32; LANES]; 4],
+        }
+    }
+
     /// Seed lane `i` from `seed` as `Xoshiro128PlusPlus::seed_from_u64(seed)` does
     /// (the state from two SplitMix64 outputs; never all zero).
+    #[inline]
     pub(crate) fn seed(&mut self, i: usize, seed: u64) {
-        let w = splitmix_state(seed);
-        let mut s = [
-            w[0] as u32,
-            (w[0] >> 32) as u32,
-            w[1] as u32,
-            (w[1] >> 32) as u32,
-        ];
+        let [w0, w1] = splitmix_pair(seed);
+        let mut s = [w0 as u32, (w0 >> 32) as u32, w1 as u32, (w1 >> 32) as u32];
         if s == [0; 4] {
             s[0] = 1;
         }
         for j in 0..4 {
             self.s[j][i] = s[j];
         }
+    }
+
+    /// The next uniform of lane `i` alone.
+    #[inline]
+    pub(crate) fn uniform_of(&mut self, i: usize) -> f32 {
+        let mut w = [self.s[0][i], self.s[1][i], self.s[2][i], self.s[3][i]];
+        let u = next_uniform(&mut w);
+        for j in 0..4 {
+            self.s[j][i] = w[j];
+        }
+        u
     }
 
     /// One uniform in `[0, 1)` per lane ([`next_uniform`] on each lane's state).

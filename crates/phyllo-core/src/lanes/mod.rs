@@ -55,7 +55,7 @@
 
 mod feed;
 
-pub(crate) use feed::LaneRng;
+pub(crate) use feed::{exp1, LaneRng};
 
 use crate::estimator::{PathRecorder, ROULETTE_THRESHOLD};
 use crate::rng::WalkRng;
@@ -109,6 +109,11 @@ pub(crate) struct Tables {
 }
 
 impl Tables {
+    /// Whether a stack has a split layer (its rays need a split depth).
+    pub(crate) fn split(&self) -> bool {
+        self.split
+    }
+
     /// Tables for analog walks of `stacks` (`None` if one is too deep for the lanes or
     /// they differ in depth).
     pub(crate) fn analog(stacks: &[&Stack]) -> Option<Tables> {
@@ -528,6 +533,46 @@ fn with_source<const WHITE: bool, S: RaySource, C: FnMut(&End)>(
 /// Whether the portable build fuses multiply-adds: on aarch64, whose NEON always has
 /// them (and then gives the bits of AVX2), not on x86-64 without AVX2.
 const PORTABLE_FUSED: bool = cfg!(target_arch = "aarch64");
+
+/// Walk the rays `feed` gives on `isa` (or the portable build where this processor
+/// lacks it): analog, or path reuse with `WHITE`; one stack, or the stack each ray
+/// names with `MULTI`.
+pub(crate) fn walk_on<const WHITE: bool, const MULTI: bool, Q: Feed>(
+    isa: Isa,
+    tables: &Tables,
+    lanes: &mut LaneRng,
+    feed: &mut Q,
+) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if isa == Isa::Avx512 && isa.available() {
+            // SAFETY: the features the function is compiled for are present.
+            return unsafe {
+                walk_avx512::<WHITE, MULTI, Q>(
+                    &tables.stacks,
+                    tables.last,
+                    tables.split,
+                    lanes,
+                    feed,
+                )
+            };
+        }
+        if isa == Isa::Avx2 && isa.available() {
+            // SAFETY: as above.
+            return unsafe {
+                walk_avx2::<WHITE, MULTI, Q>(&tables.stacks, tables.last, tables.split, lanes, feed)
+            };
+        }
+    }
+    let _ = isa;
+    walk::<PORTABLE_FUSED, false, WHITE, MULTI, Q>(
+        &tables.stacks,
+        tables.last,
+        tables.split,
+        lanes,
+        feed,
+    )
+}
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
