@@ -9,6 +9,7 @@
 use crate::beer;
 use crate::error::{Error, Result};
 use crate::models::Leaf;
+use crate::real::Real;
 use crate::rng::{uniform, WalkRng};
 use crate::source::Side;
 use crate::stack::Stack;
@@ -202,7 +203,7 @@ impl Absorption for PathRecorder {
     }
 }
 
-/// Running sums of per-ray weights for every wavelength (padded to a multiple of 4).
+/// Running sums of per-ray weights for every wavelength (padded with [`pad8`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Moments {
     /// `sum w` per wavelength.
@@ -228,18 +229,11 @@ impl Moments {
         }
     }
 
-    /// Add one ray of path `l_cm` and roulette factor `f`: `w = f exp(-a l)` for
-    /// every coefficient in `a` (same padded length).
+    /// Credit the exits `w` at every coefficient `a` (1/cm, same padded length);
+    /// `scratch` holds twice as many `f32`.
     #[inline]
-    fn add(&mut self, a: &[f64], l_cm: f64, f: f64) {
-        if l_cm == 0.0 {
-            for (s, s2) in self.sum.iter_mut().zip(self.sum2.iter_mut()) {
-                *s += f;
-                *s2 += f * f;
-            }
-            return;
-        }
-        accumulate(a, l_cm, f, &mut self.sum, &mut self.sum2);
+    fn credit(&mut self, a: &[f32], w: &Exits, scratch: &mut [f32]) {
+        credit(a, w, scratch, &mut self.sum, &mut self.sum2);
     }
 
     /// The estimate for wavelength `j` from `n` rays: mean weight and the standard
@@ -255,35 +249,78 @@ impl Moments {
     }
 }
 
-/// `s_j += w_j`, `s2_j += w_j^2` with `w_j = f exp(-a_j l)`: the loop over
-/// wavelengths that dominates the path-reuse estimator. It vectorises; on x86-64 CPUs
-/// with AVX2 and FMA (detected at run time) a 4-lane build of it is used.
+/// Exits credited together: the weights of [`EXITS`] walks at one wavelength are summed
+/// in `f32`, then added to the `f64` sums, so that the `f64` sums are read and written
+/// once per [`EXITS`] walks.
+const EXITS: usize = 8;
+
+/// Up to [`EXITS`] exits of one side waiting to be credited: slant paths (cm) and
+/// roulette factors.
+#[derive(Debug, Clone, Copy, Default)]
+struct Exits {
+    path_cm: [f32; EXITS],
+    factor: [f32; EXITS],
+    n: usize,
+}
+
+impl Exits {
+    /// Add one exit; true when full.
+    #[inline]
+    fn push(&mut self, path_cm: f64, factor: f64) -> bool {
+        self.path_cm[self.n] = path_cm as f32;
+        self.factor[self.n] = factor as f32;
+        self.n += 1;
+        self.n == EXITS
+    }
+}
+
+/// `s_j += sum_r w_rj`, `s2_j += sum_r w_rj^2` with `w_rj = f_r exp(-a_j L_r)` over the
+/// exits `r` of `w` (spec 4.2): the loops over wavelengths that dominate the path-reuse
+/// estimator. They vectorise over wavelengths, in `f32` (weights exact to a relative
+/// 3e-7, summed over the exits in `f32` in `scratch`, then added to the `f64` sums), 8
+/// to a vector with AVX2; the instruction set is the lanes' ([`crate::lanes::Isa::best`]).
 #[inline]
-fn accumulate(a: &[f64], l: f64, f: f64, s: &mut [f64], s2: &mut [f64]) {
+fn credit(a: &[f32], w: &Exits, scratch: &mut [f32], s: &mut [f64], s2: &mut [f64]) {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-            // SAFETY: the CPU supports the features the function is compiled for.
-            unsafe { accumulate_avx2(a, l, f, s, s2) };
+        if crate::lanes::Isa::best() != crate::lanes::Isa::Portable {
+            // SAFETY: the lanes' instruction set (AVX2 or AVX-512, with FMA) is present.
+            unsafe { credit_avx2(a, w, scratch, s, s2) };
             return;
         }
     }
-    accumulate_portable(a, l, f, s, s2)
+    credit_with::<{ crate::lanes::PORTABLE_FUSED }>(a, w, scratch, s, s2)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn accumulate_avx2(a: &[f64], l: f64, f: f64, s: &mut [f64], s2: &mut [f64]) {
-    accumulate_portable(a, l, f, s, s2)
+unsafe fn credit_avx2(a: &[f32], w: &Exits, scratch: &mut [f32], s: &mut [f64], s2: &mut [f64]) {
+    credit_with::<true>(a, w, scratch, s, s2)
 }
 
 #[inline(always)]
-fn accumulate_portable(a: &[f64], l: f64, f: f64, s: &mut [f64], s2: &mut [f64]) {
-    for ((&aj, s), s2) in a.iter().zip(s.iter_mut()).zip(s2.iter_mut()) {
-        // a = 0 gives w = f even for an infinite path (a grazing crossing).
-        let w = beer::attenuation(aj, l) * f;
-        *s += w;
-        *s2 += w * w;
+fn credit_with<const FUSED: bool>(
+    a: &[f32],
+    w: &Exits,
+    scratch: &mut [f32],
+    s: &mut [f64],
+    s2: &mut [f64],
+) {
+    let (m1, m2) = scratch.split_at_mut(a.len());
+    m1.fill(0.0);
+    m2.fill(0.0);
+    for r in 0..w.n {
+        let (f, l) = (w.factor[r], w.path_cm[r]);
+        for ((&aj, x1), x2) in a.iter().zip(m1.iter_mut()).zip(m2.iter_mut()) {
+            // a = 0 gives w = f even for an infinite path (a grazing crossing).
+            let x = f * beer::attenuation_with::<f32, FUSED>(aj, l);
+            *x1 += x;
+            *x2 = f32::madd::<FUSED>(x, x, *x2);
+        }
+    }
+    for (((s, s2), &x1), &x2) in s.iter_mut().zip(s2.iter_mut()).zip(&*m1).zip(&*m2) {
+        *s += f64::from(x1);
+        *s2 += f64::from(x2);
     }
 }
 
@@ -341,16 +378,17 @@ impl WhiteTally {
     }
 }
 
-/// `a` padded with zeros to a multiple of 4 (the SIMD width of [`Moments::add`]).
-pub fn pad4(a: &[f64]) -> Vec<f64> {
+/// `a` padded with zeros to a multiple of 8 (the SIMD width of the credit of a walk at
+/// every wavelength).
+pub fn pad8(a: &[f64]) -> Vec<f64> {
     let mut v = a.to_vec();
-    v.resize(a.len().div_ceil(4) * 4, 0.0);
+    v.resize(a.len().div_ceil(8) * 8, 0.0);
     v
 }
 
 /// Shoot `rays` path-reuse rays into the absorption-free geometry `stack` from `side`
 /// (directions from `source`, as [`analog_block`]), crediting each exiting ray with
-/// `exp(-a_j L)` for every coefficient `a_j` (1/cm, padded with [`pad4`]) of the one
+/// `exp(-a_j L)` for every coefficient `a_j` (1/cm, padded with [`pad8`]) of the one
 /// absorbing medium (spec 4.2). Roulette plays on the largest weight, that of the
 /// smallest coefficient `a_min` (the minimum over the requested wavelengths, not over
 /// the padding); `a_min = 0` turns it off. The walks run [`crate::lanes::LANES`] at a
@@ -395,12 +433,23 @@ fn white_block_on(
 ) -> WhiteTally {
     let mut t = WhiteTally::new(a_padded.len());
     t.rays = rays;
+    let a: Vec<f32> = a_padded.iter().map(|&a| a as f32).collect();
+    let mut scratch = vec![0.0f32; 2 * a.len()];
+    // Exits wait, per side, to be credited EXITS at a time.
+    let mut waiting = [Exits::default(); 2];
     let mut sink = |e: &crate::lanes::End| {
         t.events += u64::from(e.events);
-        match e.exit {
-            Exit::Top => t.top.add(a_padded, e.path_cm, e.factor),
-            Exit::Bottom => t.bottom.add(a_padded, e.path_cm, e.factor),
-            Exit::Absorbed => t.killed += 1,
+        let (w, m) = match e.exit {
+            Exit::Top => (&mut waiting[0], &mut t.top),
+            Exit::Bottom => (&mut waiting[1], &mut t.bottom),
+            Exit::Absorbed => {
+                t.killed += 1;
+                return;
+            }
+        };
+        if w.push(e.path_cm, e.factor) {
+            m.credit(&a, w, &mut scratch);
+            *w = Exits::default();
         }
     };
     if one_ray {
@@ -408,6 +457,11 @@ fn white_block_on(
     } else {
         let isa = crate::lanes::Isa::best();
         crate::lanes::run_white(isa, stack, side, rays, rng, &source, a_min, &mut sink);
+    }
+    for (w, m) in waiting.iter().zip([&mut t.top, &mut t.bottom]) {
+        if w.n > 0 {
+            m.credit(&a, w, &mut scratch);
+        }
     }
     t
 }

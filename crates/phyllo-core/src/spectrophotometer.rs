@@ -161,7 +161,7 @@ impl Spectrophotometer {
     ) -> Result<Spectrum> {
         request.validate()?;
         let (geometry, a) = white_geometry(leaf, &request.wavelengths_nm)?;
-        let a_padded = crate::estimator::pad4(&a);
+        let a_padded = crate::estimator::pad8(&a);
         let a_min = if roulette {
             a.iter().copied().fold(f64::INFINITY, f64::min)
         } else {

@@ -351,3 +351,62 @@ fn reweighted_path_set_equals_a_fresh_run() {
         .to_string();
     assert!(e.contains("walk again"), "{e}");
 }
+
+#[test]
+fn white_lanes_match_the_one_ray_white_walk_over_the_spectrum() {
+    // The path-reuse estimator with its walks in lanes (and its f32 credit) against
+    // the same estimator walked one ray at a time: every R and T of the spectrum within
+    // 4 standard errors, and the mean z of each within 4 (the values share walks).
+    use phyllo_core::estimator::{pad8, white_block, white_block_one_ray, white_geometry};
+    use phyllo_core::rng::stream;
+    let leaf = presets::preset("soybean-1997").unwrap();
+    let sp = Spectrophotometer::new(Source::Disk, 8.0).unwrap();
+    let wl = grid(400.0, 700.0, 10.0);
+    let (geometry, a) = white_geometry(&leaf, &wl).unwrap();
+    let a_min = a.iter().copied().fold(f64::INFINITY, f64::min);
+    let a_padded = pad8(&a);
+    let n = 200_000;
+    for side in [Side::Adaxial, Side::Abaxial] {
+        let source = sp.rays_into(side);
+        let l = white_block(
+            &geometry,
+            side,
+            n,
+            &mut stream(1, &[]),
+            &a_padded,
+            a_min,
+            source,
+        );
+        let o = white_block_one_ray(
+            &geometry,
+            side,
+            n,
+            &mut stream(2, &[]),
+            &a_padded,
+            a_min,
+            source,
+        );
+        let mut zs = [0.0f64; 2];
+        for j in 0..wl.len() {
+            for (q, (x, y)) in [
+                (l.reflected(side), o.reflected(side)),
+                (l.transmitted(side), o.transmitted(side)),
+            ]
+            .into_iter()
+            .enumerate()
+            {
+                let (ex, ey) = (x.estimate(j, n), y.estimate(j, n));
+                let z = (ex.value - ey.value) / ex.se.hypot(ey.se);
+                assert!(
+                    z.abs() < 4.0,
+                    "{side:?} {} nm: lanes {} vs one ray {} (z = {z:.2})",
+                    wl[j],
+                    ex.value,
+                    ey.value
+                );
+                zs[q] += z / wl.len() as f64;
+            }
+        }
+        assert!(zs.iter().all(|z| z.abs() < 4.0), "{side:?} mean z {zs:?}");
+    }
+}

@@ -532,7 +532,7 @@ fn with_source<const WHITE: bool, S: RaySource, C: FnMut(&End)>(
 
 /// Whether the portable build fuses multiply-adds: on aarch64, whose NEON always has
 /// them (and then gives the bits of AVX2), not on x86-64 without AVX2.
-const PORTABLE_FUSED: bool = cfg!(target_arch = "aarch64");
+pub(crate) const PORTABLE_FUSED: bool = cfg!(target_arch = "aarch64");
 
 /// Walk the rays `feed` gives on `isa` (or the portable build where this processor
 /// lacks it): analog, or path reuse with `WHITE`; one stack, or the stack each ray
