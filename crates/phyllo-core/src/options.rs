@@ -245,11 +245,7 @@ impl MeasureOptions {
             seed,
             estimator: estimator.name(),
             roulette: white && request.roulette,
-            grid: exact.then(|| {
-                request
-                    .grid
-                    .unwrap_or_else(|| leaf.exact_settings().grid)
-            }),
+            grid: exact.then(|| request.grid.unwrap_or_else(|| leaf.exact_settings().grid)),
             path_set: None,
         };
         Ok(Measurement {

@@ -161,7 +161,7 @@ impl Spectrophotometer {
     ) -> Result<Spectrum> {
         request.validate()?;
         let (geometry, a) = white_geometry(leaf, &request.wavelengths_nm)?;
-        let a_padded = crate::estimator::pad4(&a);
+        let a_padded = crate::estimator::pad8(&a);
         let a_min = if roulette {
             a.iter().copied().fold(f64::INFINITY, f64::min)
         } else {
@@ -174,9 +174,15 @@ impl Spectrophotometer {
             |task, b, n| {
                 let side = request.sides[task];
                 let mut rng = stream(request.seed, &[side as u64, WHITE_STREAM, b]);
-                white_block(&geometry, side, n, &mut rng, &a_padded, a_min, |r| {
-                    self.sample(side, r)
-                })
+                white_block(
+                    &geometry,
+                    side,
+                    n,
+                    &mut rng,
+                    &a_padded,
+                    a_min,
+                    self.rays_into(side),
+                )
             },
             |acc, t| acc.merge(&t),
             |task, t| {

@@ -67,6 +67,57 @@ impl Absorption for NoAbsorption {
     }
 }
 
+/// The roulette threshold of the path-reuse estimator: when the largest weight a walk
+/// could still carry over the requested wavelengths, `f exp(-a_min L)`, falls below
+/// it, the walk survives with probability `w_max / threshold` and its weights are
+/// divided by that probability (unbiased Russian roulette, spec 4.2).
+pub const ROULETTE_THRESHOLD: f64 = 0.01;
+
+/// The absorption policy of the path-reuse ("white") estimator, spec 4.2: no
+/// absorption in the walk; the slant path through absorbing layers is accumulated,
+/// `L = sum t / mu` (or `t / cos(mu)` with the sieve effect), for weighting afterwards.
+#[derive(Debug, Clone, Copy)]
+pub struct PathRecorder {
+    /// Accumulated slant path `L`, cm.
+    pub path_cm: f64,
+    /// The roulette factor (1 until roulette is survived).
+    pub factor: f64,
+    /// Smallest absorption coefficient over the wavelengths, 1/cm; roulette is off
+    /// when it is 0 (or when built with `roulette = false`).
+    a_min: f64,
+}
+
+impl PathRecorder {
+    /// A recorder for one walk; `a_min` is the smallest coefficient over the
+    /// requested wavelengths (roulette off when `roulette` is false).
+    pub fn new(a_min: f64, roulette: bool) -> Self {
+        PathRecorder {
+            path_cm: 0.0,
+            factor: 1.0,
+            a_min: if roulette { a_min } else { 0.0 },
+        }
+    }
+}
+
+impl Absorption for PathRecorder {
+    #[inline(always)]
+    fn cross(&mut self, rng: &mut WalkRng, _layer: usize, _a: f64, path_cm: f64) -> bool {
+        self.path_cm += path_cm;
+        if self.a_min > 0.0 {
+            let w_max = self.factor * beer::attenuation(self.a_min, self.path_cm);
+            if w_max < ROULETTE_THRESHOLD {
+                let p = w_max / ROULETTE_THRESHOLD;
+                if uniform(rng) < p {
+                    self.factor /= p;
+                } else {
+                    return false;
+                }
+            }
+        }
+        true
+    }
+}
+
 /// A walk that has not ended after this many interface visits is counted as absorbed.
 /// With any real leaf the chance of reaching it is far below 1e-12 per ray; it only
 /// guards pathological hand-built stacks that trap light forever.
@@ -151,7 +202,7 @@ pub fn walk<A: Absorption>(
             k
         };
         if let Layer::Absorbing(a) = &stack.layers()[layer] {
-            let path = beer::crossing::<false>(
+            let path = beer::crossing::<f64, false>(
                 a.thickness_cm,
                 a.split.coefficient(),
                 p,

@@ -5,7 +5,6 @@ use super::{check_increasing, lookup::integration_weights_sr, lookup::solid_angl
 use crate::beer;
 use crate::control::Control;
 use crate::error::{check_range, Error, Result};
-use crate::estimator::PathRecorder;
 use crate::goniophotometer::PatchCounts;
 use crate::measurement::{Estimator, Request};
 use crate::models::Leaf;
@@ -16,6 +15,7 @@ use crate::source::{Side, Source};
 use crate::spectrophotometer::Spectrophotometer;
 use crate::stack::Stack;
 use crate::vec3::Vec3;
+use crate::walk::PathRecorder;
 use crate::walk::{walk, AnalogAbsorption};
 
 /// Key of the table's streams.

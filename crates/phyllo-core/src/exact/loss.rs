@@ -41,7 +41,7 @@ impl Slants {
             let (a, b) = (v.v(grid.bound(i)), v.v(grid.bound(i + 1)));
             inv.extend(
                 x.iter()
-                    .map(|x| 1.0 / beer::slant::<false>(v.mu(a + (b - a) * x), sieve)),
+                    .map(|x| 1.0 / beer::slant::<f64, false>(v.mu(a + (b - a) * x), sieve)),
             );
         }
         Slants { inv, sieve }
