@@ -43,8 +43,10 @@ from phyllo.interactions import Interactions, interactions
 from phyllo.spectrophotometer import (
     SIDES,
     PathSet,
+    Prepared,
     SideSpectrum,
     Spectrum,
+    prepare,
     spectrum,
     walk,
 )
@@ -61,6 +63,7 @@ __all__ = [
     "Interactions",
     "Leaf",
     "PathSet",
+    "Prepared",
     "SensorResponse",
     "SideSpectrum",
     "Spectrum",
@@ -68,6 +71,7 @@ __all__ = [
     "bands",
     "goniophotometer",
     "interactions",
+    "prepare",
     "presets",
     "rays_for_tolerance",
     "sail",

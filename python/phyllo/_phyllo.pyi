@@ -151,6 +151,39 @@ def walk(
 ) -> PathSet:
     """Walk once for ``PathSet.spectrum``; ``phyllo.walk`` wraps it."""
 
+class Prepared:
+    """A leaf's exact-solver geometry, prepared once; ``phyllo.prepare`` makes it."""
+
+    @property
+    def leaf(self) -> Leaf:
+        """The leaf the geometry was prepared from."""
+    @property
+    def sides(self) -> list[str]:
+        """The sides solved, in order."""
+    @property
+    def wavelengths_nm(self) -> npt.NDArray[np.float64]:
+        """The wavelengths, nm."""
+    @property
+    def grid(self) -> int:
+        """The finest grid's cell count."""
+    def spectrum(self, leaf: Leaf | None = None) -> _Measurement:
+        """The exact spectrum of ``leaf`` (default the prepared one), which must have
+        the prepared geometry (absorbers and thicknesses free)."""
+    def spectra(self, leaves: Sequence[Leaf]) -> dict[str, Any]:
+        """The exact spectra of many leaves in parallel, as arrays of shape
+        ``(leaves, sides, wavelengths)``."""
+
+def prepare(
+    leaf: Leaf,
+    side: Literal["adaxial", "abaxial", "both"] | None = None,
+    incidence_deg: float = 8.0,
+    source: Literal["disk", "collimated"] | None = None,
+    wavelengths_nm: float | Sequence[float] | npt.ArrayLike | None = None,
+    grid: int | None = None,
+    threads: int | None = None,
+) -> Prepared:
+    """Prepare the exact solver's geometry once; ``phyllo.prepare`` wraps it."""
+
 class _BdfMeasurement(TypedDict):
     leaf: dict[str, Any]
     instrument: dict[str, Any]

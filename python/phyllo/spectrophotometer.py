@@ -465,3 +465,92 @@ def walk(
             threads=threads,
         )
     )
+
+
+class Prepared:
+    """A leaf's exact-solver geometry, prepared once by :func:`prepare`: the
+    operators of every interface, the lobe kernels and the clear layers eliminated,
+    per wavelength. :meth:`spectrum` and :meth:`spectra` then solve any leaf with the
+    same model, refractive indices and lobes (pigments, water, dry matter and
+    thicknesses free) for the price of its absorbing core alone, with exactly the
+    values of ``spectrum(leaf, estimator="exact")``. Inversions and look-up tables
+    call it many times.
+    """
+
+    def __init__(self, raw: _phyllo.Prepared) -> None:
+        self._raw = raw
+
+    @property
+    def leaf(self) -> Leaf:
+        """The leaf the geometry was prepared from."""
+        return self._raw.leaf
+
+    @property
+    def sides(self) -> tuple[str, ...]:
+        """The sides solved, in order."""
+        return tuple(self._raw.sides)
+
+    @property
+    def wavelengths_nm(self) -> npt.NDArray[np.float64]:
+        """The wavelengths, nm."""
+        return self._raw.wavelengths_nm
+
+    @property
+    def grid(self) -> int:
+        """The finest grid's cell count."""
+        return self._raw.grid
+
+    def __repr__(self) -> str:
+        return (
+            f"<Prepared {self.leaf.model} geometry: {', '.join(self.sides)}; "
+            f"{len(self.wavelengths_nm)} wavelengths, grid {self.grid}>"
+        )
+
+    def spectrum(self, leaf: Leaf | None = None, **changes: Any) -> Spectrum:
+        """The exact spectrum of ``leaf`` (default the prepared one) with ``changes``
+        (leaf parameters: ``chlorophyll_a_g_cm3=0.004``, ``thickness_m=2e-4``, ...).
+        A change of geometry (an index, a lobe) raises ``ValueError``: prepare
+        again."""
+        base = self.leaf if leaf is None else leaf
+        if changes:
+            base = base.replace(**changes)
+        return _from_raw(self._raw.spectrum(base))
+
+    def spectra(self, leaves: Sequence[Leaf]) -> dict[str, Any]:
+        """The exact spectra of many leaves in parallel: arrays ``reflectance``,
+        ``transmittance``, ``reflectance_se`` and ``transmittance_se`` of shape
+        ``(len(leaves), len(sides), len(wavelengths_nm))``, with ``side`` and
+        ``wavelength_nm``."""
+        return dict(self._raw.spectra(list(leaves)))
+
+
+def prepare(
+    leaf: Leaf,
+    side: str | None = None,
+    incidence_deg: float = 8.0,
+    source: str | None = None,
+    wavelengths_nm: float | Sequence[float] | npt.ArrayLike | None = None,
+    grid: int | None = None,
+    threads: int | None = None,
+) -> Prepared:
+    """Prepare ``leaf``'s exact-solver geometry once, for :meth:`Prepared.spectrum`.
+
+    The arguments are those of :func:`spectrum` with ``estimator="exact"``
+    (``wavelengths_nm`` default the model's grid, ``grid`` the model's).
+
+    >>> import phyllo
+    >>> p = phyllo.prepare(phyllo.Leaf.preset("soybean-0219"), wavelengths_nm=[550.0])
+    >>> p.spectrum(chlorophyll_a_g_cm3=0.004)["adaxial"].reflectance.shape
+    (1,)
+    """
+    return Prepared(
+        _phyllo.prepare(
+            leaf,
+            side=side,
+            incidence_deg=incidence_deg,
+            source=source,
+            wavelengths_nm=wavelengths_nm,
+            grid=grid,
+            threads=threads,
+        )
+    )

@@ -8,6 +8,7 @@ mod detach;
 mod error;
 mod goniophotometer;
 mod leaf;
+mod prepared;
 mod spectrophotometer;
 
 use pyo3::prelude::*;
@@ -27,6 +28,8 @@ fn _phyllo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(spectrophotometer::format_numbers, m)?)?;
     m.add_class::<spectrophotometer::PyPathSet>()?;
     m.add_function(wrap_pyfunction!(spectrophotometer::walk, m)?)?;
+    m.add_class::<prepared::PyPrepared>()?;
+    m.add_function(wrap_pyfunction!(prepared::prepare, m)?)?;
     m.add_function(wrap_pyfunction!(goniophotometer::measure_bdf, m)?)?;
     m.add_function(wrap_pyfunction!(goniophotometer::measure_interactions, m)?)?;
     Ok(())
