@@ -73,6 +73,16 @@ enum Command {
     /// `python -m phyllo.serve ARGS`; see `phyllo serve --help`).
     #[command(disable_help_flag = true)]
     Serve(Forwarded),
+    /// Fit a model's leaf parameters to a measured reflectance and/or transmittance
+    /// spectrum with the exact solver, with uncertainties and PROSPECT-unit contents
+    /// (runs `python -m phyllo.invert ARGS`; see `phyllo invert --help`).
+    #[command(disable_help_flag = true)]
+    Invert(Forwarded),
+    /// A look-up table of many leaves (Sobol, Latin hypercube, random or grid
+    /// samples) into a resumable Zarr store, on Dask (runs `python -m phyllo.lut
+    /// ARGS`; see `phyllo lut --help`).
+    #[command(disable_help_flag = true)]
+    Lut(Forwarded),
 }
 
 /// Arguments handed unchanged to a module of the Python package.
@@ -293,6 +303,8 @@ fn main() -> ExitCode {
         Command::Export(a) => return output::forward("phyllo.export", &a.args),
         Command::Canopy(a) => return output::forward("phyllo.canopy", &a.args),
         Command::Serve(a) => return output::forward("phyllo.serve", &a.args),
+        Command::Invert(a) => return output::forward("phyllo.invert", &a.args),
+        Command::Lut(a) => return output::forward("phyllo.lut", &a.args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
