@@ -132,9 +132,26 @@ def main(argv: Sequence[str] | None = None) -> int:
         signal.signal(s, _stop)
     try:
         return _serve(args)
-    except _Stopped as e:
-        print(f"{PROG}: stopped ({e})", file=sys.stderr)
-        return 128 + e.signum
+    except Exception as e:
+        # A signal during start-up can land inside a library that wraps what it
+        # catches (logging's dictConfig re-raises it as a ValueError): the stop is
+        # then the cause of the exception, not the exception.
+        stopped = _stopped_in(e)
+        if stopped is None:
+            raise
+        print(f"{PROG}: stopped ({stopped})", file=sys.stderr)
+        return 128 + stopped.signum
+
+
+def _stopped_in(e: BaseException | None) -> _Stopped | None:
+    """The :class:`_Stopped` that ``e`` is or was caused by, if any."""
+    seen = set()
+    while e is not None and id(e) not in seen:
+        if isinstance(e, _Stopped):
+            return e
+        seen.add(id(e))
+        e = e.__cause__ or e.__context__
+    return None
 
 
 def _serve(args: argparse.Namespace) -> int:

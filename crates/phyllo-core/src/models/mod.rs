@@ -54,6 +54,13 @@ pub(crate) fn reader_error(source: &str, path: &str, given: Option<String>, msg:
              with its keys wholeLeafThickness, mesophyllFraction, ...)"
         ));
     }
+    if let (Some(rest), false) = (msg.strip_prefix("unknown field "), path.is_empty()) {
+        let allowed = rest.split_once("expected ").map_or("", |(_, e)| e);
+        return Error::parse(format!(
+            "{source}: unknown key {path} (allowed: {})",
+            words(allowed)
+        ));
+    }
     if let (false, Some(value), Some((_, expected))) =
         (path.is_empty(), given, msg.split_once("expected "))
     {
