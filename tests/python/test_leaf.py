@@ -73,7 +73,10 @@ def test_default_grid_is_the_papers_400_to_700_nm(soybean):
     "build, words",
     [
         (lambda: phyllo.Leaf.preset("oak"), ["preset", "oak", "soybean-1997"]),
-        (lambda: phyllo.Leaf(**SOYBEAN_KWARGS, colour=3), ["unknown key colour", "allowed", "eta_c"]),
+        (
+            lambda: phyllo.Leaf(**SOYBEAN_KWARGS, colour=3),
+            ["unknown key colour", "allowed", "eta_c"],
+        ),
         (
             lambda: phyllo.Leaf(**{**SOYBEAN_KWARGS, "eta_m": 0.9}),
             ["eta_m", "0.9", ">= 1"],
