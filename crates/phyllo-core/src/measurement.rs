@@ -58,11 +58,13 @@ pub const Z95: f64 = 1.96;
 
 /// The absorptance `1 - R - T` from weighted estimates over `n` rays. A ray credits
 /// either R or T, never both, so the per-ray covariance is `-R T` and
-/// `se_A^2 = se_R^2 + se_T^2 - 2 R T / (n - 1)`.
+/// `se_A^2 = se_R^2 + se_T^2 - 2 R T / (n - 1)`. Where nothing absorbs, the weighted
+/// sums of R and T can add up to a rounding above 1; `A` is then 0, not `-1e-17`.
 pub(crate) fn absorptance(r: Estimate, tr: Estimate, n: u64) -> Estimate {
     let var = r.se * r.se + tr.se * tr.se - 2.0 * r.value * tr.value / ((n.max(2) - 1) as f64);
+    let a = 1.0 - r.value - tr.value;
     Estimate {
-        value: 1.0 - r.value - tr.value,
+        value: if a < 0.0 && a > -1e-12 { 0.0 } else { a },
         se: var.max(0.0).sqrt(),
     }
 }
