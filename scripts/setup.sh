@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # Set-up shared by run.sh and test.sh: creates .venv/, installs the Python tools from
 # PyPI, builds the Rust workspace, installs the `phyllo` binary into .venv/bin and the
-# `phyllo` Python package into .venv, the glTF validator of the tests where npm is, and
-# Debian's libllvm19 where Mitsuba's LLVM variant cannot render without it (see below).
+# `phyllo` Python package into .venv, the glTF validator and the explorer's build and
+# browser tools of the tests where npm is, Debian's Chromium for the explorer's browser
+# tests, and Debian's libllvm19 where Mitsuba's LLVM variant cannot render without it
+# (see below).
 # Idempotent: a second run only rebuilds what changed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -37,6 +39,31 @@ if command -v npm >/dev/null 2>&1; then
   if [ ! -e "$installed" ] || [ "$GLTF_VALIDATOR/package-lock.json" -nt "$installed" ]; then
     npm ci --no-audit --no-fund --silent --prefix "$GLTF_VALIDATOR" >/dev/null 2>&1 \
       || echo "setup: npm ci --prefix $GLTF_VALIDATOR failed: the glTF validator tests will fail" >&2
+  fi
+fi
+
+# The explorer's build tools and its browser driver (tools/explorer: esbuild,
+# playwright-core, pinned by its lock file), where npm is, as for the validator; and
+# Debian's Chromium, which that driver runs headless in the browser tests of `phyllo
+# serve` (installed as root with apt-get where it is missing; otherwise they skip).
+EXPLORER=tools/explorer
+if command -v npm >/dev/null 2>&1; then
+  installed="$EXPLORER/node_modules/.package-lock.json"
+  if [ ! -e "$installed" ] || [ "$EXPLORER/package-lock.json" -nt "$installed" ]; then
+    npm ci --no-audit --no-fund --silent --prefix "$EXPLORER" >/dev/null 2>&1 \
+      || echo "setup: npm ci --prefix $EXPLORER failed: the explorer's browser tests skip" >&2
+  fi
+fi
+if [ ! -x /usr/bin/chromium ]; then
+  chromium_install() {
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends chromium \
+      >/dev/null 2>&1
+  }
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1 \
+      && { chromium_install || { apt-get update -qq >/dev/null 2>&1 && chromium_install; }; }; then
+    :
+  else
+    echo "setup: could not install chromium (needs root, apt-get and a network): the explorer's browser tests skip" >&2
   fi
 fi
 
