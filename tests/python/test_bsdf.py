@@ -1,4 +1,4 @@
-"""phyllo.Bsdf: the leaf as a renderer's BSDF (issue 7), from Python.
+"""phyllo.Bsdf: the leaf as a renderer's BSDF, from Python.
 
 The physics of the sampler and the table is tested in the core
 (``crates/phyllo-core/tests/bsdf.rs``); here: the batch API's shapes, conventions and

@@ -84,61 +84,100 @@ fn timed(
     Ok((s, t0.elapsed().as_secs_f64()))
 }
 
-/// Run every benchmark and return the Markdown report.
-pub fn report(quick: bool, only: &[String]) -> Result<String, Failure> {
+/// The generated part of the report starts and ends with these lines; whatever the file
+/// holds after the end (benchmarks written by other tools, notes written by hand) is
+/// kept when `--out` rewrites it.
+const BEGIN: &str = "<!-- phyllo bench: the part down to its end marker is rewritten by `phyllo bench --out BENCHMARKS.md` -->";
+const END: &str = "<!-- phyllo bench: end -->";
+
+/// The markers around section `name`.
+fn markers(name: &str) -> (String, String) {
+    (
+        format!("<!-- phyllo bench: {name} -->"),
+        format!("<!-- phyllo bench: /{name} -->"),
+    )
+}
+
+/// Run the benchmarks of `only` (all when empty): their sections by name.
+fn run_sections(quick: bool, only: &[String]) -> Result<Vec<(&'static str, String)>, Failure> {
     if let Some(bad) = only.iter().find(|o| !SECTIONS.contains(&o.as_str())) {
         return Err(
             phyllo_core::Error::invalid("only", format!("{bad:?}"), &SECTIONS.join(", ")).into(),
         );
     }
-    let want = |name: &str| only.is_empty() || only.iter().any(|o| o == name);
-    let mut md = String::new();
-    md.push_str("# Benchmarks\n\n");
-    md.push_str(&format!(
-        "Written by `phyllo bench --out BENCHMARKS.md`{} on {}, {} cores, {}.\n\
-         Shared, noisy machines: compare variants as ratios within one run.\n\n",
-        if quick {
-            " --quick (not a measurement)"
-        } else {
-            ""
-        },
-        today(),
-        cores(),
-        cpu_model()
-    ));
-
-    if want("engine") {
-        md.push_str(&engine_section(quick)?);
+    let mut out = vec![];
+    for name in SECTIONS {
+        if !(only.is_empty() || only.iter().any(|o| o == name)) {
+            continue;
+        }
+        let text = match name {
+            "engine" => engine_section(quick)?,
+            "spectrum" => spectrum_section(quick)?,
+            "white" => white_section(quick)?,
+            "gonio" => gonio_section(quick)?,
+            "abm" => crate::bench_abm::section(quick)?,
+            "exact" => crate::bench_exact::section(quick)?,
+            "bsdf" => crate::bench_bsdf::section(quick)?,
+            _ => crate::bench_bsdf::render_section(quick)?,
+        };
+        // Each section says when and where it was measured: `--only` reruns some.
+        let stamp = format!(
+            "\n_Measured {}{}, {} cores, {}._\n",
+            today(),
+            if quick {
+                " with --quick (not a measurement)"
+            } else {
+                ""
+            },
+            cores(),
+            cpu_model()
+        );
+        out.push((name, format!("{}{stamp}", text.trim_end())));
     }
-    if want("spectrum") {
-        md.push_str(&spectrum_section(quick)?);
-    }
-    if want("white") {
-        md.push_str(&white_section(quick)?);
-    }
-    if want("gonio") {
-        md.push_str(&gonio_section(quick)?);
-    }
-    if want("abm") {
-        md.push_str(&crate::bench_abm::section(quick)?);
-    }
-    if want("exact") {
-        md.push_str(&crate::bench_exact::section(quick)?);
-    }
-    if want("bsdf") {
-        md.push_str(&crate::bench_bsdf::section(quick)?);
-    }
-    if want("render") {
-        md.push_str(&crate::bench_bsdf::render_section(quick)?);
-    }
-    Ok(md)
+    Ok(out)
 }
 
-/// The analog engine (issue 2): rays/s and interface events/s, one thread and all cores.
+/// The report: the sections just run, and from `previous` (the file being rewritten)
+/// the sections not rerun and everything after the generated part.
+pub fn assemble(fresh: &[(&str, String)], previous: Option<&str>) -> String {
+    let previous = previous.filter(|p| p.contains(BEGIN) && p.contains(END));
+    let old_section = |name: &str| -> Option<String> {
+        let text = previous?;
+        let (open, close) = markers(name);
+        let from = text.find(&open)? + open.len();
+        let to = from + text[from..].find(&close)?;
+        Some(text[from..to].trim().to_string())
+    };
+    let mut md = format!(
+        "{BEGIN}\n# Benchmarks\n\nWritten by `phyllo bench --out BENCHMARKS.md` (`--only \
+         SECTIONS` reruns some); each section gives its date and machine. Shared, noisy \
+         machines: compare variants as ratios within one run.\n"
+    );
+    for name in SECTIONS {
+        let text = fresh
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, t)| t.trim().to_string())
+            .or_else(|| old_section(name));
+        if let Some(text) = text {
+            let (open, close) = markers(name);
+            md.push_str(&format!("\n{open}\n{text}\n{close}\n"));
+        }
+    }
+    md.push_str(END);
+    md.push('\n');
+    if let Some(text) = previous {
+        let rest = &text[text.find(END).unwrap() + END.len()..];
+        md.push_str(rest.strip_prefix('\n').unwrap_or(rest));
+    }
+    md
+}
+
+/// The analog engine: rays/s and interface events/s, one thread and all cores.
 fn engine_section(quick: bool) -> Result<String, Failure> {
     let scale = if quick { 0.02 } else { 1.0 };
     let mut md = String::new();
-    md.push_str("## Analog engine (issue 2)\n\n");
+    md.push_str("## Analog engine\n\n");
     md.push_str("soybean-1997, adaxial, disk emitter at 8 degrees, 550 nm, analog estimator.\n\n");
     md.push_str("| threads | rays | seconds | rays/s | interface events/s | events/s per core | events per ray |\n|---|---|---|---|---|---|---|\n");
     let rays = (4_000_000.0 * scale) as u64;
@@ -158,10 +197,10 @@ fn engine_section(quick: bool) -> Result<String, Failure> {
     Ok(md)
 }
 
-/// The paper's spectrum at the default tolerance (issue 2).
+/// The paper's spectrum at the default tolerance.
 fn spectrum_section(quick: bool) -> Result<String, Failure> {
     let mut md = String::new();
-    md.push_str("## Soybean spectrum at the default tolerance (issue 2)\n\n");
+    md.push_str("## Soybean spectrum at the default tolerance\n\n");
     let n = if quick {
         20_000
     } else {
@@ -205,11 +244,13 @@ fn spectrum_section(quick: bool) -> Result<String, Failure> {
 /// `phyllo bench`.
 pub fn run(a: BenchArgs) -> Result<(), Failure> {
     let files = output::check_all(&[("--out", a.out.as_deref(), None)])?;
-    let md = report(a.quick, &a.only)?;
-    output::emit(&md, files[0].as_ref())
+    let fresh = run_sections(a.quick, &a.only)?;
+    // A report being rewritten keeps what it holds besides the sections rerun.
+    let previous = a.out.as_ref().and_then(|p| std::fs::read_to_string(p).ok());
+    output::emit(&assemble(&fresh, previous.as_deref()), files[0].as_ref())
 }
 
-/// The goniophotometer section (issue 3): the paper's Figure 7 workload, 3 incidence
+/// The goniophotometer section: the paper's Figure 7 workload, 3 incidence
 /// angles x 10^7 rays at 550 nm on a 20 x 40 collector, analog, on all cores.
 pub fn gonio_section(quick: bool) -> Result<String, Failure> {
     use phyllo_core::Goniophotometer;
@@ -223,7 +264,7 @@ pub fn gonio_section(quick: bool) -> Result<String, Failure> {
     let walks: u64 = bdfs.iter().map(|b| b.rays).sum();
     let events: u64 = bdfs.iter().map(|b| b.events).sum();
     Ok(format!(
-        "\n## Goniophotometer, the paper's Figure 7 (issue 3)\n\n\
+        "\n## Goniophotometer, the paper's Figure 7\n\n\
          `phyllo gonio --preset soybean-1997 --incidence 15,30,45 --wavelength 550 \
          --patches 20x40 --rays {rays}` (collimated, analog, 3 x {rays} rays): \
          **{dt:.2} s** on {} threads ({:.3e} rays/s, {:.3e} events/s, {:.2} events per \
@@ -235,7 +276,7 @@ pub fn gonio_section(quick: bool) -> Result<String, Failure> {
     ))
 }
 
-/// The path-reuse section (issue 5): the soybean spectrum at 1 nm, both sides, to
+/// The path-reuse section: the soybean spectrum at 1 nm, both sides, to
 /// +-0.001 at 95%, white against analog side by side, and path-set re-evaluation.
 pub fn white_section(quick: bool) -> Result<String, Failure> {
     use phyllo_core::pathset::PathSet;
@@ -279,8 +320,7 @@ pub fn white_section(quick: bool) -> Result<String, Failure> {
         ));
         times.push(dt);
     }
-    let mut md =
-        String::from("## Path reuse: a whole spectrum from one set of walks (issue 5)\n\n");
+    let mut md = String::from("## Path reuse: a whole spectrum from one set of walks\n\n");
     md.push_str(&format!(
         "`phyllo spectrum --preset soybean-1997 --side both --wavelengths 400:700:{step}` \
          ({} wavelengths x 2 sides), adaptive precision to +-{tol} at 95% \
@@ -293,7 +333,7 @@ pub fn white_section(quick: bool) -> Result<String, Failure> {
     md.push_str(&format!(
         "\nwhite is **{:.0}x** faster than analog with the one-ray walk at the same precision \
          (goal: >= 50x, and under 1 s; the goal was set against the one-ray walk), and \
-         {:.0}x faster than analog in lanes (issue 4's SIMD walk, {:.1}x the one-ray walk \
+         {:.0}x faster than analog in lanes (the SIMD walk, {:.1}x the one-ray walk \
          here).\n\n",
         times[2] / times[0],
         times[1] / times[0],
@@ -327,9 +367,38 @@ pub fn white_section(quick: bool) -> Result<String, Failure> {
 
 #[cfg(test)]
 mod tests {
+    use super::*;
+
     #[test]
     fn civil_date_of_known_days() {
-        assert_eq!(super::civil_date(0), (1970, 1, 1));
-        assert_eq!(super::civil_date(20_801), (2026, 12, 14));
+        assert_eq!(civil_date(0), (1970, 1, 1));
+        assert_eq!(civil_date(20_801), (2026, 12, 14));
+    }
+
+    #[test]
+    fn a_rewrite_keeps_the_sections_not_rerun_and_what_follows_the_generated_part() {
+        let first = assemble(
+            &[
+                ("engine", "## Engine\n\nold engine".into()),
+                ("abm", "## ABM\n\nold abm".into()),
+            ],
+            None,
+        );
+        let with_notes = format!("{first}\n## Inversion\n\nwritten by another tool\n");
+        let second = assemble(&[("abm", "## ABM\n\nnew abm".into())], Some(&with_notes));
+        assert!(second.contains("old engine"), "{second}");
+        assert!(
+            second.contains("new abm") && !second.contains("old abm"),
+            "{second}"
+        );
+        assert!(
+            second.ends_with("## Inversion\n\nwritten by another tool\n"),
+            "{second}"
+        );
+        // Sections stay in their order; a third rewrite changes nothing.
+        assert!(second.find("old engine") < second.find("new abm"));
+        assert_eq!(assemble(&[], Some(&second)), second);
+        // A file without the markers is replaced, not spliced.
+        assert!(!assemble(&[], Some("# something else\n")).contains("something else"));
     }
 }

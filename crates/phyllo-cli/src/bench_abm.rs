@@ -1,4 +1,4 @@
-//! The ABM-B benchmark (issue 4): the soybean-0219 spectrum, 400-2500 nm every 5 nm
+//! The ABM-B benchmark: the soybean-0219 spectrum, 400-2500 nm every 5 nm
 //! (421 wavelengths), 10^5 rays each, adaxial side at 8 degrees, analog estimator: the
 //! workload the authors' reference program takes 52.7 s for on one core.
 
@@ -6,7 +6,7 @@ use crate::Failure;
 use phyllo_core::{presets, Control, Request, Side, Source, Spectrophotometer};
 use std::time::Instant;
 
-/// What the authors' program takes for the workload on one core, seconds (issue 4).
+/// What the authors' program takes for the workload on one core, seconds.
 pub const REFERENCE_ONE_CORE_S: f64 = 52.7;
 
 /// The goal on 2 cores: 20 times faster, seconds.
@@ -19,7 +19,7 @@ pub fn section(quick: bool) -> Result<String, Failure> {
     let wavelengths = leaf.default_wavelengths_nm();
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let mut md = format!(
-        "\n## ABM-B spectrum, 400-2500 nm (issue 4)\n\n\
+        "\n## ABM-B spectrum, 400-2500 nm\n\n\
          soybean-0219 (ABM-B), adaxial, 8 degrees, {} wavelengths x {rays} rays, analog \
          estimator. The authors' reference program takes {REFERENCE_ONE_CORE_S} s for this on \
          one core (collimated); goal: under {GOAL_S} s on 2 cores.\n\n\

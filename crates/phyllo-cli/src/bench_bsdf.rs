@@ -1,4 +1,4 @@
-//! The BSDF benchmark (issue 7): samples per second through the batch API
+//! The BSDF benchmark: samples per second through the batch API
 //! ([`LeafBsdf::sample_batch`], the call the Python `Bsdf.sample` and the Mitsuba
 //! plugin make), `abm97` soybean with 4 wavelengths per sample, and the table's
 //! `eval`/`pdf` batches.
@@ -44,7 +44,7 @@ pub fn section(quick: bool) -> Result<String, Failure> {
     let (wi, lam) = queries(n, 1);
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let mut md = format!(
-        "\n## The leaf as a BSDF (issue 7)\n\n\
+        "\n## The leaf as a BSDF\n\n\
          `LeafBsdf::sample_batch` (what `phyllo.Bsdf.sample` and the Mitsuba plugin call), \
          soybean-1997 (`abm97`), {n} renderer-like queries (`wi` cosine-distributed over \
          both sides, 4 wavelengths per sample from a hero wavelength in 400-700 nm), \
@@ -121,7 +121,7 @@ pub fn section(quick: bool) -> Result<String, Failure> {
     Ok(md)
 }
 
-/// The demo render's time (issue 7): `phyllo render --preset soybean-1997` at its
+/// The demo render's time: `phyllo render --preset soybean-1997` at its
 /// default preview quality, through the Python package (Mitsuba 3).
 pub fn render_section(quick: bool) -> Result<String, Failure> {
     let py = crate::output::python();
@@ -137,7 +137,7 @@ pub fn render_section(quick: bool) -> Result<String, Failure> {
     let t0 = Instant::now();
     let out = cmd.output();
     let dt = t0.elapsed().as_secs_f64();
-    let mut md = String::from("\n## Demo render (issue 7)\n\n");
+    let mut md = String::from("\n## Demo render\n\n");
     match out {
         Ok(o) if o.status.success() => {
             let said = String::from_utf8_lossy(&o.stdout);

@@ -1,4 +1,4 @@
-//! The exact solver's benchmark (issue 6): the soybean-0219 ABM-B spectrum 400-2500 nm
+//! The exact solver's benchmark: the soybean-0219 ABM-B spectrum 400-2500 nm
 //! every 5 nm (421 wavelengths) and the soybean abm97 spectrum 400-700 nm every 1 nm
 //! (301 wavelengths), each timed cold (the first call in the process, building the
 //! lobe tables) and warm, with the actual error against a much finer grid and the
@@ -10,7 +10,7 @@ use phyllo_core::{
 };
 use std::time::Instant;
 
-/// The goal for each spectrum on 2 cores, seconds (issue 6).
+/// The goal for each spectrum on 2 cores, seconds.
 pub const GOAL_S: f64 = 0.050;
 
 fn run(
@@ -52,7 +52,7 @@ type Run<'a> = (&'a str, &'a str, &'a [f64], Source, &'a [Side], usize);
 pub fn section(quick: bool) -> Result<String, Failure> {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let mut md = format!(
-        "\n## Exact solver (issue 6)\n\n\
+        "\n## Exact solver\n\n\
          `phyllo spectrum --estimator exact` on {cores} threads, disk emitter at 8 degrees \
          (the default) unless stated; every value extrapolated from three nested grids of \
          N, N/2 and N/4 cells (N = grid). Cold: the first call in the process (it builds \
