@@ -5,15 +5,16 @@
 //! (pigments, water, dry matter and thicknesses free) for the price of the absorbing
 //! core alone. Inversions and look-up tables call it many times.
 
-use crate::convert::{numbers, to_python, Grid, Sides, SourceArg, Threads};
+use crate::convert::{numbers, Grid, Sides, SourceArg, Threads};
 use crate::detach::run_detached;
 use crate::error::to_py;
 use crate::leaf::PyLeaf;
+use crate::spectrophotometer::result_dict;
 use numpy::{PyArray1, PyArrayMethods};
 use phyllo_core::exact::Prepared;
 use phyllo_core::{Control, Leaf, Provenance, Side, Source, Spectrophotometer};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList};
+use pyo3::types::PyDict;
 use rayon::prelude::*;
 
 /// A leaf's exact-solver geometry, prepared once (`phyllo.prepare`).
@@ -87,29 +88,7 @@ impl PyPrepared {
         let spectrum = run_detached(py, self.threads, |control| {
             self.inner.spectrum(leaf, control)
         })?;
-        spectrum.check_finite().map_err(to_py)?;
-        let out = PyDict::new(py);
-        out.set_item("leaf", to_python(py, leaf)?)?;
-        out.set_item("instrument", to_python(py, &self.provenance())?)?;
-        let results = PyList::empty(py);
-        for s in spectrum.sides {
-            let d = PyDict::new(py);
-            d.set_item("side", s.side.name())?;
-            d.set_item("wavelength_nm", PyArray1::from_vec(py, s.wavelength_nm))?;
-            d.set_item("reflectance", PyArray1::from_vec(py, s.reflectance))?;
-            d.set_item("reflectance_se", PyArray1::from_vec(py, s.reflectance_se))?;
-            d.set_item("transmittance", PyArray1::from_vec(py, s.transmittance))?;
-            d.set_item(
-                "transmittance_se",
-                PyArray1::from_vec(py, s.transmittance_se),
-            )?;
-            d.set_item("absorptance", PyArray1::from_vec(py, s.absorptance))?;
-            d.set_item("absorptance_se", PyArray1::from_vec(py, s.absorptance_se))?;
-            d.set_item("rays", PyArray1::from_vec(py, s.rays))?;
-            results.append(d)?;
-        }
-        out.set_item("results", results)?;
-        Ok(out)
+        result_dict(py, leaf, &self.provenance(), spectrum)
     }
 
     /// The spectra of many leaves with the prepared geometry, in parallel: a dict of

@@ -40,7 +40,7 @@ fn results<'py>(py: Python<'py>, spectrum: Spectrum) -> PyResult<Bound<'py, PyLi
 }
 
 /// `{"leaf", "instrument", "results"}` of a spectrum.
-fn result_dict<'py>(
+pub(crate) fn result_dict<'py>(
     py: Python<'py>,
     leaf: &phyllo_core::Leaf,
     instrument: &Provenance,
