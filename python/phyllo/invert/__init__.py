@@ -1,0 +1,414 @@
+"""Inversion: a leaf's biochemistry and structure from its measured reflectance
+and/or transmittance.
+
+:func:`invert` fits the free parameters of an ``abm97``, ``abmb`` or ``abmu`` leaf
+to a measured spectrum with the exact solver as the forward model (noise-free,
+milliseconds a spectrum: :func:`phyllo.prepare`), and returns an :class:`Inversion`:
+the fitted leaf (a complete leaf file), one standard deviation per free parameter
+and their correlations, the per-area contents in PROSPECT's units, the fitted
+spectrum beside the measured one with its RMS per band, the spectra solved and the
+seconds.
+
+Free parameters (``phyllo.invert.parameters(model)``; units in the names):
+
+=========================  ==========================================  ===============
+key                        meaning                                     default bounds
+=========================  ==========================================  ===============
+``chlorophyll_ab_ug_cm2``  chlorophyll a+b, ug/cm^2 (abmb, abmu)       0-200
+``carotenoids_ug_cm2``     carotenoids, ug/cm^2                        0-50
+``water_cm``               equivalent water thickness = t_m, cm        0.001-0.1
+``dry_matter_g_cm2``       protein + cellulose + lignin, g/cm^2        0-0.05
+``protein_g_cm2``, ...     each part of the dry matter alone, g/cm^2   0-0.05
+lobe exponents             ``cuticle_undulations``, ...: geometry      0-200
+``chlorophyll_ug_cm2``     chlorophyll a+b, ug/cm^2 (abm97)            0-200
+``eta_c``, ``ob``, ...     abm97's indices and oblateness: geometry    1-3, 0-200
+=========================  ==========================================  ===============
+
+Defaults: for ``abmb``/``abmu`` chlorophyll a+b, carotenoids, water and dry matter
+(``DEFAULT_FREE``); for ``abm97`` its chlorophyll and carotenoids. The start leaf
+(default the model's preset: ``soybean-0219``, ``corn-0141``, ``soybean-1997``) holds
+everything not free; ``fixed`` sets fit parameters or the leaf file's own keys on it.
+How a fit is made (coarse look-up table, bounded least squares, the covariance):
+:mod:`phyllo.invert._fit`; how contents make a leaf: :mod:`phyllo.invert._params`.
+
+>>> import phyllo
+>>> from phyllo.measured import lopex
+>>> m = lopex("soybean").select(range(400, 2501, 50))
+>>> fit = phyllo.invert(m, model="abmb")
+>>> sorted(fit.derived)
+['carotenoids_ug_cm2', 'chlorophyll_ab_ug_cm2', 'dry_matter_g_cm2', 'water_cm']
+
+Measured input: a :class:`~phyllo.measured.MeasuredSpectrum`, a CSV path
+(``wavelength_nm`` and ``reflectance`` and/or ``transmittance`` columns, optionally
+``weight``), ``"lopex:ID"`` for a shipped LOPEX93 spectrum, a mapping of arrays
+(``{"wavelength_nm": ..., "reflectance": ...}``), or a list of them (fitted in
+parallel; a list of results). Bad input raises one-line ``ValueError`` naming the
+field, the value and what is allowed. From the shell: ``phyllo invert``
+(``python -m phyllo.invert --help``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+from collections.abc import Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+
+import numpy as np
+
+from phyllo import _phyllo
+from phyllo.invert._fit import Problem, run
+from phyllo.invert._params import (
+    DEFAULT_FREE,
+    DEFAULT_START,
+    DERIVED_KEYS,
+    MODELS,
+    LeafMaker,
+    Parameter,
+    apply_fixed,
+    check_free,
+    contents,
+    derived,
+    parameters,
+)
+from phyllo.invert._result import BANDS, Inversion, leaf_toml, summary_csv
+from phyllo.measured import (
+    MeasuredSpectrum,
+    lopex,
+    measured_spectrum,
+    read_measured,
+)
+
+__all__ = [
+    "BANDS",
+    "DEFAULT_FREE",
+    "DEFAULT_START",
+    "DERIVED_KEYS",
+    "MODELS",
+    "Inversion",
+    "Parameter",
+    "as_measured",
+    "invert",
+    "leaf_toml",
+    "parameters",
+    "summary_csv",
+]
+
+
+def as_measured(measured: Any, side: str | None = None) -> MeasuredSpectrum:
+    """A :class:`~phyllo.measured.MeasuredSpectrum` of any measured input that
+    :func:`invert` takes (one spectrum), on ``side`` if given."""
+    if isinstance(measured, MeasuredSpectrum):
+        m = measured
+    elif isinstance(measured, str) and measured.startswith("lopex:"):
+        m = lopex(measured[len("lopex:") :])
+    elif isinstance(measured, (str, os.PathLike)):
+        m = read_measured(measured)
+    elif isinstance(measured, Mapping):
+        allowed = {"wavelength_nm", "reflectance", "transmittance", "weight", "name"}
+        unknown = sorted(set(measured) - allowed)
+        if unknown:
+            raise ValueError(
+                f"invalid measured: unknown key {unknown[0]!r} (allowed: "
+                f"{', '.join(sorted(allowed))})"
+            )
+        if "wavelength_nm" not in measured:
+            raise ValueError(
+                "invalid measured: no wavelength_nm (allowed: a mapping "
+                "with wavelength_nm and reflectance and/or transmittance)"
+            )
+        m = measured_spectrum(
+            measured["wavelength_nm"],
+            measured.get("reflectance"),
+            measured.get("transmittance"),
+            weight=measured.get("weight"),
+            name=str(measured.get("name", "measured")),
+        )
+    else:
+        raise ValueError(
+            f"invalid measured: {type(measured).__name__} (allowed: a "
+            "MeasuredSpectrum, a CSV path, 'lopex:ID', a mapping of arrays, or a "
+            "list of them)"
+        )
+    if side is not None and side != m.side:
+        m = measured_spectrum(
+            m.wavelength_nm,
+            m.reflectance,
+            m.transmittance,
+            weight=m.weight,
+            side=side,
+            name=m.name,
+            provenance=m.provenance,
+        )
+    return m
+
+
+def _start_leaf(model: str | None, start: Any) -> _phyllo.Leaf:
+    if start is None:
+        if model is None:
+            raise ValueError(
+                f"invalid model: none given (allowed: {', '.join(MODELS)}, or a "
+                "start leaf)"
+            )
+        if model not in MODELS:
+            raise ValueError(f"invalid model: {model!r} (allowed: {', '.join(MODELS)})")
+        return _phyllo.Leaf.preset(DEFAULT_START[model])
+    if isinstance(start, str):
+        start = _phyllo.Leaf.preset(start)
+    if not isinstance(start, _phyllo.Leaf):
+        raise ValueError(  # noqa: TRY004 (bad input is ValueError throughout)
+            f"invalid start: {type(start).__name__} (allowed: a phyllo.Leaf or a "
+            "preset name)"
+        )
+    if start.model not in MODELS:
+        raise ValueError(
+            f"invalid start: model {start.model!r} (allowed: {', '.join(MODELS)})"
+        )
+    if model is not None and model != start.model:
+        raise ValueError(
+            f"invalid model: {model!r} (the start leaf is {start.model}; allowed: "
+            "the start leaf's model)"
+        )
+    return start
+
+
+def _bounds(
+    free: Sequence[Parameter], x0: np.ndarray, bounds: Mapping[str, Any] | None
+) -> tuple[np.ndarray, np.ndarray]:
+    keys = [p.key for p in free]
+    bounds = dict(bounds or {})
+    for k in bounds:
+        if k not in keys:
+            raise ValueError(
+                f"invalid bounds: {k!r} is not free (allowed: bounds of the free keys "
+                f"{', '.join(keys)})"
+            )
+    lo = np.empty(len(free))
+    hi = np.empty(len(free))
+    for i, p in enumerate(free):
+        a, b = p.bounds
+        if p.key in bounds:
+            try:
+                a, b = (float(v) for v in bounds[p.key])
+            except (TypeError, ValueError):
+                raise ValueError(
+                    f"invalid bounds: {p.key}={bounds[p.key]!r} (allowed: a pair "
+                    "(low, high) of numbers)"
+                ) from None
+            if not (np.isfinite(a) and np.isfinite(b) and a < b):
+                raise ValueError(
+                    f"invalid bounds: {p.key}=({a:g}, {b:g}) (allowed: finite, low < "
+                    "high)"
+                )
+        if not a <= x0[i] <= b:
+            raise ValueError(
+                f"invalid bounds: {p.key} in [{a:g}, {b:g}] excludes the start's "
+                f"{x0[i]:g} (allowed: bounds around the start value, or another "
+                "start)"
+            )
+        lo[i], hi[i] = a, b
+    return lo, hi
+
+
+def _prior(
+    free: Sequence[Parameter], prior: Mapping[str, Any] | None
+) -> dict[str, tuple[float, float]]:
+    keys = [p.key for p in free]
+    out = {}
+    for k, v in (prior or {}).items():
+        if k not in keys:
+            raise ValueError(
+                f"invalid prior: {k!r} is not free (allowed: priors of the free keys "
+                f"{', '.join(keys)})"
+            )
+        try:
+            mean, sd = (float(x) for x in v)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"invalid prior: {k}={v!r} (allowed: a pair (mean, sd))"
+            ) from None
+        if not (np.isfinite(mean) and np.isfinite(sd) and sd > 0):
+            raise ValueError(
+                f"invalid prior: {k}=({mean:g}, {sd:g}) (allowed: finite mean, sd > 0)"
+            )
+        out[k] = (mean, sd)
+    return out
+
+
+def _fit_wavelengths(
+    m: MeasuredSpectrum, leaf: _phyllo.Leaf, wavelengths_nm: Any, weights: Any
+) -> MeasuredSpectrum:
+    if weights is not None:
+        w = np.asarray(weights, dtype=np.float64)
+        if w.shape != m.wavelength_nm.shape:
+            raise ValueError(
+                f"invalid weights: {w.size} values (allowed: one per measured "
+                f"wavelength, {len(m.wavelength_nm)})"
+            )
+        m = measured_spectrum(
+            m.wavelength_nm,
+            m.reflectance,
+            m.transmittance,
+            weight=m.weight * w,
+            side=m.side,
+            name=m.name,
+            provenance=m.provenance,
+        )
+    if wavelengths_nm is not None:
+        m = m.select(wavelengths_nm)
+    lo, hi = leaf.wavelength_range_nm
+    outside = (m.wavelength_nm < lo) | (m.wavelength_nm > hi)
+    if outside.any():
+        raise ValueError(
+            f"invalid wavelengths_nm: {m.wavelength_nm[outside][0]:g} (allowed: "
+            f"{lo:g}-{hi:g} nm, the {leaf.model} model's range; choose a subset with "
+            "wavelengths_nm)"
+        )
+    if not (m.weight > 0).any():
+        raise ValueError("invalid weights: all zero at the fit's wavelengths")
+    return m
+
+
+def _problem(
+    m: MeasuredSpectrum,
+    start: _phyllo.Leaf,
+    keys: tuple[str, ...],
+    bounds: Any,
+    prior: Any,
+    settings: dict[str, Any],
+    noise_sd: float | None,
+) -> tuple[Problem, np.ndarray]:
+    table = {p.key: p for p in parameters(start.model)}
+    free = tuple(table[k] for k in keys)
+    c = contents(start)
+    x0 = np.array([c[k] for k in keys], dtype=np.float64)
+    lo, hi = _bounds(free, x0, bounds)
+    problem = Problem(
+        measured=m,
+        maker=LeafMaker(start),
+        free=free,
+        bounds=(lo, hi),
+        settings=settings,
+        prior=_prior(free, prior),
+        noise_sd=noise_sd,
+    )
+    return problem, x0
+
+
+def invert(
+    measured: Any,
+    model: str | None = None,
+    side: str | None = None,
+    free: Sequence[str] | str | None = None,
+    fixed: Mapping[str, Any] | None = None,
+    start: _phyllo.Leaf | str | None = None,
+    prior: Mapping[str, tuple[float, float]] | None = None,
+    wavelengths_nm: Any = None,
+    weights: Any = None,
+    bounds: Mapping[str, tuple[float, float]] | None = None,
+    source: str | None = None,
+    incidence_deg: float = 8.0,
+    grid: int | None = None,
+    starts: int = 1,
+    noise_sd: float | None = None,
+    seed: int = 0,
+    threads: int | None = None,
+) -> Any:
+    """Fit a leaf to a measured spectrum (or to each of a list of them, in
+    parallel); returns an :class:`Inversion` (a list of them for a list).
+
+    ``measured``: see the module. ``model``: ``abm97``, ``abm97-reduced``, ``abmb``
+    or ``abmu`` (default the start leaf's). ``side``: the side facing the light
+    (default the measured spectrum's, adaxial). ``free``: keys to fit (a list or a
+    comma-separated string; default :data:`DEFAULT_FREE`). ``fixed``: values set on
+    the start leaf (fit keys or the leaf file's keys). ``start``: the start leaf or a
+    preset name (default the model's preset). ``prior``: Gaussian priors ``{key:
+    (mean, sd)}`` of free keys. ``wavelengths_nm``: fit these of the measured
+    wavelengths only (each must be measured and in the model's range). ``weights``:
+    relative weights per measured wavelength (times the file's ``weight`` column).
+    ``bounds``: ``{key: (low, high)}`` instead of the defaults; they must hold the
+    start. ``source``, ``incidence_deg``, ``grid``, ``threads``: the instrument
+    and solver, as :func:`phyllo.prepare`. ``starts``: least-squares runs from the
+    best candidates of the look-up table (default 1). ``noise_sd``: the
+    measurement's standard deviation at weight 1, if known (default estimated from
+    the residuals). ``seed``: the look-up table's Sobol scrambling.
+    """
+    t0 = time.perf_counter()
+    fixed = dict(fixed or {})
+    leaf = _start_leaf(model, start)
+    leaf = apply_fixed(leaf, fixed)
+    keys = check_free(leaf.model, free, fixed)
+    if (
+        isinstance(starts, bool)
+        or not isinstance(starts, (int, np.integer))
+        or starts < 1
+    ):
+        raise ValueError(f"invalid starts: {starts!r} (allowed: an integer >= 1)")
+    if noise_sd is not None and not (np.isfinite(noise_sd) and noise_sd > 0):
+        raise ValueError(f"invalid noise_sd: {noise_sd!r} (allowed: a number > 0)")
+    many = isinstance(measured, (list, tuple))
+    items = list(measured) if many else [measured]
+    if not items:
+        raise ValueError(
+            "invalid measured: an empty list (allowed: one or more spectra)"
+        )
+    spectra = [as_measured(x, side) for x in items]
+    spectra = [_fit_wavelengths(m, leaf, wavelengths_nm, weights) for m in spectra]
+    problems = []
+    for m in spectra:
+        settings = {
+            "side": m.side,
+            "incidence_deg": float(incidence_deg),
+            "source": source,
+            "grid": grid,
+            "threads": threads,
+        }
+        problems.append(_problem(m, leaf, keys, bounds, prior, settings, noise_sd))
+    # Prepare the shared geometry once before the threads start.
+    problems[0][0].solve([problems[0][1]])
+
+    def one(item: tuple[Problem, np.ndarray]) -> Inversion:
+        problem, x0 = item
+        fit = run(problem, x0, starts=int(starts), seed=int(seed))
+        return _inversion(problem, fit)
+
+    if len(problems) == 1:
+        # One spectrum: its seconds are the whole call's, preparing included.
+        results = [
+            dataclasses.replace(one(problems[0]), seconds=time.perf_counter() - t0)
+        ]
+    else:
+        workers = threads or os.cpu_count() or 1
+        with ThreadPoolExecutor(max_workers=min(workers, len(problems))) as pool:
+            results = list(pool.map(one, problems))
+    return results if many else results[0]
+
+
+def _inversion(problem: Problem, fit: Mapping[str, Any]) -> Inversion:
+    x = fit["x"]
+    r, t = problem.solve([x])
+    leaf = problem.leaves([x])[0]
+    cov = fit["covariance"]
+    sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov / np.outer(sd, sd)
+    corr[~np.isfinite(corr)] = np.nan
+    keys = tuple(p.key for p in problem.free)
+    return Inversion(
+        leaf=leaf,
+        free=keys,
+        values={k: float(v) for k, v in zip(keys, x)},
+        uncertainty={k: float(v) for k, v in zip(keys, sd)},
+        correlation=corr,
+        derived=derived(leaf),
+        measured=problem.measured,
+        reflectance=r[0],
+        transmittance=t[0],
+        evaluations=problem.evaluations,
+        seconds=fit["seconds"],
+        sigma=fit["sigma"],
+        status=fit["status"],
+        message=fit["message"],
+    )

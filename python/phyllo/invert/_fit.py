@@ -1,0 +1,310 @@
+"""The fit: weighted least squares of the exact solver's spectrum against the
+measured one, bounded, from the best candidates of a coarse look-up table.
+
+1. **Look-up table.** The free absorbers are sampled on a scrambled Sobol sequence
+   (seeded: the same fit every time), log-uniform within the LOPEX93/ANGERS box of
+   each parameter (:class:`~phyllo.invert._params.Parameter.lut`), plus the start
+   leaf; each candidate is solved at about 40 of the fit's wavelengths (a second,
+   coarse prepared geometry, ~2 ms a candidate) and ranked by its weighted misfit.
+   Geometry parameters stay at the start leaf's values in the table.
+2. **Least squares.** ``scipy.optimize.least_squares`` (trust-region reflective,
+   bounds) from the best ``starts`` candidates, each parameter scaled by its typical
+   size; the Jacobian by forward differences, its n + 1 leaves solved in one
+   parallel batch (:meth:`phyllo.Prepared.spectra`). The lowest cost wins.
+3. **Uncertainty.** At the optimum, with the weighted Jacobian ``J`` and ``m``
+   residuals for ``n`` parameters, the covariance is ``s^2 (J^T J)^-1`` with
+   ``s^2 = sum(w r^2) / (m - n)`` (the residual noise; weights are taken as relative
+   inverse variances), or ``(J^T J / sigma^2 + P)^-1`` with a known ``noise_sd``
+   ``sigma`` and a Gaussian prior's precision ``P``.
+
+The exact solver's geometry (indices, lobes) is prepared once per distinct geometry
+and kept in a small cache, so a batch of spectra with one start leaf prepares once.
+"""
+
+from __future__ import annotations
+
+import collections
+import threading
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from phyllo import _phyllo
+from phyllo.invert._params import LeafMaker, Parameter
+from phyllo.measured import MeasuredSpectrum
+from phyllo.spectrophotometer import Prepared, prepare
+
+#: Candidates of the coarse look-up table (a power of two, for Sobol's balance).
+LUT_SIZE = 64
+#: About how many wavelengths the look-up table solves.
+LUT_WAVELENGTHS = 40
+#: Forward-difference step, relative to each parameter's typical size.
+FD_STEP = 1e-4
+
+#: The optimiser's tolerances on steps, cost and gradient (relative).
+TOL = 1e-6
+
+_CACHE_SIZE = 24
+
+
+class _PreparedCache:
+    """Prepared geometries by (geometry of the leaf, instrument, wavelengths)."""
+
+    def __init__(self) -> None:
+        self._items: collections.OrderedDict[Any, Prepared] = collections.OrderedDict()
+        self._lock = threading.Lock()
+
+    def get(
+        self, leaf: _phyllo.Leaf, settings: Mapping[str, Any], w: np.ndarray
+    ) -> Prepared:
+        geometry = tuple(
+            (k, v)
+            for k, v in sorted(leaf.to_dict().items())
+            if not k.endswith("_g_cm3")
+            and k not in ("thickness_m", "chlorophyll_ug_cm2", "carotenoids_ug_cm2")
+            and k != "mesophyll_thickness_cm"
+        )
+        key = (geometry, tuple(sorted(settings.items())), w.tobytes())
+        with self._lock:
+            if key in self._items:
+                self._items.move_to_end(key)
+                return self._items[key]
+        p = prepare(leaf, wavelengths_nm=w, **settings)
+        with self._lock:
+            self._items[key] = p
+            while len(self._items) > _CACHE_SIZE:
+                self._items.popitem(last=False)
+        return p
+
+
+CACHE = _PreparedCache()
+
+
+@dataclass
+class Problem:
+    """One fit: the measured values, the leaves it makes, the solver settings."""
+
+    measured: MeasuredSpectrum
+    maker: LeafMaker
+    free: tuple[Parameter, ...]
+    bounds: tuple[np.ndarray, np.ndarray]
+    settings: dict[str, Any]
+    prior: dict[str, tuple[float, float]]
+    noise_sd: float | None
+    evaluations: int = 0
+    _coarse: Any = field(default=None, repr=False)
+
+    @property
+    def geometry_free(self) -> bool:
+        return any(p.geometry for p in self.free)
+
+    def leaves(self, xs: Sequence[np.ndarray]) -> list[_phyllo.Leaf]:
+        return [
+            self.maker.make({p.key: float(v) for p, v in zip(self.free, x)}) for x in xs
+        ]
+
+    def solve(
+        self, xs: Sequence[np.ndarray], w: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """R and T, arrays (len(xs), wavelengths), at the fit's wavelengths (or
+        ``w``, a subset): one batch per distinct geometry."""
+        w = self.measured.wavelength_nm if w is None else w
+        leaves = self.leaves(xs)
+        self.evaluations += len(leaves)
+        groups: dict[int, list[int]] = {}
+        prepared: dict[int, Prepared] = {}
+        for i, leaf in enumerate(leaves):
+            p = CACHE.get(leaf, self.settings, w)
+            groups.setdefault(id(p), []).append(i)
+            prepared[id(p)] = p
+        r = np.empty((len(leaves), len(w)))
+        t = np.empty((len(leaves), len(w)))
+        for pid, idx in groups.items():
+            out = prepared[pid].spectra([leaves[i] for i in idx])
+            r[idx] = out["reflectance"][:, 0, :]
+            t[idx] = out["transmittance"][:, 0, :]
+        return r, t
+
+    def residuals(
+        self, r: np.ndarray, t: np.ndarray, m: MeasuredSpectrum | None = None
+    ) -> np.ndarray:
+        """Weighted residuals ``sqrt(w) (model - measured)`` of R then T, rows per
+        candidate."""
+        m = self.measured if m is None else m
+        sw = np.sqrt(m.weight)
+        parts = []
+        if m.reflectance is not None:
+            parts.append((r - m.reflectance) * sw)
+        if m.transmittance is not None:
+            parts.append((t - m.transmittance) * sw)
+        return np.concatenate(parts, axis=-1)
+
+
+def _lut_starts(
+    problem: Problem, x0: np.ndarray, starts: int, seed: int
+) -> list[np.ndarray]:
+    """The best ``starts`` points of the coarse look-up table (with ``x0`` in it)."""
+    from scipy.stats import qmc
+
+    sampled = [i for i, p in enumerate(problem.free) if p.lut is not None]
+    if not sampled:
+        return [x0]
+    m = problem.measured
+    n = len(m.wavelength_nm)
+    step = max(1, n // LUT_WAVELENGTHS)
+    coarse = m.select(m.wavelength_nm[::step]) if step > 1 else m
+    u = qmc.Sobol(len(sampled), scramble=True, seed=seed).random(LUT_SIZE)
+    lo, hi = problem.bounds
+    cands = [x0]
+    for row in u:
+        x = x0.copy()
+        for j, i in enumerate(sampled):
+            a, b = problem.free[i].lut
+            v = float(np.exp(np.log(a) + row[j] * (np.log(b) - np.log(a))))
+            x[i] = min(max(v, lo[i]), hi[i])
+        cands.append(x)
+    r, t = problem.solve(cands, coarse.wavelength_nm)
+    cost = (problem.residuals(r, t, coarse) ** 2).sum(axis=1)
+    order = np.argsort(cost, kind="stable")
+    return [cands[i] for i in order[:starts]]
+
+
+def _prior_terms(
+    problem: Problem, x: np.ndarray, sigma: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Residuals and Jacobian rows of the Gaussian prior, in units of the data's
+    ``sigma`` (so that the summed squares are ``chi^2 sigma^2``)."""
+    rows = []
+    res = []
+    for i, p in enumerate(problem.free):
+        if p.key in problem.prior:
+            mean, sd = problem.prior[p.key]
+            res.append(sigma * (x[i] - mean) / sd)
+            row = np.zeros(len(x))
+            row[i] = sigma / sd
+            rows.append(row)
+    return np.array(res), np.array(rows).reshape(len(rows), len(x))
+
+
+def least_squares_fit(
+    problem: Problem,
+    x0: np.ndarray,
+    *,
+    starts: int = 1,
+    seed: int = 0,
+    sigma_prior: float | None = None,
+) -> dict[str, Any]:
+    """Fit; returns ``x``, ``fun`` (data residuals), ``jac`` (data), ``cost``,
+    ``status``, ``message``."""
+    from scipy.optimize import least_squares
+
+    scale = np.array([max(p.scale, abs(v)) for p, v in zip(problem.free, x0)])
+    h = FD_STEP * scale
+    lo, hi = problem.bounds
+    cache: dict[bytes, np.ndarray] = {}
+
+    def data(x: np.ndarray) -> np.ndarray:
+        k = x.tobytes()
+        if k not in cache:
+            r, t = problem.solve([x])
+            cache.clear()
+            cache[k] = problem.residuals(r, t)[0]
+        return cache[k]
+
+    def fun(x: np.ndarray) -> np.ndarray:
+        f = data(x)
+        if sigma_prior is not None and problem.prior:
+            f = np.concatenate([f, _prior_terms(problem, x, sigma_prior)[0]])
+        return f
+
+    def data_jac(x: np.ndarray) -> np.ndarray:
+        f0 = data(x)
+        xs = []
+        steps = []
+        for i in range(len(x)):
+            xi = x.copy()
+            # Step away from the nearer bound so that no point leaves the box.
+            s = h[i] if x[i] + h[i] <= hi[i] else -h[i]
+            xi[i] += s
+            xs.append(xi)
+            steps.append(s)
+        r, t = problem.solve(xs)
+        f = problem.residuals(r, t)
+        return ((f - f0) / np.array(steps)[:, None]).T
+
+    def jac(x: np.ndarray) -> np.ndarray:
+        j = data_jac(x)
+        if sigma_prior is not None and problem.prior:
+            j = np.vstack([j, _prior_terms(problem, x, sigma_prior)[1]])
+        return j
+
+    best = None
+    for start in _lut_starts(problem, x0, starts, seed):
+        res = least_squares(
+            fun,
+            start,
+            jac=jac,
+            bounds=(lo, hi),
+            x_scale=scale,
+            method="trf",
+            xtol=TOL,
+            ftol=TOL,
+            gtol=TOL,
+            max_nfev=100,
+        )
+        if best is None or res.cost < best.cost:
+            best = res
+    x = best.x
+    m = len(data(x))
+    return {
+        "x": x,
+        "fun": best.fun[:m],
+        # scipy's Jacobian at the solution, data rows only (no extra solves).
+        "jac": best.jac[:m],
+        "nfev": int(best.nfev),
+        "njev": int(best.njev),
+        "cost": float(best.cost),
+        "status": int(best.status),
+        "message": str(best.message),
+    }
+
+
+def covariance(
+    problem: Problem, fit: Mapping[str, Any], sigma: float | None
+) -> tuple[np.ndarray, float]:
+    """The parameters' covariance at the optimum and the noise ``sigma`` used (the
+    residual noise where ``sigma`` is None)."""
+    r = fit["fun"]
+    j = fit["jac"]
+    m, n = j.shape
+    if sigma is None:
+        sigma = float(np.sqrt((r @ r) / max(m - n, 1)))
+    info = j.T @ j / sigma**2
+    for i, p in enumerate(problem.free):
+        if p.key in problem.prior:
+            info[i, i] += 1.0 / problem.prior[p.key][1] ** 2
+    cov = np.linalg.pinv(info, rcond=1e-12, hermitian=True)
+    return cov, sigma
+
+
+def run(problem: Problem, x0: np.ndarray, *, starts: int, seed: int) -> dict[str, Any]:
+    """The whole fit of one problem: the fit (twice with a prior and an unknown
+    noise: once to estimate the noise, once with the prior in its units), the
+    covariance and the time it took."""
+    t0 = time.perf_counter()
+    sigma = problem.noise_sd
+    if problem.prior and sigma is None:
+        first = least_squares_fit(problem, x0, starts=starts, seed=seed)
+        _, sigma = covariance(problem, first, None)
+        x0 = first["x"]
+        starts = 1
+    fit = least_squares_fit(problem, x0, starts=starts, seed=seed, sigma_prior=sigma)
+    cov, sigma = covariance(problem, fit, sigma)
+    fit["covariance"] = cov
+    fit["sigma"] = sigma
+    fit["seconds"] = time.perf_counter() - t0
+    fit["evaluations"] = problem.evaluations
+    return fit

@@ -1,0 +1,325 @@
+"""Measured leaf spectra: a reader of reflectance and transmittance tables, and the
+LOPEX93 spectra that phyllo ships.
+
+A measured spectrum is a table with a ``wavelength_nm`` column and a
+``reflectance`` and/or ``transmittance`` column (fractions), optionally a ``weight``
+column (relative weights per wavelength, >= 0); ``#`` lines are comments, as in the
+shipped files. :func:`read_measured` reads such a CSV file, :func:`measured_spectrum`
+builds one from arrays, and :func:`lopex` returns a shipped LOPEX93 spectrum
+(JRC Ispra, Hosgood et al. 1995: adaxial side toward the light at 8 degrees in an
+integrating sphere, 400-2500 nm at 1 nm; provenance in
+``crates/phyllo-core/data/README.md``). Every check raises a one-line
+``ValueError`` naming the field, the value and what is allowed.
+
+>>> from phyllo.measured import lopex
+>>> m = lopex("soybean")
+>>> m.wavelength_nm[:2], m.reflectance is not None
+(array([400., 401.]), True)
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib.resources
+import math
+import os
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from phyllo._utils import frozen
+
+#: The shipped LOPEX93 spectra by id: the file stems without ``lopex93_``/``_RT``.
+LOPEX_IDS = ("0141-0142", "lettuce", "soybean", "tomato", "walnut")
+
+#: How far R + T may exceed 1 before a spectrum is refused: measurement noise of an
+#: integrating sphere (LOPEX93's largest R + T is 0.975).
+RT_SUM_TOLERANCE = 0.01
+
+_PACKAGE_DATA = ("data", "lopex")
+_CHECKOUT_DATA = ("crates", "phyllo-core", "data", "lopex")
+
+
+@dataclass(frozen=True)
+class MeasuredSpectrum:
+    """One measured spectrum of one side of a leaf: read-only arrays of one length
+    (``reflectance`` or ``transmittance`` may be ``None``: not measured), relative
+    ``weight`` per wavelength (default 1), the side facing the light, a name and the
+    provenance line (the file's first comment)."""
+
+    wavelength_nm: npt.NDArray[np.float64]
+    reflectance: npt.NDArray[np.float64] | None
+    transmittance: npt.NDArray[np.float64] | None
+    weight: npt.NDArray[np.float64]
+    side: str = "adaxial"
+    name: str = "measured"
+    provenance: str = ""
+
+    def select(self, wavelengths_nm: Any) -> MeasuredSpectrum:
+        """The same spectrum at some of its wavelengths (each must be one of its own,
+        within 1e-9 nm)."""
+        want = np.atleast_1d(np.asarray(wavelengths_nm, dtype=np.float64))
+        idx = np.searchsorted(self.wavelength_nm, want)
+        idx = np.clip(idx, 0, len(self.wavelength_nm) - 1)
+        lower = np.clip(idx - 1, 0, None)
+        near = np.where(
+            np.abs(self.wavelength_nm[lower] - want)
+            < np.abs(self.wavelength_nm[idx] - want),
+            lower,
+            idx,
+        )
+        missing = np.abs(self.wavelength_nm[near] - want) > 1e-9
+        if missing.any():
+            raise ValueError(
+                f"invalid wavelengths_nm: {want[missing][0]:g} (allowed: wavelengths "
+                f"of the measured spectrum {self.name}, "
+                f"{self.wavelength_nm[0]:g}-{self.wavelength_nm[-1]:g} nm)"
+            )
+
+        def pick(a: Any) -> Any:
+            return None if a is None else frozen(a[near])
+
+        return MeasuredSpectrum(
+            frozen(want),
+            pick(self.reflectance),
+            pick(self.transmittance),
+            pick(self.weight),
+            self.side,
+            self.name,
+            self.provenance,
+        )
+
+
+def _values(name: str, values: Any, n: int | None) -> npt.NDArray[np.float64]:
+    try:
+        a = np.asarray(values, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"invalid {name}: not numbers (allowed: numbers)") from None
+    if a.ndim != 1 or (n is not None and len(a) != n):
+        shape = "x".join(map(str, a.shape)) or "a scalar"
+        want = "a 1-D array" if n is None else f"{n} values, one per wavelength"
+        raise ValueError(f"invalid {name}: {shape} values (allowed: {want})")
+    return a
+
+
+def measured_spectrum(
+    wavelength_nm: Any,
+    reflectance: Any = None,
+    transmittance: Any = None,
+    *,
+    weight: Any = None,
+    side: str = "adaxial",
+    name: str = "measured",
+    provenance: str = "",
+) -> MeasuredSpectrum:
+    """A checked :class:`MeasuredSpectrum` from arrays: wavelengths (nm, finite,
+    increasing), reflectance and/or transmittance in [0, 1] with
+    ``R + T <= 1 + RT_SUM_TOLERANCE``, weights >= 0 (not all zero)."""
+    if side not in ("adaxial", "abaxial"):
+        raise ValueError(f"invalid side: {side!r} (allowed: adaxial, abaxial)")
+    w = _values("wavelength_nm", wavelength_nm, None)
+    if len(w) == 0:
+        raise ValueError("invalid wavelength_nm: no wavelengths (allowed: at least 1)")
+    if not np.isfinite(w).all() or (w <= 0).any():
+        bad = w[~(np.isfinite(w) & (w > 0))][0]
+        raise ValueError(f"invalid wavelength_nm: {bad:g} (allowed: positive numbers)")
+    if (np.diff(w) <= 0).any():
+        i = int(np.argmax(np.diff(w) <= 0))
+        raise ValueError(
+            f"invalid wavelength_nm: {w[i + 1]:g} after {w[i]:g} (allowed: "
+            "increasing wavelengths)"
+        )
+    if reflectance is None and transmittance is None:
+        raise ValueError(
+            f"invalid measured spectrum {name}: no reflectance or transmittance "
+            "(allowed: either or both)"
+        )
+    out = {}
+    for key, values in (("reflectance", reflectance), ("transmittance", transmittance)):
+        if values is None:
+            out[key] = None
+            continue
+        a = _values(key, values, len(w))
+        bad = ~(np.isfinite(a) & (a >= 0) & (a <= 1))
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise ValueError(
+                f"invalid {key}: {a[i]:g} at {w[i]:g} nm (allowed: a fraction in "
+                "[0, 1])"
+            )
+        out[key] = frozen(a)
+    if out["reflectance"] is not None and out["transmittance"] is not None:
+        total = out["reflectance"] + out["transmittance"]
+        if (total > 1 + RT_SUM_TOLERANCE).any():
+            i = int(np.argmax(total))
+            raise ValueError(
+                f"invalid reflectance + transmittance: {total[i]:g} at {w[i]:g} nm "
+                f"(allowed: at most 1 + {RT_SUM_TOLERANCE:g}, the noise of a "
+                "measurement)"
+            )
+    if weight is None:
+        wt = np.ones(len(w))
+    else:
+        wt = _values("weight", weight, len(w))
+        bad = ~(np.isfinite(wt) & (wt >= 0))
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise ValueError(
+                f"invalid weight: {wt[i]:g} at {w[i]:g} nm (allowed: a number >= 0)"
+            )
+        if not (wt > 0).any():
+            raise ValueError("invalid weight: all zero (allowed: some weight > 0)")
+    return MeasuredSpectrum(
+        frozen(w),
+        out["reflectance"],
+        out["transmittance"],
+        frozen(wt),
+        side,
+        name,
+        provenance,
+    )
+
+
+#: The columns a measured CSV may have.
+CSV_COLUMNS = ("wavelength_nm", "reflectance", "transmittance", "weight")
+
+
+def parse_measured(
+    text: str, name: str = "measured", side: str = "adaxial"
+) -> MeasuredSpectrum:
+    """A measured spectrum from CSV text: a header naming ``wavelength_nm`` and
+    ``reflectance`` and/or ``transmittance`` (optionally ``weight``; other columns,
+    such as standard errors, are ignored), one row per wavelength, ``#`` comment
+    lines (the first is the provenance; a later one naming ``wavelength_nm`` before
+    the rows is the header if there is no other) and blank lines skipped."""
+    provenance = ""
+    header: list[str] | None = None
+    rows: list[list[str]] = []
+    lines = []
+    commented_header = None
+    for number, raw in enumerate(text.splitlines(), 1):
+        line = raw.strip()
+        if line.startswith("#"):
+            if not provenance:
+                provenance = line[1:].strip()
+            elif not lines and "wavelength_nm" in line:
+                commented_header = (number, line[1:].strip())
+            continue
+        if line:
+            lines.append((number, line))
+    if not lines:
+        raise ValueError(f"invalid measured file {name}: no header and no rows")
+    if commented_header is not None and "wavelength_nm" not in lines[0][1]:
+        # A header written as a comment (``# wavelength_nm,...``), as in LOPEX files.
+        lines.insert(0, commented_header)
+    number, first = lines[0]
+    header = [c.strip() for c in first.split(",")]
+    if "wavelength_nm" not in header:
+        raise ValueError(
+            f"invalid measured file {name}: no wavelength_nm column in the header "
+            f"{_short(first)} (allowed: columns {', '.join(CSV_COLUMNS)})"
+        )
+    if "reflectance" not in header and "transmittance" not in header:
+        raise ValueError(
+            f"invalid measured file {name}: no reflectance or transmittance column "
+            f"in the header {_short(first)} (allowed: either or both)"
+        )
+    for number, line in lines[1:]:
+        cells = [c.strip() for c in line.split(",")]
+        if len(cells) != len(header):
+            raise ValueError(
+                f"invalid measured file {name}: line {number} has {len(cells)} "
+                f"cells (allowed: {len(header)}, as the header)"
+            )
+        rows.append(cells)
+    if not rows:
+        raise ValueError(f"invalid measured file {name}: no rows under the header")
+    columns: dict[str, list[float]] = {}
+    for key in CSV_COLUMNS:
+        if key not in header:
+            continue
+        j = header.index(key)
+        values = []
+        for (number, _), cells in zip(lines[1:], rows):
+            try:
+                v = float(cells[j]) if cells[j] else math.nan
+            except ValueError:
+                raise ValueError(
+                    f"invalid {key}: {_short(cells[j])} on line {number} of {name} "
+                    "(allowed: a number)"
+                ) from None
+            values.append(v)
+        columns[key] = values
+    return measured_spectrum(
+        columns["wavelength_nm"],
+        columns.get("reflectance"),
+        columns.get("transmittance"),
+        weight=columns.get("weight"),
+        side=side,
+        name=name,
+        provenance=provenance,
+    )
+
+
+def read_measured(
+    path: str | os.PathLike[str], side: str = "adaxial", name: str | None = None
+) -> MeasuredSpectrum:
+    """A measured spectrum from a CSV file (:func:`parse_measured`); its name
+    defaults to the file's stem. ``ValueError`` (one line) if it cannot be read."""
+    shown = os.fspath(path)
+    try:
+        text = Path(shown).read_text(encoding="utf-8")
+    except OSError as e:
+        raise ValueError(
+            f"cannot read measured file {shown}: {e.strerror or e}"
+        ) from None
+    except UnicodeDecodeError:
+        raise ValueError(f"invalid measured file {shown}: not UTF-8 text") from None
+    stem = Path(shown).stem if name is None else name
+    return parse_measured(text, stem, side)
+
+
+def data_dir() -> Path | None:
+    """The directory of the shipped LOPEX93 CSV files: package data
+    ``phyllo/data/lopex`` (a wheel) or the source checkout beside ``python/phyllo``
+    (an editable install); ``None`` where neither is present."""
+    packaged = importlib.resources.files("phyllo").joinpath(*_PACKAGE_DATA)
+    if isinstance(packaged, Path) and packaged.is_dir():
+        return packaged
+    checkout = Path(__file__).resolve().parents[2].joinpath(*_CHECKOUT_DATA)
+    return checkout if checkout.is_dir() else None
+
+
+@functools.lru_cache(maxsize=8)
+def lopex(spectrum_id: str) -> MeasuredSpectrum:
+    """A shipped LOPEX93 spectrum (adaxial, R and T) by id, one of
+    :data:`LOPEX_IDS`; named ``lopex:ID``."""
+    if spectrum_id not in LOPEX_IDS:
+        raise ValueError(
+            f"unknown measured spectrum: {_short(spectrum_id)} (allowed: "
+            f"{', '.join(LOPEX_IDS)})"
+        )
+    d = data_dir()
+    path = None if d is None else d / f"lopex93_{spectrum_id.replace('-', '_')}_RT.csv"
+    if path is None or not path.is_file():
+        raise ValueError(
+            f"unknown measured spectrum: {_short(spectrum_id)} (not shipped with "
+            "this installation)"
+        )
+    return parse_measured(path.read_text(encoding="utf-8"), f"lopex:{spectrum_id}")
+
+
+def lopex_sample(spectrum: MeasuredSpectrum) -> str | None:
+    """The LOPEX93 sample number a shipped spectrum's provenance names, if any."""
+    m = re.search(r"(?:LOPEX )?sample (\d{4})", spectrum.provenance)
+    return None if m is None else m[1]
+
+
+def _short(text: str) -> str:
+    """A text quoted in one line, at most 80 characters (as the core echoes)."""
+    t = " ".join(str(text).split())
+    return '"' + (t if len(t) <= 80 else t[:77] + "...") + '"'
