@@ -23,6 +23,11 @@ functions of those names, as ``phyllo.spectrum`` is, not the modules that define
 them; the modules' other names are imported from them (``from phyllo.bands import
 SENSORS``, ``from phyllo.goniophotometer import CSV_COLUMNS``).
 
+:func:`invert` fits a leaf to a measured spectrum and returns an
+:class:`Inversion` (per-area pigments, water and dry matter with their standard
+deviations); :mod:`phyllo.measured` reads measured spectra and the shipped LOPEX93
+ones. ``phyllo.invert`` is the function too.
+
 >>> import phyllo
 >>> leaf = phyllo.Leaf.preset("soybean-1997")
 >>> spec = phyllo.spectrum(leaf, side="both", wavelengths_nm=[550.0], rays=10_000)
@@ -40,6 +45,7 @@ from phyllo.bsdf import Bsdf, BsdfSample, BsdfTable
 from phyllo.canopy import CanopySpectrum, sail
 from phyllo.goniophotometer import BDF, goniophotometer
 from phyllo.interactions import Interactions, interactions
+from phyllo.invert import Inversion, invert
 from phyllo.spectrophotometer import (
     SIDES,
     PathSet,
@@ -61,6 +67,7 @@ __all__ = [
     "BsdfTable",
     "CanopySpectrum",
     "Interactions",
+    "Inversion",
     "Leaf",
     "PathSet",
     "Prepared",
@@ -71,6 +78,7 @@ __all__ = [
     "bands",
     "goniophotometer",
     "interactions",
+    "invert",
     "prepare",
     "presets",
     "rays_for_tolerance",

@@ -225,15 +225,20 @@ class Inversion:
         )
         m = self.measured
         w = m.wavelength_nm
-        for q, colour, fitted in (
-            ("reflectance", "tab:green", self.reflectance),
-            ("transmittance", "tab:blue", self.transmittance),
+        for q, colour, dark, fitted in (
+            ("reflectance", "tab:green", "black", self.reflectance),
+            ("transmittance", "tab:blue", "dimgrey", self.transmittance),
         ):
             measured = getattr(m, q)
             if measured is None:
                 continue
             ax.plot(
-                w, measured, color="black", lw=0.8, label=f"measured {q[0].upper()}"
+                w,
+                measured,
+                color=dark,
+                lw=0.8,
+                ls="--",
+                label=f"measured {q[0].upper()}",
             )
             rms = self.rms[q]
             ax.plot(
