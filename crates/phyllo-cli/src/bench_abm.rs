@@ -76,10 +76,57 @@ pub fn section(quick: bool) -> Result<String, Failure> {
     }
     md.push_str(&format!(
         "\nThe lanes ([`phyllo_core::lanes`], {} rays in flight per block, {:?}) against the \
-         one-ray walk, collimated, {cores} threads, in this run: **{:.1}x** faster.\n\n",
+         one-ray walk, collimated, {cores} threads, in this run: **{:.1}x** faster.\n",
         phyllo_core::lanes::LANES,
         phyllo_core::lanes::Isa::best(),
         times[3] / times[1]
     ));
+    md.push_str(&isa_rows(rays)?);
     Ok(md)
+}
+
+/// The collimated run on each instruction set this processor runs, forced with
+/// `PHYLLO_ISA` in a child `phyllo spectrum` (the choice is made once per process),
+/// side by side in this run.
+fn isa_rows(rays: u64) -> Result<String, Failure> {
+    use phyllo_core::lanes::{Isa, ISA_VAR};
+    let exe = std::env::current_exe()
+        .map_err(|e| phyllo_core::Error::parse(format!("cannot find this executable: {e}")))?;
+    let mut rows = format!(
+        "\nThe same collimated run as a child `phyllo spectrum` with `{ISA_VAR}` forcing each \
+         instruction set this processor runs (process start-up included):\n\n\
+         | {ISA_VAR} | seconds | vs portable |\n|---|---|---|\n"
+    );
+    let mut portable = None;
+    for (name, isa) in [
+        ("portable", Isa::Portable),
+        ("avx2", Isa::Avx2),
+        ("avx512", Isa::Avx512),
+    ] {
+        if !isa.available() {
+            rows.push_str(&format!("| {name} | (not on this processor) | |\n"));
+            continue;
+        }
+        let t0 = Instant::now();
+        let status = std::process::Command::new(&exe)
+            .args([
+                "spectrum",
+                "--preset",
+                "soybean-0219",
+                "--source",
+                "collimated",
+            ])
+            .args(["--rays", &rays.to_string()])
+            .env(ISA_VAR, name)
+            .stdout(std::process::Stdio::null())
+            .status()
+            .map_err(|e| phyllo_core::Error::parse(format!("cannot run {}: {e}", exe.display())))?;
+        let dt = t0.elapsed().as_secs_f64();
+        if !status.success() {
+            return Err(phyllo_core::Error::parse(format!("{ISA_VAR}={name} run failed")).into());
+        }
+        let base = *portable.get_or_insert(dt);
+        rows.push_str(&format!("| {name} | **{dt:.2}** | {:.2}x |\n", base / dt));
+    }
+    Ok(rows)
 }
