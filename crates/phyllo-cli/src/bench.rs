@@ -294,12 +294,15 @@ pub fn white_section(quick: bool) -> Result<String, Failure> {
         (Estimator::White, false),
         (Estimator::Analog, false),
         (Estimator::Analog, true),
+        (Estimator::White, true),
     ] {
         let req = Request::new(both.clone(), wl.clone(), 1, 1)
             .with_estimator(est)
             .with_tolerance(tol)?;
         let t0 = Instant::now();
-        let s = if one_ray {
+        let s = if one_ray && est == Estimator::White {
+            sp.measure_white_one_ray(&leaf, &req, req.roulette, &Control::default())?
+        } else if one_ray {
             sp.measure_analog_one_ray(&leaf, &req, &Control::default())?
         } else {
             sp.measure(&leaf, &req, &Control::default())?
@@ -334,10 +337,13 @@ pub fn white_section(quick: bool) -> Result<String, Failure> {
         "\nwhite is **{:.0}x** faster than analog with the one-ray walk at the same precision \
          (goal: >= 50x, and under 1 s; the goal was set against the one-ray walk), and \
          {:.0}x faster than analog in lanes (the SIMD walk, {:.1}x the one-ray walk \
-         here).\n\n",
+         here). The white walks in lanes are {:.1}x their one-ray walk ({:?}). Goal for \
+         the white row: under 0.25 s on 2 cores.\n\n",
         times[2] / times[0],
         times[1] / times[0],
-        times[2] / times[1]
+        times[2] / times[1],
+        times[3] / times[0],
+        phyllo_core::lanes::Isa::best()
     ));
     // Re-evaluating a path set for a new pigment content.
     let rays = if quick { 20_000 } else { 1_000_000 };

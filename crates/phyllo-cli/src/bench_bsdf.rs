@@ -12,8 +12,9 @@ use phyllo_core::rng::{stream, uniform};
 use phyllo_core::{presets, Control};
 use std::time::Instant;
 
-/// The goal: samples per second on 2 cores, `abm97`, 4 wavelengths per sample.
-pub const GOAL_SAMPLES_PER_S: f64 = 5e6;
+/// The goal: samples per second on 2 cores, `abm97`, 4 wavelengths per sample (the
+/// AVX2 path).
+pub const GOAL_SAMPLES_PER_S: f64 = 1e7;
 
 /// Renderer-like queries: `wi` uniform over both hemispheres (cosine-weighted about
 /// each normal), 4 wavelengths per query by a hero wavelength uniform in 400-700 nm
@@ -75,10 +76,24 @@ pub fn section(quick: bool) -> Result<String, Failure> {
         let dt = t0.elapsed().as_secs_f64();
         std::hint::black_box(&b);
         md.push_str(&format!(
-            "| `sample` | {t} | {dt:.3} | **{:.3e}** |\n",
+            "| `sample` ({:?} lanes) | {t} | {dt:.3} | **{:.3e}** |\n",
+            phyllo_core::lanes::Isa::best(),
             n as f64 / dt
         ));
     }
+    // The one-ray sampler beside it, on all cores.
+    let control = Control {
+        threads: Some(cores),
+        ..Default::default()
+    };
+    let t0 = Instant::now();
+    let b = bsdf.sample_batch_one_ray(&wi, &lam, 4, 1, None, true, &control)?;
+    let dt = t0.elapsed().as_secs_f64();
+    std::hint::black_box(&b);
+    md.push_str(&format!(
+        "| `sample`, one ray at a time | {cores} | {dt:.3} | {:.3e} |\n",
+        n as f64 / dt
+    ));
     let rays = if quick {
         5_000
     } else {

@@ -9,7 +9,8 @@
 use crate::control::Control;
 use crate::error::Result;
 use crate::estimator::{
-    analog_block, analog_block_one_ray, white_block, white_geometry, Estimate, Tally, WhiteTally,
+    analog_block, analog_block_one_ray, white_block, white_block_one_ray, white_geometry, Estimate,
+    Tally, WhiteTally,
 };
 use crate::measurement::{absorptance, Estimator, Request, SideSpectrum, Spectrum, Z95};
 use crate::models::Leaf;
@@ -159,6 +160,30 @@ impl Spectrophotometer {
         roulette: bool,
         control: &Control,
     ) -> Result<Spectrum> {
+        self.white(leaf, request, roulette, control, false)
+    }
+
+    /// [`Self::measure_white`] with the one-ray walk ([`white_block_one_ray`], the
+    /// definition the lanes are tested against): the same statistics, slower; for tests
+    /// and benchmarks.
+    pub fn measure_white_one_ray(
+        &self,
+        leaf: &Leaf,
+        request: &Request,
+        roulette: bool,
+        control: &Control,
+    ) -> Result<Spectrum> {
+        self.white(leaf, request, roulette, control, true)
+    }
+
+    fn white(
+        &self,
+        leaf: &Leaf,
+        request: &Request,
+        roulette: bool,
+        control: &Control,
+        one_ray: bool,
+    ) -> Result<Spectrum> {
         request.validate()?;
         let (geometry, a) = white_geometry(leaf, &request.wavelengths_nm)?;
         let a_padded = crate::estimator::pad8(&a);
@@ -174,7 +199,12 @@ impl Spectrophotometer {
             |task, b, n| {
                 let side = request.sides[task];
                 let mut rng = stream(request.seed, &[side as u64, WHITE_STREAM, b]);
-                white_block(
+                let block = if one_ray {
+                    white_block_one_ray
+                } else {
+                    white_block
+                };
+                block(
                     &geometry,
                     side,
                     n,
