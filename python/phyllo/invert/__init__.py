@@ -19,9 +19,9 @@ key                        meaning                                     default b
 ``water_cm``               equivalent water thickness = t_m, cm        0.001-0.1
 ``dry_matter_g_cm2``       protein + cellulose + lignin, g/cm^2        0-0.05
 ``protein_g_cm2``, ...     each part of the dry matter alone, g/cm^2   0-0.05
-lobe exponents             ``cuticle_undulations``, ...: geometry      0-200
+lobe exponents             ``cuticle_undulations``, ...: geometry      0-1000
 ``chlorophyll_ug_cm2``     chlorophyll a+b, ug/cm^2 (abm97)            0-200
-``eta_c``, ``ob``, ...     abm97's indices and oblateness: geometry    1-3, 0-200
+``eta_c``, ``ob``, ...     abm97's indices and oblateness: geometry    1-3, 0-1000
 =========================  ==========================================  ===============
 
 Defaults: for ``abmb``/``abmu`` chlorophyll a+b, carotenoids, water and dry matter

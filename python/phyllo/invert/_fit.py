@@ -4,7 +4,7 @@ measured one, bounded, from the best candidates of a coarse look-up table.
 1. **Look-up table.** The free absorbers are sampled on a scrambled Sobol sequence
    (seeded: the same fit every time), log-uniform within the LOPEX93/ANGERS box of
    each parameter (:class:`~phyllo.invert._params.Parameter.lut`), plus the start
-   leaf; each candidate is solved at about 40 of the fit's wavelengths (a second,
+   leaf; each candidate is solved at about 24 of the fit's wavelengths (a second,
    coarse prepared geometry, ~2 ms a candidate) and ranked by its weighted misfit.
    Geometry parameters stay at the start leaf's values in the table.
 2. **Least squares.** ``scipy.optimize.least_squares`` (trust-region reflective,
@@ -38,14 +38,14 @@ from phyllo.measured import MeasuredSpectrum
 from phyllo.spectrophotometer import Prepared, prepare
 
 #: Candidates of the coarse look-up table (a power of two, for Sobol's balance).
-LUT_SIZE = 64
+LUT_SIZE = 32
 #: About how many wavelengths the look-up table solves.
-LUT_WAVELENGTHS = 40
+LUT_WAVELENGTHS = 24
 #: Forward-difference step, relative to each parameter's typical size.
 FD_STEP = 1e-4
 
 #: The optimiser's tolerances on steps, cost and gradient (relative).
-TOL = 1e-6
+TOL = 1e-5
 
 _CACHE_SIZE = 24
 
@@ -95,7 +95,7 @@ class Problem:
     prior: dict[str, tuple[float, float]]
     noise_sd: float | None
     evaluations: int = 0
-    _coarse: Any = field(default=None, repr=False)
+    _last: Any = field(default=None, repr=False)
 
     @property
     def geometry_free(self) -> bool:
@@ -111,7 +111,12 @@ class Problem:
     ) -> tuple[np.ndarray, np.ndarray]:
         """R and T, arrays (len(xs), wavelengths), at the fit's wavelengths (or
         ``w``, a subset): one batch per distinct geometry."""
+        full = w is None
         w = self.measured.wavelength_nm if w is None else w
+        if full and len(xs) == 1 and self._last is not None:
+            key, r, t = self._last
+            if key == xs[0].tobytes():
+                return r, t
         leaves = self.leaves(xs)
         self.evaluations += len(leaves)
         groups: dict[int, list[int]] = {}
@@ -126,6 +131,8 @@ class Problem:
             out = prepared[pid].spectra([leaves[i] for i in idx])
             r[idx] = out["reflectance"][:, 0, :]
             t[idx] = out["transmittance"][:, 0, :]
+        if full and len(xs) == 1:
+            self._last = (xs[0].tobytes(), r, t)
         return r, t
 
     def residuals(
@@ -141,6 +148,17 @@ class Problem:
         if m.transmittance is not None:
             parts.append((t - m.transmittance) * sw)
         return np.concatenate(parts, axis=-1)
+
+
+def _scipy() -> None:
+    """``ImportError`` saying how to install scipy, if it is missing."""
+    try:
+        import scipy  # noqa: F401
+    except ImportError:
+        raise ImportError(
+            "phyllo.invert needs scipy: pip install scipy (or pip install "
+            "'phyllo[invert]')"
+        ) from None
 
 
 def _lut_starts(
@@ -199,6 +217,7 @@ def least_squares_fit(
 ) -> dict[str, Any]:
     """Fit; returns ``x``, ``fun`` (data residuals), ``jac`` (data), ``cost``,
     ``status``, ``message``."""
+    _scipy()
     from scipy.optimize import least_squares
 
     scale = np.array([max(p.scale, abs(v)) for p, v in zip(problem.free, x0)])

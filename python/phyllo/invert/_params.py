@@ -47,7 +47,7 @@ class Parameter:
 
 
 def _lobe(key: str, meaning: str) -> Parameter:
-    return Parameter(key, meaning, "-", (0.0, 200.0), None, 5.0, geometry=True)
+    return Parameter(key, meaning, "-", (0.0, 1000.0), None, 5.0, geometry=True)
 
 
 def _index(key: str, meaning: str) -> Parameter:
