@@ -427,10 +427,7 @@ pub fn white_geometry(leaf: &Leaf, wavelengths_nm: &[f64]) -> Result<(Stack, Vec
             "at least one wavelength",
         ));
     }
-    let stacks: Vec<Stack> = wavelengths_nm
-        .iter()
-        .map(|&w| leaf.stack(w))
-        .collect::<Result<_>>()?;
+    let stacks = leaf.stacks(wavelengths_nm)?;
     let refuse = |why: &str| {
         Error::invalid(
             "estimator",

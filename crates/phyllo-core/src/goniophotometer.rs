@@ -281,11 +281,7 @@ impl Goniophotometer {
     /// then wavelength by wavelength, then incidence by incidence.
     pub fn measure(&self, leaf: &Leaf, request: &Request, control: &Control) -> Result<Vec<Bdf>> {
         request.validate()?;
-        let stacks: Vec<Stack> = request
-            .wavelengths_nm
-            .iter()
-            .map(|&w| leaf.stack(w))
-            .collect::<Result<_>>()?;
+        let stacks = leaf.stacks(&request.wavelengths_nm)?;
         self.measure_stacks(&stacks, request, control)
     }
 

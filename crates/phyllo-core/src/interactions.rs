@@ -193,11 +193,7 @@ pub fn interactions(
             "analog (interaction statistics count the analog walks' visits)",
         ));
     }
-    let stacks: Vec<Stack> = request
-        .wavelengths_nm
-        .iter()
-        .map(|&w| leaf.stack(w))
-        .collect::<Result<_>>()?;
+    let stacks = leaf.stacks(&request.wavelengths_nm)?;
     let nw = stacks.len();
     // Exactly `rays` rays: a tolerance does not apply here.
     let mut plan = request.plan(request.sides.len() * nw, 1);

@@ -17,7 +17,6 @@ use crate::models::Leaf;
 use crate::rng::{stream, WalkRng};
 use crate::schedule;
 use crate::source::{Emitter, Incident, Side, Source};
-use crate::stack::Stack;
 use crate::vec3::Vec3;
 use serde::Serialize;
 
@@ -109,11 +108,7 @@ impl Spectrophotometer {
     ) -> Result<Spectrum> {
         request.validate()?;
         // Build every stack first, so that a bad wavelength fails before any work.
-        let stacks: Vec<Stack> = request
-            .wavelengths_nm
-            .iter()
-            .map(|&w| leaf.stack(w))
-            .collect::<Result<_>>()?;
+        let stacks = leaf.stacks(&request.wavelengths_nm)?;
         let nw = stacks.len();
         let tallies = schedule::run(
             control,

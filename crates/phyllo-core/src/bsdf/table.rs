@@ -222,10 +222,7 @@ impl BsdfTable {
         if rays == 0 {
             return Err(Error::invalid("rays", 0, "a positive integer"));
         }
-        let stacks: Vec<Stack> = wavelengths_nm
-            .iter()
-            .map(|&w| leaf.stack(w))
-            .collect::<Result<_>>()?;
+        let stacks = leaf.stacks(wavelengths_nm)?;
         let (nw, ni, np) = (wavelengths_nm.len(), incidence_deg.len(), patches.len());
         let sides = [Side::Adaxial, Side::Abaxial];
         let mut t = BsdfTable {

@@ -258,7 +258,7 @@ impl Prepared {
     ) -> Result<Prepared> {
         let settings = leaf.exact_settings();
         let grid = check_grid(grid.unwrap_or(settings.grid))?;
-        let stacks = control.install(|| stacks_of(leaf, wavelengths_nm))?;
+        let stacks = control.install(|| leaf.stacks(wavelengths_nm))?;
         Prepared::of_stacks(
             stacks,
             wavelengths_nm,
@@ -350,7 +350,7 @@ impl Prepared {
     /// absorbers and thicknesses free), extrapolated with its error estimates as
     /// [`measure`] gives it.
     pub fn spectrum(&self, leaf: &Leaf, control: &Control) -> Result<Spectrum> {
-        let stacks = control.install(|| stacks_of(leaf, &self.wavelengths_nm))?;
+        let stacks = control.install(|| leaf.stacks(&self.wavelengths_nm))?;
         self.spectrum_of_stacks(&stacks, control)
     }
 
@@ -393,13 +393,6 @@ impl Prepared {
         })?;
         Ok(extrapolated(&self.sides, &self.wavelengths_nm, &values))
     }
-}
-
-/// The stacks of `leaf` at `wavelengths_nm`, in parallel; the first bad wavelength is
-/// the one reported.
-fn stacks_of(leaf: &Leaf, wavelengths_nm: &[f64]) -> Result<Vec<Stack>> {
-    let stacks: Vec<Result<Stack>> = wavelengths_nm.par_iter().map(|&w| leaf.stack(w)).collect();
-    stacks.into_iter().collect()
 }
 
 /// The spectrum of `values` (per wavelength, per nested grid finest first, per side):
@@ -458,7 +451,7 @@ pub fn measure(
     request.validate()?;
     let settings = leaf.exact_settings();
     let grid = check_grid(request.grid.unwrap_or(settings.grid))?;
-    let stacks = control.install(|| stacks_of(leaf, &request.wavelengths_nm))?;
+    let stacks = control.install(|| leaf.stacks(&request.wavelengths_nm))?;
     let prepared = Prepared::of_stacks(
         stacks,
         &request.wavelengths_nm,

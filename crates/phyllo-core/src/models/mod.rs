@@ -247,6 +247,15 @@ impl Leaf {
         }
     }
 
+    /// The stacks at every wavelength of `wavelengths_nm`, in parallel, all built before
+    /// any work so that a bad wavelength fails first; the first bad one is reported.
+    pub fn stacks(&self, wavelengths_nm: &[f64]) -> Result<Vec<Stack>> {
+        use rayon::prelude::*;
+        let stacks: Vec<Result<Stack>> =
+            wavelengths_nm.par_iter().map(|&w| self.stack(w)).collect();
+        stacks.into_iter().collect()
+    }
+
     /// The range of wavelengths the model's data covers, nm.
     pub fn wavelength_range_nm(&self) -> (f64, f64) {
         match self {
