@@ -1,0 +1,235 @@
+"""The look-up table's Zarr store: its layout, its creation (whole or not at all), the
+identity of the call that made it, and the per-chunk completion record.
+
+Layout (``LAYOUT``, format version 1; Zarr format 2 with consolidated metadata,
+opened by ``xarray.open_zarr``):
+
+- coordinates ``sample`` (0..N-1), ``side`` (``"adaxial"``/``"abaxial"``),
+  ``wavelength_nm`` (float64);
+- ``reflectance``, ``transmittance``, ``reflectance_se``, ``transmittance_se``:
+  float32 over ``(sample, side, wavelength_nm)``, chunked by the run's ``chunk``
+  samples, NaN until computed;
+- every leaf parameter of the model (varied and fixed) as float64 over ``sample``
+  (``sieve`` as bool, ``chlorophyll_sac`` as text, an absent optional one NaN),
+  written at creation;
+- the per-area contents of :func:`phyllo.invert` (``chlorophyll_ab_ug_cm2``,
+  ``carotenoids_ug_cm2``, ``water_cm``, ``dry_matter_g_cm2``; NaN where the model
+  has no such absorber), float64 over ``sample``, written with the spectra;
+- ``chunk_done``: uint8 over ``chunk`` (one Zarr chunk each), set to 1 after that
+  chunk's spectra are written: the completion record;
+- attributes: ``phyllo_version``, ``model``, ``instrument`` (JSON), ``sampler``,
+  ``seed``, ``samples``, ``vary`` and ``fixed`` (JSON), ``estimator``, ``command``,
+  ``layout``, ``precision`` and ``phyllo_call`` (the JSON identity a re-run must
+  match).
+
+Precision: spectra are rounded to 16 significant bits of the float32 mantissa
+(relative 2^-17 = 7.6e-6, so at most 7.6e-6 absolute for a fraction in [0, 1]),
+standard errors to 8 (relative 0.4%): below the exact solver's own reported error
+(1e-5 to 1e-4 where it matters) and far below a spectrophotometer's (1e-3), and the
+rounded bits compress (zstd, bit-shuffled).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import uuid
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+#: The layout's format version (attribute ``layout``).
+LAYOUT = 1
+
+#: The spectra's variables, over ``(sample, side, wavelength_nm)``.
+SPECTRA = ("reflectance", "transmittance", "reflectance_se", "transmittance_se")
+
+#: Mantissa bits kept of each spectrum variable's float32 (of 23).
+KEEP_BITS = {
+    "reflectance": 16,
+    "transmittance": 16,
+    "reflectance_se": 8,
+    "transmittance_se": 8,
+}
+
+#: The per-area contents written with the spectra (see :func:`phyllo.invert`).
+DERIVED = (
+    "chlorophyll_ab_ug_cm2",
+    "carotenoids_ug_cm2",
+    "water_cm",
+    "dry_matter_g_cm2",
+)
+
+
+def rounded(x: np.ndarray, keep: int) -> np.ndarray:
+    """``x`` as float32 rounded to ``keep`` mantissa bits (round half to even on the
+    bits dropped), NaN and infinities kept: a deterministic function of the value."""
+    a = np.ascontiguousarray(x, dtype=np.float32)
+    drop = 23 - keep
+    if drop <= 0:
+        return a
+    bits = a.view(np.uint32)
+    half = np.uint32((1 << (drop - 1)) - 1)
+    odd = (bits >> np.uint32(drop)) & np.uint32(1)
+    mask = np.uint32((0xFFFFFFFF << drop) & 0xFFFFFFFF)
+    out = ((bits + half + odd) & mask).view(np.float32)
+    return np.where(np.isfinite(a), out, a)
+
+
+def _compressor() -> Any:
+    from numcodecs import Blosc
+
+    return Blosc(cname="zstd", clevel=5, shuffle=Blosc.BITSHUFFLE)
+
+
+def is_local(store: str) -> bool:
+    """Whether ``store`` is a local path (not an fsspec URL such as ``s3://``)."""
+    return "://" not in store
+
+
+def exists(store: str) -> bool:
+    if is_local(store):
+        return os.path.exists(store)
+    import zarr
+
+    try:
+        zarr.open_group(store, mode="r")
+    except Exception:  # noqa: BLE001 - no readable group is no store
+        return False
+    return True
+
+
+def read_attrs(store: str) -> dict[str, Any]:
+    """The store's attributes; ``ValueError`` if it is no phyllo look-up table."""
+    import zarr
+
+    try:
+        g = zarr.open_group(store, mode="r")
+        attrs = dict(g.attrs)
+    except Exception as e:  # noqa: BLE001 - any reason is the same refusal
+        raise ValueError(
+            f"invalid store: {store} exists and is not a Zarr store "
+            f"({type(e).__name__}; allowed: a phyllo look-up table or a new path)"
+        ) from None
+    if "phyllo_call" not in attrs:
+        raise ValueError(
+            f"invalid store: {store} exists and is not a phyllo look-up table "
+            "(allowed: a new path, or a table made by the same call)"
+        )
+    return attrs
+
+
+def check_same_call(store: str, call: Mapping[str, Any]) -> None:
+    """Refuse a store made by another call, naming the first setting that differs."""
+    made = json.loads(read_attrs(store)["phyllo_call"])
+    if made == json.loads(json.dumps(call)):
+        return
+    keys = list(call) + [k for k in made if k not in call]
+    diff = next((k for k in keys if made.get(k) != call.get(k)), "?")
+    raise ValueError(
+        f"invalid store: {store} was made by another call (its {diff} is "
+        f"{json.dumps(made.get(diff))[:60]}; allowed: the same call to resume it, or "
+        "a new path)"
+    )
+
+
+def create(
+    store: str,
+    *,
+    sides: list[str],
+    wavelengths_nm: np.ndarray,
+    parameters: Mapping[str, np.ndarray],
+    chunk: int,
+    attrs: Mapping[str, Any],
+) -> None:
+    """Create the empty table at ``store``: coordinates, parameters, NaN spectra and
+    a clear completion record. A local store is made beside its path and renamed
+    into place, so that a run killed meanwhile leaves no store (only a
+    ``.NAME.partial-*`` folder beside it); a remote one gets its identity attributes
+    last."""
+    import dask.array as da
+    import xarray as xr
+
+    n = len(next(iter(parameters.values())))
+    shape = (n, len(sides), len(wavelengths_nm))
+    chunks = (chunk, len(sides), len(wavelengths_nm))
+    nchunks = -(-n // chunk)
+    data = {
+        name: (
+            ("sample", "side", "wavelength_nm"),
+            da.full(shape, np.nan, dtype=np.float32, chunks=chunks),
+        )
+        for name in SPECTRA
+    }
+    for name in DERIVED:
+        data[name] = (("sample",), da.full((n,), np.nan, chunks=(chunk,)))
+    for key, v in parameters.items():
+        data[key] = (("sample",), np.asarray(v))
+    data["chunk_done"] = (("chunk",), da.zeros((nchunks,), dtype=np.uint8, chunks=1))
+    ds = xr.Dataset(
+        data,
+        coords={
+            "sample": np.arange(n, dtype=np.int64),
+            "side": np.array(sides, dtype=object).astype(str),
+            "wavelength_nm": np.asarray(wavelengths_nm, dtype=np.float64),
+        },
+    )
+    encoding: dict[str, Any] = {
+        name: {"chunks": chunks, "compressors": [_compressor()], "_FillValue": np.nan}
+        for name in SPECTRA
+    }
+    for name in DERIVED:
+        encoding[name] = {"chunks": (chunk,), "_FillValue": np.nan}
+    for key in parameters:
+        encoding[key] = {"chunks": (chunk,)}
+    encoding["chunk_done"] = {"chunks": (1,)}
+    encoding["sample"] = {"chunks": (chunk,)}
+    if is_local(store):
+        parent = os.path.dirname(os.path.abspath(store))
+        tmp = os.path.join(
+            parent, f".{os.path.basename(store)}.partial-{uuid.uuid4().hex[:8]}"
+        )
+        try:
+            ds.attrs.update(attrs)
+            ds.to_zarr(tmp, mode="w-", compute=False, zarr_format=2, encoding=encoding)
+            os.rename(tmp, store)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+    else:
+        ds.to_zarr(store, mode="w-", compute=False, zarr_format=2, encoding=encoding)
+        import zarr
+
+        zarr.open_group(store, mode="r+").attrs.update(dict(attrs))
+        zarr.consolidate_metadata(store)
+
+
+def missing_chunks(store: str) -> list[int]:
+    """The chunks without a completion record."""
+    import zarr
+
+    done = zarr.open_group(store, mode="r")["chunk_done"][:]
+    return [int(i) for i in np.flatnonzero(done == 0)]
+
+
+def write_chunk(
+    store: str,
+    c: int,
+    start: int,
+    spectra: Mapping[str, np.ndarray],
+    derived: Mapping[str, np.ndarray],
+) -> None:
+    """Write chunk ``c`` (samples from ``start``): its spectra rounded
+    (:data:`KEEP_BITS`) and its contents, then its completion record."""
+    import zarr
+
+    g = zarr.open_group(store, mode="r+", use_consolidated=False)
+    for name in SPECTRA:
+        x = rounded(spectra[name], KEEP_BITS[name])
+        g[name][start : start + len(x)] = x
+    for name in DERIVED:
+        x = np.asarray(derived[name], dtype=np.float64)
+        g[name][start : start + len(x)] = x
+    g["chunk_done"][c] = 1
