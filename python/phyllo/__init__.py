@@ -28,6 +28,10 @@ SENSORS``, ``from phyllo.goniophotometer import CSV_COLUMNS``).
 deviations); :mod:`phyllo.measured` reads measured spectra and the shipped LOPEX93
 ones. ``phyllo.invert`` is the function too.
 
+:func:`lut` makes a look-up table of spectra on Dask (a resumable Zarr store that
+xarray opens) and :func:`lut_retrieve` reads parameters off it for many measured
+spectra at once; ``phyllo.lut`` is the function too.
+
 >>> import phyllo
 >>> leaf = phyllo.Leaf.preset("soybean-1997")
 >>> spec = phyllo.spectrum(leaf, side="both", wavelengths_nm=[550.0], rays=10_000)
@@ -46,6 +50,7 @@ from phyllo.canopy import CanopySpectrum, sail
 from phyllo.goniophotometer import BDF, goniophotometer
 from phyllo.interactions import Interactions, interactions
 from phyllo.invert import Inversion, invert
+from phyllo.lut import lut, lut_retrieve
 from phyllo.spectrophotometer import (
     SIDES,
     PathSet,
@@ -79,6 +84,8 @@ __all__ = [
     "goniophotometer",
     "interactions",
     "invert",
+    "lut",
+    "lut_retrieve",
     "prepare",
     "presets",
     "rays_for_tolerance",

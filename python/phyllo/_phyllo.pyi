@@ -166,6 +166,9 @@ class Prepared:
     @property
     def grid(self) -> int:
         """The finest grid's cell count."""
+    @property
+    def tabulated(self) -> bool:
+        """Whether spectra come from the optical-depth table (``table=True``)."""
     def spectrum(self, leaf: Leaf | None = None) -> _Measurement:
         """The exact spectrum of ``leaf`` (default the prepared one), which must have
         the prepared geometry (absorbers and thicknesses free)."""
@@ -181,6 +184,7 @@ def prepare(
     wavelengths_nm: float | Sequence[float] | npt.ArrayLike | None = None,
     grid: int | None = None,
     threads: int | None = None,
+    table: bool = False,
 ) -> Prepared:
     """Prepare the exact solver's geometry once; ``phyllo.prepare`` wraps it."""
 

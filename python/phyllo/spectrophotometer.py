@@ -500,6 +500,11 @@ class Prepared:
         """The finest grid's cell count."""
         return self._raw.grid
 
+    @property
+    def tabulated(self) -> bool:
+        """Whether spectra come from the optical-depth table (``table=True``)."""
+        return self._raw.tabulated
+
     def __repr__(self) -> str:
         return (
             f"<Prepared {self.leaf.model} geometry: {', '.join(self.sides)}; "
@@ -532,11 +537,16 @@ def prepare(
     wavelengths_nm: float | Sequence[float] | npt.ArrayLike | None = None,
     grid: int | None = None,
     threads: int | None = None,
+    table: bool = False,
 ) -> Prepared:
     """Prepare ``leaf``'s exact-solver geometry once, for :meth:`Prepared.spectrum`.
 
     The arguments are those of :func:`spectrum` with ``estimator="exact"``
-    (``wavelengths_nm`` default the model's grid, ``grid`` the model's).
+    (``wavelengths_nm`` default the model's grid, ``grid`` the model's). With
+    ``table``, each geometry with one absorbing layer (``abm97``, ``abmb``) is also
+    solved at 683 optical depths of that layer and spectra are interpolated from
+    them (``Prepared.tabulated``): within 3e-8 and a tenth of the solver's reported
+    error of the exact values, about 25 times faster a leaf.
 
     >>> import phyllo
     >>> p = phyllo.prepare(phyllo.Leaf.preset("soybean-0219"), wavelengths_nm=[550.0])
@@ -552,5 +562,6 @@ def prepare(
             wavelengths_nm=wavelengths_nm,
             grid=grid,
             threads=threads,
+            table=table,
         )
     )
