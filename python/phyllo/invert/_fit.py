@@ -9,8 +9,11 @@ measured one, bounded, from the best candidates of a coarse look-up table.
    Geometry parameters stay at the start leaf's values in the table.
 2. **Least squares.** ``scipy.optimize.least_squares`` (trust-region reflective,
    bounds) from the best ``starts`` candidates, each parameter scaled by its typical
-   size; the Jacobian by forward differences, its n + 1 leaves solved in one
-   parallel batch (:meth:`phyllo.Prepared.spectra`). The lowest cost wins.
+   size; the Jacobian by forward differences, its n leaves solved in one parallel
+   batch (:meth:`phyllo.Prepared.spectra`). Coarse to fine: each start is fitted
+   first at the look-up table's wavelengths, then at all of them. The lowest cost
+   wins. (The solves are over 95% of the time, so the optimiser's own cost does
+   not matter: a compiled one would gain nothing.)
 3. **Uncertainty.** At the optimum, with the weighted Jacobian ``J`` and ``m``
    residuals for ``n`` parameters, the covariance is ``s^2 (J^T J)^-1`` with
    ``s^2 = sum(w r^2) / (m - n)`` (the residual noise; weights are taken as relative
@@ -24,6 +27,7 @@ and kept in a small cache, so a batch of spectra with one start leaf prepares on
 from __future__ import annotations
 
 import collections
+import dataclasses
 import threading
 import time
 from collections.abc import Mapping, Sequence
@@ -44,14 +48,19 @@ LUT_WAVELENGTHS = 24
 #: Forward-difference step, relative to each parameter's typical size.
 FD_STEP = 1e-4
 
-#: The optimiser's tolerances on steps, cost and gradient (relative).
+#: The optimiser's tolerances on steps, cost and gradient (relative), at all the
+#: wavelengths and at the coarse stage's few.
 TOL = 1e-5
+COARSE_TOL = 1e-4
+#: Whether least squares runs at the coarse wavelengths first.
+COARSE_TO_FINE = True
 
-_CACHE_SIZE = 24
+_CACHE_SIZE = 8
 
 
 class _PreparedCache:
-    """Prepared geometries by (geometry of the leaf, instrument, wavelengths)."""
+    """Prepared geometries by (geometry of the leaf, instrument, wavelengths); the
+    last few (each holds tens of MB)."""
 
     def __init__(self) -> None:
         self._items: collections.OrderedDict[Any, Prepared] = collections.OrderedDict()
@@ -170,10 +179,7 @@ def _lut_starts(
     sampled = [i for i, p in enumerate(problem.free) if p.lut is not None]
     if not sampled:
         return [x0]
-    m = problem.measured
-    n = len(m.wavelength_nm)
-    step = max(1, n // LUT_WAVELENGTHS)
-    coarse = m.select(m.wavelength_nm[::step]) if step > 1 else m
+    coarse = _coarse(problem.measured)
     u = qmc.Sobol(len(sampled), scramble=True, seed=seed).random(LUT_SIZE)
     lo, hi = problem.bounds
     cands = [x0]
@@ -207,23 +213,26 @@ def _prior_terms(
     return np.array(res), np.array(rows).reshape(len(rows), len(x))
 
 
-def least_squares_fit(
+def _coarse(m: MeasuredSpectrum) -> MeasuredSpectrum:
+    """About :data:`LUT_WAVELENGTHS` of the measured wavelengths, evenly spread."""
+    step = max(1, len(m.wavelength_nm) // LUT_WAVELENGTHS)
+    return m.select(m.wavelength_nm[::step]) if step > 1 else m
+
+
+def _lsq(
     problem: Problem,
-    x0: np.ndarray,
-    *,
-    starts: int = 1,
-    seed: int = 0,
-    sigma_prior: float | None = None,
-) -> dict[str, Any]:
-    """Fit; returns ``x``, ``fun`` (data residuals), ``jac`` (data), ``cost``,
-    ``status``, ``message``."""
-    _scipy()
+    start: np.ndarray,
+    scale: np.ndarray,
+    sigma_prior: float | None,
+    tol: float,
+) -> Any:
+    """One bounded least-squares run (scipy's result)."""
     from scipy.optimize import least_squares
 
-    scale = np.array([max(p.scale, abs(v)) for p, v in zip(problem.free, x0)])
     h = FD_STEP * scale
     lo, hi = problem.bounds
     cache: dict[bytes, np.ndarray] = {}
+    with_prior = sigma_prior is not None and bool(problem.prior)
 
     def data(x: np.ndarray) -> np.ndarray:
         k = x.tobytes()
@@ -235,11 +244,11 @@ def least_squares_fit(
 
     def fun(x: np.ndarray) -> np.ndarray:
         f = data(x)
-        if sigma_prior is not None and problem.prior:
+        if with_prior:
             f = np.concatenate([f, _prior_terms(problem, x, sigma_prior)[0]])
         return f
 
-    def data_jac(x: np.ndarray) -> np.ndarray:
+    def jac(x: np.ndarray) -> np.ndarray:
         f0 = data(x)
         xs = []
         steps = []
@@ -251,35 +260,58 @@ def least_squares_fit(
             xs.append(xi)
             steps.append(s)
         r, t = problem.solve(xs)
-        f = problem.residuals(r, t)
-        return ((f - f0) / np.array(steps)[:, None]).T
-
-    def jac(x: np.ndarray) -> np.ndarray:
-        j = data_jac(x)
-        if sigma_prior is not None and problem.prior:
+        j = ((problem.residuals(r, t) - f0) / np.array(steps)[:, None]).T
+        if with_prior:
             j = np.vstack([j, _prior_terms(problem, x, sigma_prior)[1]])
         return j
 
+    return least_squares(
+        fun,
+        start,
+        jac=jac,
+        bounds=(lo, hi),
+        x_scale=scale,
+        method="trf",
+        xtol=tol,
+        ftol=tol,
+        gtol=tol,
+        max_nfev=100,
+    )
+
+
+def least_squares_fit(
+    problem: Problem,
+    x0: np.ndarray,
+    *,
+    starts: int = 1,
+    seed: int = 0,
+    sigma_prior: float | None = None,
+) -> dict[str, Any]:
+    """Fit; returns ``x``, ``fun`` (data residuals), ``jac`` (data), ``cost``,
+    ``status``, ``message``.
+
+    Coarse to fine: each start is first fitted at the look-up table's few
+    wavelengths (a few ms a spectrum), then at all of them, which then takes two or
+    three steps instead of seven or eight."""
+    _scipy()
+    scale = np.array([max(p.scale, abs(v)) for p, v in zip(problem.free, x0)])
+    coarse = _coarse(problem.measured)
+    two_stage = (
+        COARSE_TO_FINE
+        and len(coarse.wavelength_nm) * 2 < len(problem.measured.wavelength_nm)
+    )
+    rough = dataclasses.replace(problem, measured=coarse, evaluations=0, _last=None)
     best = None
     for start in _lut_starts(problem, x0, starts, seed):
-        res = least_squares(
-            fun,
-            start,
-            jac=jac,
-            bounds=(lo, hi),
-            x_scale=scale,
-            method="trf",
-            xtol=TOL,
-            ftol=TOL,
-            gtol=TOL,
-            max_nfev=100,
-        )
+        if two_stage:
+            start = _lsq(rough, start, scale, sigma_prior, COARSE_TOL).x
+        res = _lsq(problem, start, scale, sigma_prior, TOL)
         if best is None or res.cost < best.cost:
             best = res
-    x = best.x
-    m = len(data(x))
+    problem.evaluations += rough.evaluations
+    m = len(problem.residuals(*problem.solve([best.x]))[0])
     return {
-        "x": x,
+        "x": best.x,
         "fun": best.fun[:m],
         # scipy's Jacobian at the solution, data rows only (no extra solves).
         "jac": best.jac[:m],
