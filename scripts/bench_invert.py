@@ -119,7 +119,7 @@ def machine():
             ).stdout.splitlines()
             if line.startswith("Model name")
         )
-    except Exception:
+    except (OSError, subprocess.CalledProcessError, StopIteration):
         cpu = platform.processor() or "unknown"
     return f"{cpu}, {os.cpu_count()} cores, {time.strftime('%Y-%m-%d', time.gmtime())}"
 
@@ -216,17 +216,41 @@ def recovery(report, data):
     rows = []
     cases = [("abmb", W5, "gaussian")] * 20 + [("abmu", W5[::2], "gaussian")] * 8
     cases += [("abmb", W5[::2], "analog")] * 3
+    cases += [("abmb", W5, "gaussian, other lobes")] * 10
     for model, w, noise in cases:
         leaf, truth = draw_leaf(model, rng)
+        if noise.endswith("other lobes"):
+            # The truth's structure differs from the start leaf's, which the fit
+            # keeps: each lobe exponent drawn log-uniformly in 2-20.
+            lobes = {
+                k: float(np.exp(rng.uniform(np.log(2), np.log(20))))
+                for k in (
+                    "cuticle_undulations",
+                    "epidermis_cell_caps",
+                    "palisade_cell_caps",
+                    "spongy_cell_caps",
+                )
+            }
+            leaf = leaf.replace(**lobes)
         if noise == "analog":
-            s = phyllo.spectrum(leaf, wavelengths_nm=w, rays=100_000, seed=int(rng.integers(1 << 30)))
+            s = phyllo.spectrum(
+                leaf, wavelengths_nm=w, rays=100_000, seed=int(rng.integers(1 << 30))
+            )
             r, t = s["adaxial"].reflectance, s["adaxial"].transmittance
         else:
             r, t = noisy(leaf, w, rng)
-        f = invert({"wavelength_nm": w, "reflectance": r, "transmittance": t}, model=model)
+        f = invert(
+            {"wavelength_nm": w, "reflectance": r, "transmittance": t}, model=model
+        )
         err = {k: f.derived[k] / truth[k] - 1 for k in truth}
         rows.append((model, noise, truth, err, f.seconds))
-        print(model, noise, {k: round(v, 4) for k, v in err.items()}, round(f.seconds, 2), flush=True)
+        print(
+            model,
+            noise,
+            {k: round(v, 4) for k, v in err.items()},
+            round(f.seconds, 2),
+            flush=True,
+        )
     data["recovery"] = [
         {"model": m, "noise": n, "truth": t, "relative_error": e, "seconds": s}
         for m, n, t, e, s in rows
@@ -238,7 +262,9 @@ def recovery(report, data):
         "matter 0.1-0.6 g per cm^3 of water), the start leaves' structure; R and T "
         "with the noise of 10^5 Monte Carlo rays (Gaussian, sd sqrt(p(1-p)/1e5); "
         "`analog`: the analog estimator's own spectra of 10^5 rays), fitted with the "
-        "default free set from the default start.\n"
+        "default free set from the default start. `other lobes`: the truth's lobe "
+        "exponents drawn log-uniformly in 2-20 while the fit keeps the start "
+        "leaf's (a structure the fit does not know).\n"
     )
     report.append(
         "| model, noise | leaves | chlorophyll: max abs error, mean abs | within 10% | "
@@ -247,7 +273,8 @@ def recovery(report, data):
     report.append("|---|---|---|---|---|---|---|---|")
     groups = {}
     for m, n, _, e, _ in rows:
-        groups.setdefault(f"{m}, {n} (nm step {'5' if m == 'abmb' and n == 'gaussian' else '10'})", []).append(e)
+        step = "10" if m == "abmu" or n == "analog" else "5"
+        groups.setdefault(f"{m}, {n} (nm step {step})", []).append(e)
     for g, errs in groups.items():
         c = np.abs([e["chlorophyll_ab_ug_cm2"] for e in errs])
         wa = np.abs([e["water_cm"] for e in errs])
@@ -270,7 +297,9 @@ def lopex_fits(report, data):
             "prospect": {
                 "params": dict(zip(("N", "Cab", "Car", "Cw", "Cm"), map(float, x))),
                 "rms_1nm": band_rms(W1, pr, pt, m.reflectance, m.transmittance),
-                "rms_5nm": band_rms(W5, pr[i5], pt[i5], m.reflectance[i5], m.transmittance[i5]),
+                "rms_5nm": band_rms(
+                    W5, pr[i5], pt[i5], m.reflectance[i5], m.transmittance[i5]
+                ),
                 "seconds": ps,
             }
         }
@@ -280,16 +309,27 @@ def lopex_fits(report, data):
                 "values": dict(f.values),
                 "uncertainty": dict(f.uncertainty),
                 "derived": dict(f.derived),
-                "rms_5nm": {b: (v["reflectance"], v["transmittance"]) for b, v in f.rms_bands.items()},
+                "rms_5nm": {
+                    b: (v["reflectance"], v["transmittance"])
+                    for b, v in f.rms_bands.items()
+                },
                 "seconds": f.seconds,
                 "evaluations": f.evaluations,
             }
-            print(label, name, entry[name]["rms_5nm"]["all"], round(f.seconds, 1), flush=True)
+            print(
+                label,
+                name,
+                entry[name]["rms_5nm"]["all"],
+                round(f.seconds, 1),
+                flush=True,
+            )
         out[label] = entry
         print(label, "prospect", entry["prospect"]["rms_1nm"]["all"], flush=True)
     data["lopex"] = out
     hand = {"corn 0141/0142": "0.0202 / 0.0189"}
-    report.append("## LOPEX93 fits beside PROSPECT-D (goal: all-band RMS below PROSPECT-D's)\n")
+    report.append(
+        "## LOPEX93 fits beside PROSPECT-D (goal: all-band RMS below PROSPECT-D's)\n"
+    )
     report.append(
         "R and T jointly, adaxial, disk emitter at 8 degrees. phyllo fits the 421 "
         "points every 5 nm (the ABM data's grid) and its RMS is over them; "
@@ -312,8 +352,12 @@ def lopex_fits(report, data):
             f"{d[0]:.4f} / {d[1]:.4f} | {s[0]:.4f} / {s[1]:.4f} | {hand.get(label, '')} |"
         )
     report.append("")
-    report.append("Per band (R / T), phyllo structure fit against PROSPECT-D at the 5-nm points:\n")
-    report.append("| leaf | 400-700 phyllo | 400-700 PROSPECT-D | 700-1300 phyllo | 700-1300 PROSPECT-D | 1300-2500 phyllo | 1300-2500 PROSPECT-D |")
+    report.append(
+        "Per band (R / T), phyllo structure fit against PROSPECT-D at the 5-nm points:\n"
+    )
+    report.append(
+        "| leaf | 400-700 phyllo | 400-700 PROSPECT-D | 700-1300 phyllo | 700-1300 PROSPECT-D | 1300-2500 phyllo | 1300-2500 PROSPECT-D |"
+    )
     report.append("|---|---|---|---|---|---|---|")
     for label, e in out.items():
         cells = []
@@ -334,7 +378,9 @@ def main():
     report = [f"# phyllo invert: the goals measured\n\nMachine: {machine()}.\n"]
     data = {"machine": machine()}
     for section in args.sections.split(","):
-        {"speed": speed, "recovery": recovery, "lopex": lopex_fits}[section](report, data)
+        {"speed": speed, "recovery": recovery, "lopex": lopex_fits}[section](
+            report, data
+        )
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text("\n".join(report) + "\n", encoding="utf-8")
     Path(args.json).write_text(json.dumps(data, indent=1), encoding="utf-8")
