@@ -40,16 +40,16 @@ def client():
 
 
 def make(client, path, **kw):
-    args = dict(
-        model="abm97",
-        vary=VARY,
-        samples=200,
-        sides="both",
-        wavelengths_nm=WL,
-        chunk=64,
-        client=client,
-        store=str(path),
-    )
+    args = {
+        "model": "abm97",
+        "vary": VARY,
+        "samples": 200,
+        "sides": "both",
+        "wavelengths_nm": WL,
+        "chunk": 64,
+        "client": client,
+        "store": str(path),
+    }
     args.update(kw)
     return phyllo.lut(**args)
 
@@ -221,7 +221,13 @@ BAD = [
 @pytest.mark.parametrize(("change", "message"), BAD)
 def test_bad_input_is_one_line_and_no_store(tmp_path, change, message):
     path = tmp_path / "bad.zarr"
-    args = dict(model="abm97", vary=VARY, samples=10, store=str(path), client="x")
+    args = {
+        "model": "abm97",
+        "vary": VARY,
+        "samples": 10,
+        "store": str(path),
+        "client": "x",
+    }
     args.update(change)
     with pytest.raises(ValueError, match=message) as e:
         phyllo.lut(**args)
@@ -285,6 +291,7 @@ def test_another_calls_store_is_refused_unchanged(client, tmp_path):
 def run_cli(*args):
     return subprocess.run(
         [sys.executable, "-m", "phyllo.lut", *args],
+        check=False,
         capture_output=True,
         text=True,
         timeout=120,
