@@ -366,8 +366,9 @@ def invert(
             "threads": threads,
         }
         problems.append(_problem(m, leaf, keys, bounds, prior, settings, noise_sd))
-    # Prepare the shared geometry once before the threads start.
-    problems[0][0].solve([problems[0][1]])
+    if len(problems) > 1:
+        # Prepare the shared geometry once before the threads start.
+        problems[0][0].solve([problems[0][1]])
 
     def one(item: tuple[Problem, np.ndarray]) -> Inversion:
         problem, x0 = item
