@@ -18,7 +18,9 @@ measured one, bounded, from the best candidates of a coarse look-up table.
    residuals for ``n`` parameters, the covariance is ``s^2 (J^T J)^-1`` with
    ``s^2 = sum(w r^2) / (m - n)`` (the residual noise; weights are taken as relative
    inverse variances), or ``(J^T J / sigma^2 + P)^-1`` with a known ``noise_sd``
-   ``sigma`` and a Gaussian prior's precision ``P``.
+   ``sigma`` and a Gaussian prior's precision ``P``. Where the misfit is the
+   model's own (a real leaf the model cannot match), the residuals are not
+   independent noise and these standard deviations are lower bounds.
 
 The exact solver's geometry (indices, lobes) is prepared once per distinct geometry
 and kept in a small cache, so a batch of spectra with one start leaf prepares once.
