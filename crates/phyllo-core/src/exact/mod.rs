@@ -32,7 +32,7 @@
 //!   a random split depth `p ~ U(0,1)` (ABM-U's) by Gauss-Legendre in `p`
 //!   ([`quadrature`]).
 //!
-//! The files import one another one way (`tests/exact_imports.rs`), from [`grid`],
+//! The files import one another one way (`tests/suite/exact_imports.rs`), from [`grid`],
 //! [`dense`] and [`quadrature`] up to this one. Which model built a stack is known
 //! only to the model, which gives its default grid and split nodes
 //! ([`Leaf::exact_settings`]). Every geometry (a stack less its absorption) is solved

@@ -42,7 +42,7 @@
 //! [`crate::walk::ROULETTE_THRESHOLD`], the walk survives with probability
 //! `w / threshold` and its factor `f` is divided by it.
 //!
-//! `tests/lanes.rs` checks the lanes against the one-ray walk (every model, both sides,
+//! `tests/suite/lanes.rs` checks the lanes against the one-ray walk (every model, both sides,
 //! two sources, hand-built stacks with wide lobes, total internal reflection and split
 //! layers; the path-reuse walk's exits, paths and weights), the instruction sets
 //! against each other, and the spectra for any thread count; the analog tests against

@@ -2,9 +2,7 @@
 //! they must satisfy, each test named for the fact. Statistical checks are within 4
 //! standard errors, with fixed seeds.
 
-mod common;
-
-use common::within;
+use crate::common::within;
 use phyllo_core::fresnel::fresnel;
 use phyllo_core::goniophotometer::{lambertian, Bdf, Goniophotometer, Patches};
 use phyllo_core::interactions::interactions;

@@ -1,8 +1,6 @@
 //! The CLI contract: outputs, and one clear line + exit 2 + no file for bad input.
 
-mod common;
-
-use common::{assert_refused, phyllo, stderr, stdout};
+use crate::common::{assert_refused, phyllo, stderr, stdout};
 
 const SOY: &str = "model = \"abm97\"\neta_c = 1.6\nob = 5.0\neta_m = 1.41\nchlorophyll_ug_cm2 = 43.62\nmesophyll_thickness_cm = 0.0072\neta_a = 1.42\n";
 

@@ -1,9 +1,7 @@
 //! Physical facts the engine must satisfy (spec 5 and closed forms), each test named
 //! for the fact it checks. Statistical checks are within 4 standard errors.
 
-mod common;
-
-use common::{incoherent_slab, plain, slab, within};
+use crate::common::{incoherent_slab, plain, slab, within};
 use phyllo_core::estimator::{analog_block, analog_block_one_ray, Estimate, Tally};
 use phyllo_core::fresnel::fresnel;
 use phyllo_core::rng::stream;

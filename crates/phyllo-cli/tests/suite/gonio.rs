@@ -1,9 +1,7 @@
 //! The contracts of `phyllo gonio`, `phyllo interactions` and `phyllo figures`:
 //! outputs, and one clear line + exit 2 + no file for bad input.
 
-mod common;
-
-use common::{assert_refused, phyllo, stderr, stdout};
+use crate::common::{assert_refused, phyllo, stderr, stdout};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 

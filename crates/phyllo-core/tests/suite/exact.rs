@@ -9,9 +9,7 @@
 //! the other angles), `abmb` and `abmu` with the analog estimator (spec 4.1) at 3 x
 //! 10^5 rays: the tests are sized to run in well under a minute on two cores.
 
-mod common;
-
-use common::{incoherent_slab, plain, slab};
+use crate::common::{incoherent_slab, plain, slab};
 use phyllo_core::exact::{self, check_grid};
 use phyllo_core::fresnel::fresnel;
 use phyllo_core::models::abm2006::Abm2006;

@@ -3,9 +3,7 @@
 //! Every file lives in a temporary directory (device nodes and FIFOs are made there,
 //! never touched in /dev).
 
-mod common;
-
-use common::{assert_refused, phyllo, stderr};
+use crate::common::{assert_refused, phyllo, stderr};
 use std::os::unix::fs::{FileTypeExt, PermissionsExt};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};

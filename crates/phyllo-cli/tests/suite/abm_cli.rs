@@ -2,9 +2,7 @@
 //! sample files with --model, the default 400-2500 nm grid, bad input (one line, exit
 //! 2, no file) and `phyllo validate`.
 
-mod common;
-
-use common::{assert_refused, phyllo, stderr, stdout};
+use crate::common::{assert_refused, phyllo, stderr, stdout};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 

@@ -2,9 +2,7 @@
 //! alone (its own Fresnel, lobe, generator and tables): the engine and the model
 //! builders agree with it within 4 standard errors.
 
-mod common;
-
-use common::{file_value, z};
+use crate::common::{file_value, z};
 use phyllo_core::models::abm2006::Abm2006;
 use phyllo_core::{presets, Control, Leaf, Request, Side, Source, Spectrophotometer, Spectrum};
 

@@ -3,9 +3,7 @@
 //!
 //! Statistical tests are seeded and pass within 4 standard errors.
 
-mod common;
-
-use common::{file_value, z};
+use crate::common::{file_value, z};
 use phyllo_core::data;
 use phyllo_core::estimator::analog_block;
 use phyllo_core::estimator::white_geometry;
