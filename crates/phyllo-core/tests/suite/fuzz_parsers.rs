@@ -2,7 +2,7 @@
 //! with random byte edits, and valid keys with random values. Whatever the input,
 //! parsing returns a valid leaf (whose stacks build) or an error of one line, never a
 //! panic. Seeded and bounded here (2,000 inputs per parser); a longer run on demand:
-//! `PHYLLO_FUZZ_CASES=1000000 cargo test --release -p phyllo-core --test fuzz_parsers`.
+//! `PHYLLO_FUZZ_CASES=1000000 cargo test --release -p phyllo-core --test suite fuzz_parsers`.
 
 use phyllo_core::Leaf;
 use proptest::prelude::*;
