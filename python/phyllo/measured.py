@@ -44,7 +44,7 @@ _PACKAGE_DATA = ("data", "lopex")
 _CHECKOUT_DATA = ("crates", "phyllo-core", "data", "lopex")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class MeasuredSpectrum:
     """One measured spectrum of one side of a leaf: read-only arrays of one length
     (``reflectance`` or ``transmittance`` may be ``None``: not measured), relative

@@ -300,9 +300,8 @@ def least_squares_fit(
     _scipy()
     scale = np.array([max(p.scale, abs(v)) for p, v in zip(problem.free, x0)])
     coarse = _coarse(problem.measured)
-    two_stage = (
-        COARSE_TO_FINE
-        and len(coarse.wavelength_nm) * 2 < len(problem.measured.wavelength_nm)
+    two_stage = COARSE_TO_FINE and len(coarse.wavelength_nm) * 2 < len(
+        problem.measured.wavelength_nm
     )
     rough = dataclasses.replace(problem, measured=coarse, evaluations=0, _last=None)
     best = None

@@ -70,7 +70,7 @@ def leaf_toml(leaf: _phyllo.Leaf) -> str:
     return "\n".join(lines) + "\n"
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Inversion:
     """One inversion's result.
 
