@@ -37,6 +37,12 @@ _OPTIONS = {
     "starts": "--starts",
     "noise_sd": "--noise-sd",
     "measured": "--measured",
+    "grid": "--grid",
+    "threads": "--threads",
+    "incidence_deg": "--incidence",
+    "incidence": "--incidence",
+    "source": "--source",
+    "weights": "--measured",
 }
 
 
