@@ -341,6 +341,12 @@ def covariance(
         if p.key in problem.prior:
             info[i, i] += 1.0 / problem.prior[p.key][1] ** 2
     cov = np.linalg.pinv(info, rcond=1e-12, hermitian=True)
+    # A parameter the spectrum does not depend on (a zero column) has no finite
+    # standard deviation: NaN, not pinv's 0.
+    norms = np.linalg.norm(j, axis=0)
+    flat = norms <= 1e-9 * max(float(norms.max()), np.finfo(float).tiny)
+    cov[flat, :] = np.nan
+    cov[:, flat] = np.nan
     return cov, sigma
 
 
