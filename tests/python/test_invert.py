@@ -403,3 +403,13 @@ def test_bad_input_from_the_command_line_exits_2_and_writes_nothing(tmp_path):
 def test_measured_spectrum_refuses_decreasing_wavelengths():
     with pytest.raises(ValueError, match="increasing"):
         measured_spectrum([600.0, 500.0], [0.1, 0.1])
+
+
+def test_a_parameter_the_spectrum_ignores_gets_no_standard_deviation():
+    """In abm97-reduced the oblateness only perturbs rays reflected off the top,
+    which leave the leaf whatever their direction: R and T do not depend on it."""
+    m = lopex("soybean").select(np.arange(400.0, 701.0, 25.0))
+    fit = invert(m, model="abm97-reduced", free=["chlorophyll_ug_cm2", "ob"])
+    assert np.isnan(fit.uncertainty["ob"])
+    assert np.isfinite(fit.uncertainty["chlorophyll_ug_cm2"])
+    assert json.loads(fit.to_text("json"))["uncertainty"]["ob"] is None
