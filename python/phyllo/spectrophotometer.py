@@ -543,10 +543,11 @@ def prepare(
 
     The arguments are those of :func:`spectrum` with ``estimator="exact"``
     (``wavelengths_nm`` default the model's grid, ``grid`` the model's). With
-    ``table``, each geometry with one absorbing layer (``abm97``, ``abmb``) is also
-    solved at 683 optical depths of that layer and spectra are interpolated from
-    them (``Prepared.tabulated``): within 3e-8 and a tenth of the solver's reported
-    error of the exact values, about 25 times faster a leaf.
+    ``table``, a geometry with one absorbing layer (``abm97``, ``abmb``) is solved at
+    fixed optical depths of that layer (each the first time a leaf needs it) and
+    spectra are interpolated from them (``Prepared.tabulated``): within 3e-8 and a
+    tenth of the solver's reported error of the exact values, about 25 times faster
+    a leaf.
 
     >>> import phyllo
     >>> p = phyllo.prepare(phyllo.Leaf.preset("soybean-0219"), wavelengths_nm=[550.0])
