@@ -97,10 +97,9 @@ def test_values_are_the_exact_solvers_within_the_precision_kept(client, tmp_path
             for q in ("reflectance", "transmittance"):
                 fresh = getattr(s[side], q)
                 stored = exact[q].values[i, j]
-                # Without the depth table: the exact solver's values, rounded.
-                np.testing.assert_array_equal(
-                    stored, _store.rounded(fresh, _store.KEEP_BITS[q])
-                )
+                # Without the depth table: the exact solver's values as stored.
+                np.testing.assert_array_equal(stored, _store.as_stored(fresh, q))
+                assert np.max(np.abs(stored - fresh)) <= 0.5 / _store.SCALE + 1e-9
                 # With it: within the rounding and the interpolation.
                 t = tab[q].values[i, j]
                 assert np.max(np.abs(t - fresh)) < 2e-5

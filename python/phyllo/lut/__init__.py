@@ -241,9 +241,10 @@ def lut(
     Zarr store ``store``, chunks of ``chunk`` samples (default 2000) computed on
     ``client`` (``None``: a ``LocalCluster`` of ``workers`` processes, default one
     per core; a ``distributed.Client``; or a scheduler's address). Returns the table
-    as an ``xarray.Dataset`` (``xarray.open_zarr(store)``) whose in-memory attribute
-    ``chunks_computed`` counts the chunks this call computed (the others were in the
-    store already).
+    as an ``xarray.Dataset`` (``xarray.open_zarr(store)``) whose in-memory attributes
+    say what this call did: ``chunks_computed`` (the others were in the store
+    already), ``seconds``, and per chunk computed ``chunk_seconds``,
+    ``chunk_write_seconds`` and ``chunk_cpu_seconds``.
 
     ``vary`` maps a parameter to ``(lo, hi)`` (uniform), ``[values]`` or a frozen
     ``scipy.stats`` distribution (its quantiles at the sampler's uniforms); every
@@ -348,7 +349,7 @@ def lut(
             )
         if progress and futures:
             _progress(futures, len(todo), -(-n // chunk))
-        run.client.gather(futures)
+        costs = run.client.gather(futures)
     finally:
         run.close()
     left = _store.missing_chunks(store)
@@ -362,10 +363,13 @@ def lut(
     ds = xr.open_zarr(store)
     ds.attrs["chunks_computed"] = len(todo)
     ds.attrs["seconds"] = time.perf_counter() - t0
+    ds.attrs["chunk_seconds"] = [float(x[1]) for x in costs]
+    ds.attrs["chunk_write_seconds"] = [float(x[2]) for x in costs]
+    ds.attrs["chunk_cpu_seconds"] = [float(x[3]) for x in costs]
     return ds
 
 
-def _compute_chunk(*args: Any) -> tuple[int, float]:
+def _compute_chunk(*args: Any) -> tuple[int, float, float, float]:
     from phyllo.lut._compute import compute_chunk
 
     return compute_chunk(*args)
@@ -427,8 +431,8 @@ def _attrs(
         "command": command or "phyllo.lut(...)",
         "layout": LAYOUT,
         "precision": (
-            "spectra float32 rounded to 16 mantissa bits (relative 7.6e-6), standard "
-            "errors to 8 (relative 0.4%)"
+            "reflectance and transmittance to the nearest multiple of 2^-15 "
+            "(within 1.53e-5), standard errors to 3 mantissa bits (within 6%)"
         ),
         "phyllo_call": json.dumps(call),
     }

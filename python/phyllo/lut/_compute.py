@@ -134,11 +134,11 @@ def compute_chunk(
     start: int,
     spec: Mapping[str, Any],
     columns: Mapping[str, np.ndarray],
-) -> tuple[int, float]:
+) -> tuple[int, float, float, float]:
     """Compute chunk ``c`` (samples ``start`` on, the varied parameters' ``columns``)
-    and write it into ``store`` with its completion record; returns ``(c,
-    seconds)``."""
-    t0 = time.perf_counter()
+    and write it into ``store`` with its completion record; returns ``(c, seconds,
+    seconds of it writing, processor seconds)``."""
+    t0, cpu0 = time.perf_counter(), time.process_time()
     base = _phyllo.Leaf(**spec["base"])
     n = len(next(iter(columns.values())))
     leaves = _leaves(base, columns, n)
@@ -153,5 +153,7 @@ def compute_chunk(
         )
         for k in _store.DERIVED
     }
+    t1 = time.perf_counter()
     _store.write_chunk(store, c, start, arrays, derived)
-    return c, time.perf_counter() - t0
+    t2 = time.perf_counter()
+    return c, t2 - t0, t2 - t1, time.process_time() - cpu0

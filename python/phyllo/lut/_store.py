@@ -22,11 +22,16 @@ opened by ``xarray.open_zarr``):
   ``layout``, ``precision`` and ``phyllo_call`` (the JSON identity a re-run must
   match).
 
-Precision: spectra are rounded to 16 significant bits of the float32 mantissa
-(relative 2^-17 = 7.6e-6, so at most 7.6e-6 absolute for a fraction in [0, 1]),
-standard errors to 8 (relative 0.4%): below the exact solver's own reported error
-(1e-5 to 1e-4 where it matters) and far below a spectrophotometer's (1e-3), and the
-rounded bits compress (zstd, bit-shuffled).
+Precision (attribute ``precision``): reflectance and transmittance are kept to the
+nearest multiple of 2^-15 (3.05e-5; each value within 1.53e-5 of the solver's),
+stored as 16-bit integers (``numcodecs.FixedScaleOffset``) differenced along the
+wavelengths (``Delta``) and compressed (zstd), and read back as float32. That is a
+quarter of the exact solver's own discretisation error on ABM-B's default grid
+(its spectra are within 6e-5 of a grid four times finer), a sixtieth of a
+spectrophotometer's 1e-3 and of the paper's +-0.001: enough for retrieval and
+emulators, and it keeps 100,000 x 2 x 421 spectra under 200 MB. Standard errors keep
+3 bits of float32 mantissa (each within 6% of its value): an error estimate needs
+no more.
 """
 
 from __future__ import annotations
@@ -46,13 +51,11 @@ LAYOUT = 1
 #: The spectra's variables, over ``(sample, side, wavelength_nm)``.
 SPECTRA = ("reflectance", "transmittance", "reflectance_se", "transmittance_se")
 
-#: Mantissa bits kept of each spectrum variable's float32 (of 23).
-KEEP_BITS = {
-    "reflectance": 16,
-    "transmittance": 16,
-    "reflectance_se": 8,
-    "transmittance_se": 8,
-}
+#: The quantum of reflectance and transmittance in the store.
+SCALE = 2**15
+
+#: Mantissa bits kept of the standard errors' float32 (of 23).
+SE_BITS = 3
 
 #: The per-area contents written with the spectra (see :func:`phyllo.invert`).
 DERIVED = (
@@ -81,7 +84,33 @@ def rounded(x: np.ndarray, keep: int) -> np.ndarray:
 def _compressor() -> Any:
     from numcodecs import Blosc
 
-    return Blosc(cname="zstd", clevel=5, shuffle=Blosc.BITSHUFFLE)
+    return Blosc(cname="zstd", clevel=5, shuffle=Blosc.SHUFFLE)
+
+
+def _filters(name: str) -> list[Any]:
+    """The Zarr filters of spectrum variable ``name``."""
+    if name.endswith("_se"):
+        return []
+    from numcodecs import Delta, FixedScaleOffset
+
+    return [
+        FixedScaleOffset(offset=0, scale=SCALE, dtype="<f4", astype="<u2"),
+        Delta(dtype="<u2"),
+    ]
+
+
+def as_stored(x: np.ndarray, name: str) -> np.ndarray:
+    """``x`` as spectrum variable ``name`` holds it: what reading it back gives."""
+    a = np.ascontiguousarray(x, dtype=np.float32)
+    if name.endswith("_se"):
+        return rounded(a, SE_BITS)
+    filters = _filters(name)
+    b = a
+    for f in filters:
+        b = f.encode(b)
+    for f in reversed(filters):
+        b = f.decode(b)
+    return np.asarray(b).reshape(a.shape).view(np.float32)
 
 
 def is_local(store: str) -> bool:
@@ -177,7 +206,12 @@ def create(
         },
     )
     encoding: dict[str, Any] = {
-        name: {"chunks": chunks, "compressors": [_compressor()], "_FillValue": np.nan}
+        name: {
+            "chunks": chunks,
+            "compressors": [_compressor()],
+            "filters": _filters(name),
+            "_FillValue": np.nan,
+        }
         for name in SPECTRA
     }
     for name in DERIVED:
@@ -221,13 +255,16 @@ def write_chunk(
     spectra: Mapping[str, np.ndarray],
     derived: Mapping[str, np.ndarray],
 ) -> None:
-    """Write chunk ``c`` (samples from ``start``): its spectra rounded
-    (:data:`KEEP_BITS`) and its contents, then its completion record."""
+    """Write chunk ``c`` (samples from ``start``): its spectra (their standard errors
+    rounded to :data:`SE_BITS`; the store's filters quantise the others) and its
+    contents, then its completion record."""
     import zarr
 
     g = zarr.open_group(store, mode="r+", use_consolidated=False)
     for name in SPECTRA:
-        x = rounded(spectra[name], KEEP_BITS[name])
+        x = np.asarray(spectra[name], dtype=np.float32)
+        if name.endswith("_se"):
+            x = rounded(x, SE_BITS)
         g[name][start : start + len(x)] = x
     for name in DERIVED:
         x = np.asarray(derived[name], dtype=np.float64)
