@@ -1,6 +1,6 @@
 """The three goals of phyllo's inversion, measured side by side with PROSPECT-D.
 
-    .venv/bin/python scripts/bench_invert.py [--sections speed,recovery,lopex]
+    .venv/bin/python scripts/bench_invert.py [--sections speed,recovery,structure,lopex]
         [--out out/bench-invert.md] [--json out/bench-invert.json]
 
 - **speed**: one ABM-B leaf (LOPEX93 soybean 0116, R and T, 400-2500 nm every 5 nm),
@@ -12,6 +12,8 @@
   LOPEX93 ranges, R and T with the Gaussian noise of 10^5 Monte Carlo rays
   (``sqrt(p(1-p)/1e5)``), three ABM-B leaves with the analog estimator's own noise
   of 10^5 rays; errors of the derived chlorophyll and water.
+- **structure**: ABM-B truths whose lobe exponents differ from the start leaf's,
+  fitted with the default free set and with ``free="structure"``.
 - **lopex**: the five shipped LOPEX93 leaves, R and T jointly (corn 0141 with ABM-U,
   the dicots with ABM-B), the default free set and a structural set (lobe
   exponents and the dry matter's parts free), RMS per band beside PROSPECT-D's.
@@ -287,6 +289,58 @@ def recovery(report, data):
     report.append("")
 
 
+def unknown_structure(report, data):
+    """ABM-B truths whose lobe exponents differ from the start leaf's, fitted with
+    the default free set (lobes kept) and with ``free="structure"`` (lobes free)."""
+    rng = np.random.default_rng(16)
+    w = W5[::2]
+    rows = []
+    for _ in range(5):
+        leaf, truth = draw_leaf("abmb", rng)
+        lobes = {
+            k: float(np.exp(rng.uniform(np.log(2), np.log(20))))
+            for k in (
+                "cuticle_undulations",
+                "epidermis_cell_caps",
+                "palisade_cell_caps",
+                "spongy_cell_caps",
+            )
+        }
+        r, t = noisy(leaf.replace(**lobes), w, rng)
+        m = {"wavelength_nm": w, "reflectance": r, "transmittance": t}
+        row = {"lobes": lobes}
+        for free in ("default", "structure"):
+            f = invert(m, model="abmb", free=free)
+            row[free] = {
+                "relative_error": {k: f.derived[k] / truth[k] - 1 for k in truth},
+                "seconds": f.seconds,
+            }
+        print(row, flush=True)
+        rows.append(row)
+    data["unknown_structure"] = rows
+    report.append("## Recovery when the structure is unknown\n")
+    report.append(
+        "Five ABM-B truths as above (10-nm steps) whose four lobe exponents are drawn "
+        "log-uniformly in 2-20, while the start leaf keeps soybean-0219's; fitted "
+        'with the default free set and with `free="structure"` (the lobes free '
+        "too).\n"
+    )
+    report.append(
+        "| free set | chlorophyll: max abs error, mean abs | water: max abs error, "
+        "mean abs | seconds a fit (median) |"
+    )
+    report.append("|---|---|---|---|")
+    for free in ("default", "structure"):
+        c = np.abs([r[free]["relative_error"]["chlorophyll_ab_ug_cm2"] for r in rows])
+        wa = np.abs([r[free]["relative_error"]["water_cm"] for r in rows])
+        sec = statistics.median(r[free]["seconds"] for r in rows)
+        report.append(
+            f"| {free} | {c.max():.1%}, {c.mean():.1%} | {wa.max():.1%}, "
+            f"{wa.mean():.1%} | {sec:.1f} |"
+        )
+    report.append("")
+
+
 def lopex_fits(report, data):
     out = {}
     for label, (sid, model) in LEAVES.items():
@@ -371,16 +425,19 @@ def lopex_fits(report, data):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sections", default="speed,recovery,lopex")
+    ap.add_argument("--sections", default="speed,recovery,structure,lopex")
     ap.add_argument("--out", default="out/bench-invert.md")
     ap.add_argument("--json", default="out/bench-invert.json")
     args = ap.parse_args()
     report = [f"# phyllo invert: the goals measured\n\nMachine: {machine()}.\n"]
     data = {"machine": machine()}
     for section in args.sections.split(","):
-        {"speed": speed, "recovery": recovery, "lopex": lopex_fits}[section](
-            report, data
-        )
+        {
+            "speed": speed,
+            "recovery": recovery,
+            "structure": unknown_structure,
+            "lopex": lopex_fits,
+        }[section](report, data)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text("\n".join(report) + "\n", encoding="utf-8")
     Path(args.json).write_text(json.dumps(data, indent=1), encoding="utf-8")

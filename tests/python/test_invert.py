@@ -413,3 +413,14 @@ def test_a_parameter_the_spectrum_ignores_gets_no_standard_deviation():
     assert np.isnan(fit.uncertainty["ob"])
     assert np.isfinite(fit.uncertainty["chlorophyll_ug_cm2"])
     assert json.loads(fit.to_text("json"))["uncertainty"]["ob"] is None
+
+
+def test_named_free_sets_expand_to_the_defaults_and_the_lobes():
+    from phyllo.invert import STRUCTURE_FREE
+    from phyllo.invert._params import check_free
+
+    assert check_free("abmb", "default", {}) == DEFAULT_FREE["abmb"]
+    lobes = ("cuticle_undulations", "epidermis_cell_caps", "spongy_cell_caps")
+    assert check_free("abmu", "structure", {}) == DEFAULT_FREE["abmu"] + lobes
+    assert STRUCTURE_FREE["abmb"][-2] == "palisade_cell_caps"
+    assert "water_cm" not in check_free("abmb", "structure", {"water_cm": 0.01})

@@ -25,7 +25,11 @@ lobe exponents             ``cuticle_undulations``, ...: geometry      0-1000
 =========================  ==========================================  ===============
 
 Defaults: for ``abmb``/``abmu`` chlorophyll a+b, carotenoids, water and dry matter
-(``DEFAULT_FREE``); for ``abm97`` its chlorophyll and carotenoids. The start leaf
+(``DEFAULT_FREE``); for ``abm97`` its chlorophyll and carotenoids. These assume the
+start leaf's structure (its lobe exponents): where a leaf's structure differs, they
+are biased (synthetic ABM-B leaves with other lobes: chlorophyll and water up to 38%
+low), and ``free="structure"`` (``STRUCTURE_FREE``: the defaults and the lobe
+exponents) recovers them within 0.5%, at 15-50 s a fit instead of 1 s. The start leaf
 (default the model's preset: ``soybean-0219``, ``corn-0141``, ``soybean-1997``) holds
 everything not free; ``fixed`` sets fit parameters or the leaf file's own keys on it.
 How a fit is made (coarse look-up table, bounded least squares, the covariance):
@@ -65,6 +69,7 @@ from phyllo.invert._params import (
     DEFAULT_START,
     DERIVED_KEYS,
     MODELS,
+    STRUCTURE_FREE,
     LeafMaker,
     Parameter,
     apply_fixed,
@@ -87,6 +92,7 @@ __all__ = [
     "DEFAULT_START",
     "DERIVED_KEYS",
     "MODELS",
+    "STRUCTURE_FREE",
     "Inversion",
     "Parameter",
     "as_measured",
@@ -322,7 +328,8 @@ def invert(
     ``measured``: see the module. ``model``: ``abm97``, ``abm97-reduced``, ``abmb``
     or ``abmu`` (default the start leaf's). ``side``: the side facing the light
     (default the measured spectrum's, adaxial). ``free``: keys to fit (a list or a
-    comma-separated string; default :data:`DEFAULT_FREE`). ``fixed``: values set on
+    comma-separated string), ``"default"`` (:data:`DEFAULT_FREE`, the default) or
+    ``"structure"`` (:data:`STRUCTURE_FREE`). ``fixed``: values set on
     the start leaf (fit keys or the leaf file's keys). ``start``: the start leaf or a
     preset name (default the model's preset). ``prior``: Gaussian priors ``{key:
     (mean, sd)}`` of free keys. ``wavelengths_nm``: fit these of the measured

@@ -213,9 +213,11 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--free",
         metavar="KEY,KEY",
-        help="free parameters (default per model: chlorophyll_ab_ug_cm2, "
+        help="free parameters: keys, or default (chlorophyll_ab_ug_cm2, "
         "carotenoids_ug_cm2, water_cm, dry_matter_g_cm2 for abmb/abmu; "
-        "chlorophyll_ug_cm2, carotenoids_ug_cm2 for abm97)",
+        "chlorophyll_ug_cm2, carotenoids_ug_cm2 for abm97), or structure (the "
+        "default and the lobe exponents, for leaves whose structure is unknown; "
+        "slower)",
     )
     p.add_argument(
         "--fix",

@@ -165,6 +165,13 @@ DEFAULT_FREE = {
     "abm97-reduced": ("chlorophyll_ug_cm2", "carotenoids_ug_cm2"),
 }
 
+#: ``free="structure"``: the default set and the model's geometry (lobe exponents;
+#: for abm97 its oblateness and indices), for leaves whose structure is unknown.
+STRUCTURE_FREE = {
+    model: DEFAULT_FREE[model] + tuple(p.key for p in parameters(model) if p.geometry)
+    for model in DEFAULT_FREE
+}
+
 #: The start leaf of each model when none is given: its preset.
 DEFAULT_START = {
     "abmb": "soybean-0219",
@@ -279,11 +286,16 @@ def check_free(
     """The free keys (default :data:`DEFAULT_FREE`), checked: known to the model,
     not repeated, not fixed, and not dry matter beside one of its parts."""
     allowed = [p.key for p in parameters(model)]
-    if free is None:
-        keys = tuple(k for k in DEFAULT_FREE[model] if k not in fixed)
+    if isinstance(free, str):
+        free = [k.strip() for k in free.split(",") if k.strip()]
+    if free is None or list(free) in (["default"], ["structure"]):
+        named = (
+            STRUCTURE_FREE
+            if free is not None and free[0] == "structure"
+            else DEFAULT_FREE
+        )
+        keys = tuple(k for k in named[model] if k not in fixed)
     else:
-        if isinstance(free, str):
-            free = [k.strip() for k in free.split(",") if k.strip()]
         keys = tuple(free)
     if not keys:
         raise ValueError(
@@ -296,8 +308,8 @@ def check_free(
             if model in ("abm97", "abm97-reduced") and k == "mesophyll_thickness_cm":
                 extra = "; the spectrum does not depend on it"
             raise ValueError(
-                f"invalid free: unknown key {k!r} for {model}{extra} (allowed: one of "
-                f"{', '.join(allowed)})"
+                f"invalid free: unknown key {k!r} for {model}{extra} (allowed: "
+                f"default, structure, or keys of {', '.join(allowed)})"
             )
         if keys.count(k) > 1:
             raise ValueError(f"invalid free: {k!r} given twice (allowed: once)")
