@@ -87,18 +87,30 @@ pub struct Stack {
     pub(crate) has_split: bool,
 }
 
-fn check_exponent(field: &str, e: Option<f64>) -> Result<Option<Lobe>> {
+fn check_exponent(field: impl Fn() -> String, e: Option<f64>) -> Result<Option<Lobe>> {
     match e {
         None => Ok(None),
-        Some(e) => Ok(Some(Lobe::new(check_range(
+        Some(e) => Ok(Some(Lobe::new(check_lazily(
             field,
             e,
             0.0,
             true,
             f64::INFINITY,
-            false,
         )?))),
     }
+}
+
+/// [`check_range`] (its upper bound exclusive) with the field's name made only for
+/// the error: stacks are built per wavelength and leaf, millions of times in a table.
+fn check_lazily(
+    field: impl Fn() -> String,
+    value: f64,
+    lo: f64,
+    lo_inclusive: bool,
+    hi: f64,
+) -> Result<f64> {
+    check_range("", value, lo, lo_inclusive, hi, false)
+        .or_else(|_| check_range(&field(), value, lo, lo_inclusive, hi, false))
 }
 
 impl Stack {
@@ -122,43 +134,35 @@ impl Stack {
         let mut down = Vec::with_capacity(interfaces.len());
         let mut up = Vec::with_capacity(interfaces.len());
         for (k, i) in interfaces.iter().enumerate() {
-            let f = |name: &str| format!("stack.interface[{}].{name}", k + 1);
-            check_range(&f("n_above"), i.n_above, 1.0, true, f64::INFINITY, false)?;
-            check_range(&f("n_below"), i.n_below, 1.0, true, f64::INFINITY, false)?;
+            let f = |name: &'static str| move || format!("stack.interface[{}].{name}", k + 1);
+            check_lazily(f("n_above"), i.n_above, 1.0, true, f64::INFINITY)?;
+            check_lazily(f("n_below"), i.n_below, 1.0, true, f64::INFINITY)?;
             down.push(Face {
                 n1: i.n_above,
                 n2: i.n_below,
                 eta: i.n_above / i.n_below,
-                lobe_r: check_exponent(&f("down_r"), i.down_r)?,
-                lobe_t: check_exponent(&f("down_t"), i.down_t)?,
+                lobe_r: check_exponent(f("down_r"), i.down_r)?,
+                lobe_t: check_exponent(f("down_t"), i.down_t)?,
             });
             up.push(Face {
                 n1: i.n_below,
                 n2: i.n_above,
                 eta: i.n_below / i.n_above,
-                lobe_r: check_exponent(&f("up_r"), i.up_r)?,
-                lobe_t: check_exponent(&f("up_t"), i.up_t)?,
+                lobe_r: check_exponent(f("up_r"), i.up_r)?,
+                lobe_t: check_exponent(f("up_t"), i.up_t)?,
             });
         }
         let mut has_split = false;
         for (k, l) in layers.iter().enumerate() {
             if let Layer::Absorbing(a) = l {
-                let f = |name: &str| format!("stack.layer[{}].{name}", k + 1);
-                check_range(
-                    &f("thickness_cm"),
-                    a.thickness_cm,
-                    0.0,
-                    false,
-                    f64::INFINITY,
-                    false,
-                )?;
-                check_range(
-                    &f("absorption_per_cm"),
+                let f = |name: &'static str| move || format!("stack.layer[{}].{name}", k + 1);
+                check_lazily(f("thickness_cm"), a.thickness_cm, 0.0, false, f64::INFINITY)?;
+                check_lazily(
+                    f("absorption_per_cm"),
                     a.absorption_per_cm,
                     0.0,
                     true,
                     f64::INFINITY,
-                    false,
                 )?;
                 has_split |= a.split != Split::None;
             }

@@ -665,3 +665,111 @@ fn a_cancel_lands_within_a_tenth_of_a_second() {
         assert!(late.as_secs_f64() < 0.1, "after {delay_ms} ms: {late:?}");
     }
 }
+
+/// Leaves of `leaf`'s model with pigments scaled by `0.05..4` and thicknesses by
+/// `0.3..3`: optical depths from a hundredth to a hundred times the preset's.
+fn absorber_variants(leaf: &Leaf, n: usize) -> Vec<Leaf> {
+    (0..n)
+        .map(|i| {
+            let x = i as f64 / (n - 1) as f64;
+            let (pigments, thickness) = (0.05 * 80f64.powf(x), 3.0 * 0.1f64.powf(x * x));
+            match leaf {
+                Leaf::Abmb(p) | Leaf::Abmu(p) => {
+                    let mut q = p.clone();
+                    q.chlorophyll_a_g_cm3 *= pigments;
+                    q.chlorophyll_b_g_cm3 *= pigments;
+                    q.carotenoids_g_cm3 *= 1.0 / pigments.sqrt();
+                    q.thickness_m *= thickness;
+                    match leaf {
+                        Leaf::Abmb(_) => Leaf::Abmb(q),
+                        _ => Leaf::Abmu(q),
+                    }
+                }
+                Leaf::Abm97(p) | Leaf::Abm97Reduced(p) => {
+                    let mut q = p.clone();
+                    q.chlorophyll_ug_cm2 *= pigments;
+                    q.mesophyll_thickness_cm *= thickness;
+                    match leaf {
+                        Leaf::Abm97(_) => Leaf::Abm97(q),
+                        _ => Leaf::Abm97Reduced(q),
+                    }
+                }
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn the_depth_table_agrees_with_fresh_solves_far_below_their_reported_error() {
+    let sp = Spectrophotometer::new(Source::Disk, 8.0).unwrap();
+    let control = Control::default();
+    let wl: Vec<f64> = vec![400.0, 430.0, 500.0, 550.0, 680.0, 700.0];
+    let long: Vec<f64> = vec![400.0, 680.0, 1000.0, 1450.0, 1940.0, 2500.0];
+    for (name, wl) in [
+        ("soybean-1997", &wl),
+        ("soybean-1997-reduced", &wl),
+        ("soybean-0219", &long),
+    ] {
+        let leaf = presets::preset(name).unwrap();
+        let mut prepared =
+            exact::Prepared::new(&leaf, sp.emitter(), &BOTH, wl, None, &control).unwrap();
+        assert!(prepared.tabulate(&control).unwrap(), "{name}");
+        let (mut worst, mut worst_ratio) = (0.0f64, 0.0f64);
+        for v in absorber_variants(&leaf, 9) {
+            let fresh = measure(&v, Source::Disk, 8.0, wl, Estimator::Exact, 1, None);
+            let table = prepared.spectrum_tabulated(&v, &control).unwrap();
+            assert_eq!(table, prepared.spectrum_tabulated(&v, &control).unwrap());
+            for (a, b) in fresh.sides.iter().zip(&table.sides) {
+                for (i, w) in wl.iter().enumerate() {
+                    let d = (a.reflectance[i] - b.reflectance[i])
+                        .abs()
+                        .max((a.transmittance[i] - b.transmittance[i]).abs())
+                        .max((a.absorptance[i] - b.absorptance[i]).abs());
+                    worst = worst.max(d);
+                    worst_ratio = worst_ratio.max(d / a.reflectance_se[i]);
+                    let dse = (a.reflectance_se[i] - b.reflectance_se[i]).abs();
+                    assert!(dse < 1e-6, "{name} {w}: se {dse:e}");
+                }
+            }
+        }
+        eprintln!(
+            "{name}: largest difference {worst:.1e}, {worst_ratio:.1e} of the reported error"
+        );
+        assert!(worst < 3e-8, "{name}: {worst:e}");
+        assert!(
+            worst_ratio < 0.1,
+            "{name}: {worst_ratio:e} of the reported error"
+        );
+    }
+}
+
+#[test]
+fn without_a_table_or_outside_its_depths_the_tabulated_path_is_the_exact_solve() {
+    let sp = Spectrophotometer::new(Source::Disk, 8.0).unwrap();
+    let control = Control::default();
+    // ABM-U has two absorbing layers: no table, every value the exact one.
+    let corn = presets::preset("corn-0141").unwrap();
+    let wl = [550.0, 1450.0];
+    let mut p = exact::Prepared::new(&corn, sp.emitter(), &BOTH, &wl, None, &control).unwrap();
+    assert!(!p.tabulate(&control).unwrap() && !p.is_tabulated());
+    assert_eq!(
+        p.spectrum_tabulated(&corn, &control).unwrap(),
+        p.spectrum(&corn, &control).unwrap()
+    );
+    // An optical depth below the nodes (no pigment: no absorption) is solved.
+    let soy = presets::preset("soybean-1997").unwrap();
+    let dark = match &soy {
+        Leaf::Abm97(q) => Leaf::Abm97(Abm97 {
+            chlorophyll_ug_cm2: 0.0,
+            ..q.clone()
+        }),
+        _ => unreachable!(),
+    };
+    let wl = [430.0];
+    let mut p = exact::Prepared::new(&soy, sp.emitter(), &BOTH, &wl, None, &control).unwrap();
+    assert!(p.tabulate(&control).unwrap());
+    assert_eq!(
+        p.spectrum_tabulated(&dark, &control).unwrap(),
+        measure(&dark, Source::Disk, 8.0, &wl, Estimator::Exact, 1, None)
+    );
+}

@@ -29,6 +29,15 @@ pub struct PyPrepared {
 }
 
 impl PyPrepared {
+    /// One leaf's spectrum: from the depth table where one was made, else exact.
+    fn solve(&self, leaf: &Leaf, control: &Control) -> phyllo_core::Result<phyllo_core::Spectrum> {
+        if self.inner.is_tabulated() {
+            self.inner.spectrum_tabulated(leaf, control)
+        } else {
+            self.inner.spectrum(leaf, control)
+        }
+    }
+
     fn provenance(&self) -> Provenance {
         Provenance {
             name: "spectrophotometer",
@@ -73,6 +82,13 @@ impl PyPrepared {
         self.grid
     }
 
+    /// Whether spectra come from a table in the absorbing layer's optical depth
+    /// (`prepare(..., table=True)` on a model with one absorbing layer).
+    #[getter]
+    fn tabulated(&self) -> bool {
+        self.inner.is_tabulated()
+    }
+
     /// The spectrum of `leaf` (default the prepared one), which must have the prepared
     /// geometry: the same model, refractive indices and lobes; absorbers and
     /// thicknesses may differ. A dict like `measure_spectrum`'s, with exactly its
@@ -84,9 +100,7 @@ impl PyPrepared {
         leaf: Option<&PyLeaf>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let leaf = leaf.map_or(&self.leaf, |l| &l.inner);
-        let spectrum = run_detached(py, self.threads, |control| {
-            self.inner.spectrum(leaf, control)
-        })?;
+        let spectrum = run_detached(py, self.threads, |control| self.solve(leaf, control))?;
         spectrum.check_finite().map_err(to_py)?;
         let out = PyDict::new(py);
         out.set_item("leaf", to_python(py, leaf)?)?;
@@ -132,7 +146,7 @@ impl PyPrepared {
                 leaves
                     .par_iter()
                     .map(|l| {
-                        let s = self.inner.spectrum(l, &inner)?;
+                        let s = self.solve(l, &inner)?;
                         s.check_finite()?;
                         Ok(s)
                     })
@@ -171,11 +185,14 @@ impl PyPrepared {
 
 /// Prepare `leaf`'s exact-solver geometry at `wavelengths_nm` (default the model's
 /// grid) for `side` (default adaxial), light from `source` at `incidence_deg`, on a
-/// grid of `grid` cells (default the model's).
+/// grid of `grid` cells (default the model's); with `table`, also each geometry's
+/// values tabulated in the absorbing layer's optical depth, from which spectra are
+/// then interpolated (within 3e-8 and a tenth of the reported error of the exact
+/// values; exact where a model has several absorbing layers).
 #[pyfunction]
 #[pyo3(signature = (
     leaf, side = None, incidence_deg = None, source = None, wavelengths_nm = None,
-    grid = None, threads = None
+    grid = None, threads = None, table = false
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn prepare(
@@ -187,6 +204,7 @@ pub fn prepare(
     wavelengths_nm: Option<&Bound<'_, PyAny>>,
     grid: Option<Grid>,
     threads: Option<Threads>,
+    table: bool,
 ) -> PyResult<PyPrepared> {
     let incidence_deg = match incidence_deg.filter(|v| !v.is_none()) {
         Some(v) => crate::convert::number("incidence_deg", v, "degrees in [0, 90)")?,
@@ -203,14 +221,18 @@ pub fn prepare(
     let threads = threads.map(|t| t.0);
     let core_leaf = &leaf.inner;
     let inner = run_detached(py, threads, |control| {
-        Prepared::new(
+        let mut p = Prepared::new(
             core_leaf,
             instrument.emitter(),
             &sides,
             &wl,
             Some(grid),
             control,
-        )
+        )?;
+        if table {
+            p.tabulate(control)?;
+        }
+        Ok(p)
     })?;
     Ok(PyPrepared {
         inner,

@@ -28,6 +28,8 @@
 //!   indices; [`specular`]: the incident beam followed exactly until a lobe spreads
 //!   it; [`geometry`]: all of it for one stack less its absorption on the nested
 //!   grids, and one wavelength's absorption solved on it;
+//! - [`depth`]: for look-up tables, a geometry with one absorbing layer solved once
+//!   at fixed optical depths and interpolated in between ([`Prepared::tabulate`]);
 //! - [`incidence`]: the disk emitter's incidence cosines as a quadrature rule;
 //!   a random split depth `p ~ U(0,1)` (ABM-U's) by Gauss-Legendre in `p`
 //!   ([`quadrature`]).
@@ -65,6 +67,7 @@
 
 pub mod chain;
 pub mod dense;
+pub mod depth;
 pub mod geometry;
 pub mod grid;
 pub mod incidence;
@@ -85,6 +88,7 @@ use crate::measurement::{Request, SideSpectrum, Spectrum};
 use crate::models::Leaf;
 use crate::source::{Emitter, Side};
 use crate::stack::{Layer, Stack};
+use depth::DepthTable;
 use geometry::{solve_one, Geometry, Values};
 use kernel::Kernels;
 use rayon::prelude::*;
@@ -242,6 +246,8 @@ pub struct Prepared {
     group_of: Vec<usize>,
     /// Each group's geometries on the nested grids, finest first.
     nested: Vec<Vec<Geometry>>,
+    /// Each group's values tabulated in the optical depth ([`Prepared::tabulate`]).
+    tables: Option<Vec<DepthTable>>,
 }
 
 impl Prepared {
@@ -336,8 +342,89 @@ impl Prepared {
                 stacks,
                 group_of,
                 nested,
+                tables: None,
             })
         })
+    }
+
+    /// Tabulate every geometry's values in its one absorbing layer's optical depth
+    /// ([`depth`]), for [`Prepared::spectrum_tabulated`]: about 680 solves per
+    /// geometry, once. `Ok(false)` (and no table) where a stack has not exactly one
+    /// absorbing layer (ABM-U's two mesophylls).
+    pub fn tabulate(&mut self, control: &Control) -> Result<bool> {
+        if self.tables.is_some() {
+            return Ok(true);
+        }
+        let reps: Vec<usize> = (0..self.nested.len())
+            .map(|g| self.group_of.iter().position(|&x| x == g).expect("a group"))
+            .collect();
+        if reps
+            .iter()
+            .any(|&r| depth::single_depth(&self.stacks[r]).is_none())
+        {
+            return Ok(false);
+        }
+        let tables = control.install(|| {
+            reps.par_iter()
+                .zip(&self.nested)
+                .map(|(&r, geos)| {
+                    let stop = || control.check_cancel().is_err();
+                    DepthTable::new(
+                        &self.stacks[r],
+                        geos,
+                        &self.sides,
+                        &self.incidence,
+                        self.split_nodes,
+                        &stop,
+                    )
+                    .ok_or(Error::Cancelled)
+                })
+                .collect::<Result<Vec<_>>>()
+        })?;
+        self.tables = Some(tables);
+        Ok(true)
+    }
+
+    /// Whether [`Prepared::tabulate`] made a table.
+    pub fn is_tabulated(&self) -> bool {
+        self.tables.is_some()
+    }
+
+    /// The spectrum of `leaf` as [`Prepared::spectrum`] gives it, but from the table
+    /// of [`Prepared::tabulate`] where its optical depth is within the table's nodes
+    /// (interpolated, within 3e-8 of the exact values and a tenth of their reported
+    /// error, [`depth`]); solved exactly at
+    /// other wavelengths, and at all without a table. Each wavelength is solved alone,
+    /// on the calling thread: callers parallelise over leaves.
+    pub fn spectrum_tabulated(&self, leaf: &Leaf, control: &Control) -> Result<Spectrum> {
+        let stacks = self
+            .wavelengths_nm
+            .iter()
+            .map(|&w| leaf.stack(w))
+            .collect::<Result<Vec<Stack>>>()?;
+        self.check_stacks(&stacks)?;
+        let mut values = Vec::with_capacity(stacks.len());
+        for (stack, &g) in stacks.iter().zip(&self.group_of) {
+            let table = self.tables.as_ref().map(|t| &t[g]);
+            let v = match table.and_then(|t| t.at(depth::single_depth(stack)?)) {
+                Some(v) => v,
+                None => {
+                    let stop = || control.check_cancel().is_err();
+                    solve_one(
+                        stack,
+                        &self.nested[g],
+                        &self.sides,
+                        &self.incidence,
+                        self.split_nodes,
+                        &stop,
+                    )
+                    .ok_or(Error::Cancelled)?
+                }
+            };
+            values.push(v);
+        }
+        control.check_cancel()?;
+        Ok(extrapolated(&self.sides, &self.wavelengths_nm, &values))
     }
 
     /// The wavelengths, nm.
@@ -356,23 +443,7 @@ impl Prepared {
 
     /// The spectrum of `stacks`, one per wavelength, each with the prepared geometry.
     pub fn spectrum_of_stacks(&self, stacks: &[Stack], control: &Control) -> Result<Spectrum> {
-        if stacks.len() != self.stacks.len() {
-            return Err(Error::invalid(
-                "stacks",
-                stacks.len(),
-                &format!("one per prepared wavelength ({})", self.stacks.len()),
-            ));
-        }
-        for (i, (s, p)) in stacks.iter().zip(&self.stacks).enumerate() {
-            if !same_geometry(s, p) {
-                return Err(Error::invalid(
-                    "leaf",
-                    format!("its stack at {} nm", self.wavelengths_nm[i]),
-                    "the prepared geometry (the same model, refractive indices and lobes; \
-                     absorbers and thicknesses may differ)",
-                ));
-            }
-        }
+        self.check_stacks(stacks)?;
         let values = control.install(|| {
             stacks
                 .par_iter()
@@ -392,6 +463,28 @@ impl Prepared {
                 .collect::<Result<Vec<Vec<Values>>>>()
         })?;
         Ok(extrapolated(&self.sides, &self.wavelengths_nm, &values))
+    }
+
+    /// Check that `stacks` are one per prepared wavelength, each with its geometry.
+    fn check_stacks(&self, stacks: &[Stack]) -> Result<()> {
+        if stacks.len() != self.stacks.len() {
+            return Err(Error::invalid(
+                "stacks",
+                stacks.len(),
+                &format!("one per prepared wavelength ({})", self.stacks.len()),
+            ));
+        }
+        for (i, (s, p)) in stacks.iter().zip(&self.stacks).enumerate() {
+            if !same_geometry(s, p) {
+                return Err(Error::invalid(
+                    "leaf",
+                    format!("its stack at {} nm", self.wavelengths_nm[i]),
+                    "the prepared geometry (the same model, refractive indices and lobes; \
+                     absorbers and thicknesses may differ)",
+                ));
+            }
+        }
+        Ok(())
     }
 }
 
