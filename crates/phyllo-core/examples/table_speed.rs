@@ -50,7 +50,7 @@ fn main() {
     }
     let dt = t0.elapsed().as_secs_f64();
     let t1 = std::time::Instant::now();
-    p.tabulate(&control).unwrap();
+    p.tabulate();
     let tab = t1.elapsed().as_secs_f64();
     let t1 = std::time::Instant::now();
     let fast: Vec<Spectrum> = variants

@@ -713,8 +713,27 @@ fn the_depth_table_agrees_with_fresh_solves_far_below_their_reported_error() {
         let leaf = presets::preset(name).unwrap();
         let mut prepared =
             exact::Prepared::new(&leaf, sp.emitter(), &BOTH, wl, None, &control).unwrap();
-        assert!(prepared.tabulate(&control).unwrap(), "{name}");
+        assert!(prepared.tabulate(), "{name}");
         let (mut worst, mut worst_ratio) = (0.0f64, 0.0f64);
+        // The nodes are solved as leaves need them: another table that meets the
+        // leaves in the reverse order, from many threads at once, gives the same bits.
+        let mut other =
+            exact::Prepared::new(&leaf, sp.emitter(), &BOTH, wl, None, &control).unwrap();
+        other.tabulate();
+        let reversed: Vec<Spectrum> = {
+            use rayon::prelude::*;
+            let mut v = absorber_variants(&leaf, 9);
+            v.reverse();
+            v.par_iter()
+                .map(|l| other.spectrum_tabulated(l, &control).unwrap())
+                .collect()
+        };
+        for (v, r) in absorber_variants(&leaf, 9)
+            .iter()
+            .zip(reversed.iter().rev())
+        {
+            assert_eq!(&prepared.spectrum_tabulated(v, &control).unwrap(), r);
+        }
         for v in absorber_variants(&leaf, 9) {
             let fresh = measure(&v, Source::Disk, 8.0, wl, Estimator::Exact, 1, None);
             let table = prepared.spectrum_tabulated(&v, &control).unwrap();
@@ -751,7 +770,7 @@ fn without_a_table_or_outside_its_depths_the_tabulated_path_is_the_exact_solve()
     let corn = presets::preset("corn-0141").unwrap();
     let wl = [550.0, 1450.0];
     let mut p = exact::Prepared::new(&corn, sp.emitter(), &BOTH, &wl, None, &control).unwrap();
-    assert!(!p.tabulate(&control).unwrap() && !p.is_tabulated());
+    assert!(!p.tabulate() && !p.is_tabulated());
     assert_eq!(
         p.spectrum_tabulated(&corn, &control).unwrap(),
         p.spectrum(&corn, &control).unwrap()
@@ -767,7 +786,7 @@ fn without_a_table_or_outside_its_depths_the_tabulated_path_is_the_exact_solve()
     };
     let wl = [430.0];
     let mut p = exact::Prepared::new(&soy, sp.emitter(), &BOTH, &wl, None, &control).unwrap();
-    assert!(p.tabulate(&control).unwrap());
+    assert!(p.tabulate());
     assert_eq!(
         p.spectrum_tabulated(&dark, &control).unwrap(),
         measure(&dark, Source::Disk, 8.0, &wl, Estimator::Exact, 1, None)

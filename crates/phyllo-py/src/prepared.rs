@@ -230,7 +230,7 @@ pub fn prepare(
             control,
         )?;
         if table {
-            p.tabulate(control)?;
+            p.tabulate();
         }
         Ok(p)
     })?;

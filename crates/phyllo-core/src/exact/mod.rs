@@ -348,12 +348,12 @@ impl Prepared {
     }
 
     /// Tabulate every geometry's values in its one absorbing layer's optical depth
-    /// ([`depth`]), for [`Prepared::spectrum_tabulated`]: about 680 solves per
-    /// geometry, once. `Ok(false)` (and no table) where a stack has not exactly one
-    /// absorbing layer (ABM-U's two mesophylls).
-    pub fn tabulate(&mut self, control: &Control) -> Result<bool> {
+    /// ([`depth`]), for [`Prepared::spectrum_tabulated`]: each node solved the first
+    /// time a leaf needs it, once. `Ok(false)` (and no table) where a stack has not
+    /// exactly one absorbing layer (ABM-U's two mesophylls).
+    pub fn tabulate(&mut self) -> bool {
         if self.tables.is_some() {
-            return Ok(true);
+            return true;
         }
         let reps: Vec<usize> = (0..self.nested.len())
             .map(|g| self.group_of.iter().position(|&x| x == g).expect("a group"))
@@ -362,27 +362,14 @@ impl Prepared {
             .iter()
             .any(|&r| depth::single_depth(&self.stacks[r]).is_none())
         {
-            return Ok(false);
+            return false;
         }
-        let tables = control.install(|| {
-            reps.par_iter()
-                .zip(&self.nested)
-                .map(|(&r, geos)| {
-                    let stop = || control.check_cancel().is_err();
-                    DepthTable::new(
-                        &self.stacks[r],
-                        geos,
-                        &self.sides,
-                        &self.incidence,
-                        self.split_nodes,
-                        &stop,
-                    )
-                    .ok_or(Error::Cancelled)
-                })
-                .collect::<Result<Vec<_>>>()
-        })?;
+        let tables = reps
+            .iter()
+            .map(|&r| DepthTable::new(&self.stacks[r]).expect("one absorbing layer"))
+            .collect();
         self.tables = Some(tables);
-        Ok(true)
+        true
     }
 
     /// Whether [`Prepared::tabulate`] made a table.
@@ -405,11 +392,19 @@ impl Prepared {
         self.check_stacks(&stacks)?;
         let mut values = Vec::with_capacity(stacks.len());
         for (stack, &g) in stacks.iter().zip(&self.group_of) {
+            let stop = || control.check_cancel().is_err();
+            let ctx = depth::Solve {
+                geos: &self.nested[g],
+                sides: &self.sides,
+                incidence: &self.incidence,
+                split_nodes: self.split_nodes,
+                stop: &stop,
+            };
             let table = self.tables.as_ref().map(|t| &t[g]);
-            let v = match table.and_then(|t| t.at(depth::single_depth(stack)?)) {
+            let v = match table.and_then(|t| t.at(depth::single_depth(stack)?, &ctx)) {
                 Some(v) => v,
                 None => {
-                    let stop = || control.check_cancel().is_err();
+                    control.check_cancel()?;
                     solve_one(
                         stack,
                         &self.nested[g],
