@@ -34,7 +34,7 @@
 //!   a random split depth `p ~ U(0,1)` (ABM-U's) by Gauss-Legendre in `p`
 //!   ([`quadrature`]).
 //!
-//! The files import one another one way (`tests/exact_imports.rs`), from [`grid`],
+//! The files import one another one way (`tests/suite/exact_imports.rs`), from [`grid`],
 //! [`dense`] and [`quadrature`] up to this one. Which model built a stack is known
 //! only to the model, which gives its default grid and split nodes
 //! ([`Leaf::exact_settings`]). Every geometry (a stack less its absorption) is solved
@@ -264,7 +264,7 @@ impl Prepared {
     ) -> Result<Prepared> {
         let settings = leaf.exact_settings();
         let grid = check_grid(grid.unwrap_or(settings.grid))?;
-        let stacks = control.install(|| stacks_of(leaf, wavelengths_nm))?;
+        let stacks = control.install(|| leaf.stacks(wavelengths_nm))?;
         Prepared::of_stacks(
             stacks,
             wavelengths_nm,
@@ -432,7 +432,7 @@ impl Prepared {
     /// absorbers and thicknesses free), extrapolated with its error estimates as
     /// [`measure`] gives it.
     pub fn spectrum(&self, leaf: &Leaf, control: &Control) -> Result<Spectrum> {
-        let stacks = control.install(|| stacks_of(leaf, &self.wavelengths_nm))?;
+        let stacks = control.install(|| leaf.stacks(&self.wavelengths_nm))?;
         self.spectrum_of_stacks(&stacks, control)
     }
 
@@ -481,13 +481,6 @@ impl Prepared {
         }
         Ok(())
     }
-}
-
-/// The stacks of `leaf` at `wavelengths_nm`, in parallel; the first bad wavelength is
-/// the one reported.
-fn stacks_of(leaf: &Leaf, wavelengths_nm: &[f64]) -> Result<Vec<Stack>> {
-    let stacks: Vec<Result<Stack>> = wavelengths_nm.par_iter().map(|&w| leaf.stack(w)).collect();
-    stacks.into_iter().collect()
 }
 
 /// The spectrum of `values` (per wavelength, per nested grid finest first, per side):
@@ -546,7 +539,7 @@ pub fn measure(
     request.validate()?;
     let settings = leaf.exact_settings();
     let grid = check_grid(request.grid.unwrap_or(settings.grid))?;
-    let stacks = control.install(|| stacks_of(leaf, &request.wavelengths_nm))?;
+    let stacks = control.install(|| leaf.stacks(&request.wavelengths_nm))?;
     let prepared = Prepared::of_stacks(
         stacks,
         &request.wavelengths_nm,
