@@ -40,6 +40,8 @@ from phyllo.invert._params import LeafMaker
 from phyllo.measured import lopex
 
 W5 = np.arange(400.0, 2501.0, 5.0)
+#: Fits of each kind in the speed section.
+REPEATS = 9
 W1 = np.arange(400.0, 2501.0, 1.0)
 
 #: PROSPECT-D's free parameters: N, Cab, Car, Cw, Cm; bounds and three starts.
@@ -131,19 +133,27 @@ def speed(report, data):
     m5 = m.select(W5)
     invert(m5.select(W5[::20]), model="abmb")  # warm-up: imports, thread pool
     runs = []
-    for _ in range(5):
-        from phyllo.invert import _fit
-
-        _fit.CACHE._items.clear()  # every fit prepares its geometry, as a new process would
-        f = invert(m5, model="abmb")
-        runs.append((f.seconds, f.evaluations))
     pro = []
-    for _ in range(5):
+    cpu = []
+    pcpu = []
+    from phyllo.invert import _fit
+
+    # Interleaved, so that both see the same moments of a shared host.
+    for _ in range(REPEATS):
+        _fit.CACHE._items.clear()  # every fit prepares its geometry, as a new process would
+        c0 = time.process_time()
+        f = invert(m5, model="abmb")
+        cpu.append(time.process_time() - c0)
+        runs.append((f.seconds, f.evaluations))
+        c0 = time.process_time()
         *_, s, nfev = prospect_fit(W1, m.reflectance, m.transmittance)
+        pcpu.append(time.process_time() - c0)
         pro.append((s, nfev))
     med = statistics.median(s for s, _ in runs)
     pmed = statistics.median(s for s, _ in pro)
     data["speed"] = {
+        "abmb_cpu_seconds": cpu,
+        "prospect_cpu_seconds": pcpu,
         "abmb_seconds": [s for s, _ in runs],
         "abmb_evaluations": [e for _, e in runs],
         "prospect_seconds": [s for s, _ in pro],
@@ -164,11 +174,11 @@ def speed(report, data):
     report.append("## Speed (goal: one ABM-B leaf under 1 s on 2 cores)\n")
     report.append(
         "LOPEX93 soybean 0116, R and T, 400-2500 nm every 5 nm (421 wavelengths), "
-        "default free set; median of 5 fits, each preparing its geometry, after a "
-        "warm-up. PROSPECT-D: `prosail.run_prospect` + `least_squares`, 5 free, 3 "
+        "default free set; median of 9 fits, each preparing its geometry, after a "
+        "warm-up, interleaved with PROSPECT-D's. PROSPECT-D: `prosail.run_prospect` + `least_squares`, 5 free, 3 "
         "starts, 2101 wavelengths, in the same run.\n"
     )
-    report.append("| fit | seconds (median of 5; all) | spectra solved |")
+    report.append("| fit | seconds (median of 9; all) | spectra solved |")
     report.append("|---|---|---|")
     report.append(
         f"| phyllo ABM-B (exact solver) | {med:.2f} ({', '.join(f'{s:.2f}' for s, _ in runs)}) "
@@ -179,6 +189,12 @@ def speed(report, data):
         f"| {statistics.median(n for _, n in pro):.0f} |"
     )
     report.append("")
+    report.append(
+        f"CPU time (both cores' seconds, insensitive to other jobs' load): phyllo "
+        f"{statistics.median(cpu):.2f} s a fit, PROSPECT-D {statistics.median(pcpu):.2f} "
+        f"s (medians); load average during the run {os.getloadavg()[0]:.1f} on "
+        f"{os.cpu_count()} cores.\n"
+    )
     report.append(
         f"Batch: 100 noisy synthetic ABM-B spectra in one `phyllo.invert` call: "
         f"{batch:.1f} s wall, {batch / 100:.2f} s a leaf ({os.cpu_count()} cores; "
