@@ -145,12 +145,14 @@ class _Run:
         if client is None:
             import logging
 
+            # Threads in this process: the core releases the GIL, and a script needs
+            # no `if __name__ == "__main__":` guard as worker processes would.
             n = workers or os.cpu_count() or 1
             cluster = LocalCluster(
-                n_workers=n,
-                threads_per_worker=1,
-                processes=True,
-                dashboard_address=None,
+                n_workers=1,
+                threads_per_worker=n,
+                processes=False,
+                dashboard_address=":0",
                 silence_logs=logging.ERROR,
             )
             self.owned.append(cluster)
@@ -239,8 +241,9 @@ def lut(
     ``fixed`` set, measured on ``sides`` at ``wavelengths_nm`` (default the model's
     grid) by ``estimator`` (``"exact"``, or ``"analog"`` to ``tolerance``), in the
     Zarr store ``store``, chunks of ``chunk`` samples (default 2000) computed on
-    ``client`` (``None``: a ``LocalCluster`` of ``workers`` processes, default one
-    per core; a ``distributed.Client``; or a scheduler's address). Returns the table
+    ``client`` (``None``: a ``LocalCluster`` in this process with ``workers``
+    threads, default one per core; a ``distributed.Client``; or a scheduler's
+    address). Returns the table
     as an ``xarray.Dataset`` (``xarray.open_zarr(store)``) whose in-memory attributes
     say what this call did: ``chunks_computed`` (the others were in the store
     already), ``seconds``, and per chunk computed ``chunk_seconds``,

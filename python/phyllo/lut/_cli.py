@@ -168,7 +168,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--workers",
         metavar="N",
-        help="the local cluster's worker processes (default one per core)",
+        help="the local cluster's worker threads (default one per core)",
     )
     p.add_argument("--out", required=True, metavar="STORE.zarr", help="the Zarr store")
     return p

@@ -12,6 +12,7 @@ bytes are the same on any worker, in any order, computed once or again.
 from __future__ import annotations
 
 import json
+import threading
 import time
 from collections.abc import Mapping
 from typing import Any
@@ -23,36 +24,35 @@ from phyllo.invert._params import derived as derived_contents
 from phyllo.lut import _store
 from phyllo.spectrophotometer import spectrum
 
-#: Prepared geometries of this process, by their settings' JSON.
+#: Prepared geometries of this process, by their settings' JSON (shared by a
+#: worker's threads).
 _PREPARED: dict[str, Any] = {}
+_PREPARING = threading.Lock()
 
-
-def _threads() -> int:
-    """The worker's threads (1 outside a Dask worker)."""
-    try:
-        from distributed import get_worker
-
-        return int(get_worker().state.nthreads)
-    except (ImportError, ValueError):
-        return 1
+#: Threads of the Rust core per task: a worker runs as many tasks at once as it has
+#: threads, each on one.
+_THREADS = 1
 
 
 def _prepared(spec: Mapping[str, Any], base: _phyllo.Leaf) -> Any:
     key = json.dumps(spec, sort_keys=True)
-    p = _PREPARED.get(key)
-    if p is None:
-        raw = _phyllo.prepare(
-            base,
-            side=spec["side"],
-            incidence_deg=spec["incidence_deg"],
-            source=spec["source"],
-            wavelengths_nm=spec["wavelengths_nm"],
-            grid=spec["grid"],
-            threads=_threads(),
-            table=spec["table"],
-        )
-        p = _PREPARED[key] = raw
-    return p
+    with _PREPARING:
+        return _PREPARED.get(key) or _prepare(key, spec, base)
+
+
+def _prepare(key: str, spec: Mapping[str, Any], base: _phyllo.Leaf) -> Any:
+    raw = _phyllo.prepare(
+        base,
+        side=spec["side"],
+        incidence_deg=spec["incidence_deg"],
+        source=spec["source"],
+        wavelengths_nm=spec["wavelengths_nm"],
+        grid=spec["grid"],
+        threads=_THREADS,
+        table=spec["table"],
+    )
+    _PREPARED[key] = raw
+    return raw
 
 
 def _leaves(
@@ -87,7 +87,7 @@ def _exact(spec: Mapping[str, Any], base: _phyllo.Leaf, leaves: list[Any]) -> di
                 source=spec["source"],
                 estimator="exact",
                 grid=spec["grid"],
-                threads=_threads(),
+                threads=_THREADS,
             )
             arrays = _side_arrays(s, spec["sides"])
         for k in _store.SPECTRA:
@@ -120,7 +120,7 @@ def _analog(spec: Mapping[str, Any], leaves: list[Any], start: int) -> dict:
             estimator="analog",
             tolerance=spec["tolerance"],
             seed=sample_seed(spec["seed"], start + i),
-            threads=_threads(),
+            threads=_THREADS,
         )
         arrays = _side_arrays(s, spec["sides"])
         for k in _store.SPECTRA:

@@ -43,7 +43,18 @@ import uuid
 from collections.abc import Mapping
 from typing import Any
 
+import warnings
+
 import numpy as np
+
+# Zarr pads the last chunk of a table with the fill value (NaN) before the
+# 16-bit quantiser sees it; those padding values are never read.
+warnings.filterwarnings(
+    "ignore",
+    message="invalid value encountered in cast",
+    category=RuntimeWarning,
+    module="numcodecs.fixedscaleoffset",
+)
 
 #: The layout's format version (attribute ``layout``).
 LAYOUT = 1
