@@ -40,10 +40,9 @@ import json
 import os
 import shutil
 import uuid
+import warnings
 from collections.abc import Mapping
 from typing import Any
-
-import warnings
 
 import numpy as np
 
