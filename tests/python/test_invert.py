@@ -267,6 +267,48 @@ def test_the_fitted_leaf_file_reproduces_the_fit_through_phyllo_spectrum(tmp_pat
     )
     assert p.returncode == 0, p.stderr
     (row,) = json.loads(p.stdout)["results"]
+    # The fit solves from the solver's table in optical depth (within 3e-8).
+    np.testing.assert_allclose(
+        row["reflectance"], res["reflectance"], rtol=0, atol=1e-7
+    )
+    np.testing.assert_allclose(
+        row["transmittance"], res["transmittance"], rtol=0, atol=1e-7
+    )
+    # Solving every leaf afresh, the fitted spectrum is phyllo spectrum's, bit for bit.
+    p = _cli(
+        "--model",
+        "abmb",
+        "--measured",
+        "lopex:walnut",
+        "--wavelengths",
+        "400:2500:300",
+        "--no-table",
+        "--out",
+        str(out),
+        "--out-leaf",
+        str(leaf),
+    )
+    assert p.returncode == 0, p.stderr
+    res = json.loads(out.read_text())["results"][0]
+    w = ",".join(f"{x:g}" for x in res["wavelength_nm"])
+    p = subprocess.run(
+        [
+            str(exe),
+            "spectrum",
+            "--leaf",
+            str(leaf),
+            "--estimator",
+            "exact",
+            "--wavelengths",
+            w,
+            "--format",
+            "json",
+        ],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    (row,) = json.loads(p.stdout)["results"]
     assert row["reflectance"] == res["reflectance"]
     assert row["transmittance"] == res["transmittance"]
 

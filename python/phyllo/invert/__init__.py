@@ -321,6 +321,7 @@ def invert(
     noise_sd: float | None = None,
     seed: int = 0,
     threads: int | None = None,
+    table: bool = True,
 ) -> Any:
     """Fit a leaf to a measured spectrum (or to each of a list of them, in
     parallel); returns an :class:`Inversion` (a list of them for a list).
@@ -340,7 +341,10 @@ def invert(
     and solver, as :func:`phyllo.prepare`. ``starts``: least-squares runs from the
     best candidates of the look-up table (default 1). ``noise_sd``: the
     measurement's standard deviation at weight 1, if known (default estimated from
-    the residuals). ``seed``: the look-up table's Sobol scrambling.
+    the residuals). ``seed``: the look-up table's Sobol scrambling. ``table``:
+    solve by :func:`phyllo.prepare`'s table in the absorbing layer's optical depth
+    where the model has one (``abm97``, ``abmb``: within 3e-8 of the exact values,
+    several times faster); ``False`` solves every leaf afresh.
     """
     t0 = time.perf_counter()
     fixed = dict(fixed or {})
@@ -371,6 +375,7 @@ def invert(
             "source": source,
             "grid": grid,
             "threads": threads,
+            "table": bool(table),
         }
         problems.append(_problem(m, leaf, keys, bounds, prior, settings, noise_sd))
     if len(problems) > 1:

@@ -273,6 +273,12 @@ def _parser() -> argparse.ArgumentParser:
         help="the measurement's standard deviation, if known (default estimated from "
         "the residuals)",
     )
+    p.add_argument(
+        "--no-table",
+        action="store_true",
+        help="solve every leaf afresh instead of from the solver's table in optical "
+        "depth (abm97, abmb; the table is within 3e-8 of it)",
+    )
     p.add_argument("--seed", default="0", metavar="S", help="the look-up table's seed")
     p.add_argument("--threads", metavar="N", help="threads (default all cores)")
     p.add_argument("--format", choices=("csv", "json"), default="json")
@@ -350,6 +356,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             else _number("--noise-sd", "noise-sd", args.noise_sd),
             seed=_int("--seed", args.seed, 0),
             threads=_int("--threads", args.threads, 1),
+            table=not args.no_table,
         )
         fits = fits if many else [fits]
         if args.format == "json":
