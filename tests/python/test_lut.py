@@ -25,13 +25,13 @@ VARY = {"chlorophyll_ug_cm2": (5.0, 80.0), "mesophyll_thickness_cm": (0.004, 0.0
 
 @pytest.fixture(scope="module")
 def client():
-    """Two worker processes of one thread each, for the module's tables."""
+    """Two threads in this process, as ``client=None`` runs (the cluster tests run
+    worker processes)."""
     cluster = distributed.LocalCluster(
-        n_workers=2,
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=None,
-        host="127.0.0.1",
+        n_workers=1,
+        threads_per_worker=2,
+        processes=False,
+        dashboard_address=":0",
     )
     c = distributed.Client(cluster)
     yield c
