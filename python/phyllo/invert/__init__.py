@@ -29,7 +29,7 @@ Defaults: for ``abmb``/``abmu`` chlorophyll a+b, carotenoids, water and dry matt
 start leaf's structure (its lobe exponents): where a leaf's structure differs, they
 are biased (synthetic ABM-B leaves with other lobes: chlorophyll and water up to 40%
 low), and ``free="structure"`` (``STRUCTURE_FREE``: the defaults and the lobe
-exponents) recovers them within 0.5%, at 15-65 s a fit instead of about 1 s. The start leaf
+exponents) recovers them within 0.5%, at 15-65 s a fit instead of half a second. The start leaf
 (default the model's preset: ``soybean-0219``, ``corn-0141``, ``soybean-1997``) holds
 everything not free; ``fixed`` sets fit parameters or the leaf file's own keys on it.
 How a fit is made (coarse look-up table, bounded least squares, the covariance):
