@@ -269,6 +269,9 @@ def test_every_presets_leaf_file_reads_back_to_the_preset(server):
 
 SOY = phyllo.Leaf.preset("soybean-1997")
 SOY_DICT = SOY.to_dict()
+#: A request the exact solver takes minutes over (about 0.9 s per wavelength for both
+#: faces of ABM-U on its finest grid).
+SLOW = {"preset": "corn-0141", "side": "both", "wavelengths": "400:2500:1", "grid": 256}
 
 
 @pytest.mark.parametrize(
@@ -675,11 +678,12 @@ def test_a_gonio_run_is_bounded_in_time(monkeypatch):
 
 
 def test_a_spectrum_is_bounded_in_time(monkeypatch):
-    """The exact solver slows steeply with a lobe exponent (ob = 1000: most of a
-    minute): past the bound the worker is killed and replaced."""
+    """The exact solver's cost grows steeply with its grid (256 cells, both faces,
+    2101 wavelengths of ABM-U: about half an hour): past the bound the worker is
+    killed and replaced."""
     monkeypatch.setattr(_solver, "SOLVE_SECONDS", 0.5)
     app = create_app()
-    body = json.dumps({"leaf": {**SOY_DICT, "ob": 1000.0}}).encode()
+    body = json.dumps(SLOW).encode()
     try:
         t0 = time.monotonic()
         status, data = anyio.run(_asgi, app, "POST", "/api/spectrum", body)
@@ -699,7 +703,7 @@ def test_a_spectrum_is_bounded_in_time(monkeypatch):
 
 def test_a_slow_spectrum_stops_when_its_client_goes_away(server):
     before = json.loads(request(server, "GET", "/api/status")[2])["solver"]["replaced"]
-    body = json.dumps({"leaf": {**SOY_DICT, "ob": 1000.0}}).encode()
+    body = json.dumps(SLOW).encode()
     with socket.create_connection(server.address, timeout=30) as s:
         s.sendall(
             b"POST /api/spectrum HTTP/1.1\r\nHost: 127.0.0.1\r\n"

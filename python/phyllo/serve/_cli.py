@@ -14,6 +14,7 @@ import signal
 import socket
 import sys
 import threading
+import warnings
 import webbrowser
 from collections.abc import Sequence
 from typing import Any
@@ -128,6 +129,14 @@ def _stop(signum: int, frame: Any) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    # A signal that lands while uvicorn starts its event loop stops it before the
+    # server's coroutine runs; the stop is said in one line, not by the interpreter's
+    # warning about the coroutine left unawaited.
+    warnings.filterwarnings(
+        "ignore",
+        message="coroutine 'Server.serve' was never awaited",
+        category=RuntimeWarning,
+    )
     for s in (signal.SIGINT, signal.SIGTERM):
         signal.signal(s, _stop)
     try:
