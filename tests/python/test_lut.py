@@ -106,6 +106,28 @@ def test_values_are_the_exact_solvers_within_the_precision_kept(client, tmp_path
                 assert np.max(np.abs(t - fresh)) < s[side].reflectance_se.max()
 
 
+def test_the_analog_estimator_gives_each_sample_its_own_seeded_stream(client, tmp_path):
+    from phyllo.lut._compute import sample_seed
+
+    kw = {"samples": 6, "chunk": 4, "estimator": "analog", "tolerance": 0.02}
+    ds = make(client, tmp_path / "a.zarr", wavelengths_nm=[550.0], **kw)
+    again = make(client, tmp_path / "b.zarr", wavelengths_nm=[550.0], **kw)
+    np.testing.assert_array_equal(ds["reflectance"].values, again["reflectance"].values)
+    leaf = phyllo.Leaf.preset("soybean-1997").replace(
+        chlorophyll_ug_cm2=float(ds["chlorophyll_ug_cm2"][5]),
+        mesophyll_thickness_cm=float(ds["mesophyll_thickness_cm"][5]),
+    )
+    s = phyllo.spectrum(
+        leaf, side="both", wavelengths_nm=[550.0], estimator="analog",
+        tolerance=0.02, seed=sample_seed(0, 5),
+    )  # fmt: skip
+    np.testing.assert_array_equal(
+        ds["reflectance"].values[5, 1],
+        _store.as_stored(s["abaxial"].reflectance, "reflectance"),
+    )
+    assert json.loads(ds.attrs["instrument"])["estimator"] == "analog"
+
+
 def test_the_chunking_and_the_worker_count_change_no_bit(client, tmp_path):
     a = make(client, tmp_path / "a.zarr", chunk=64)
     b = make(client, tmp_path / "b.zarr", chunk=37)
@@ -323,6 +345,7 @@ def test_the_cli_makes_a_table_and_prints_its_path_and_summary(tmp_path):
     assert r.returncode == 0, r.stderr
     lines = r.stdout.splitlines()
     assert lines[0] == str(out) and "computed 2 of 2 chunks" in lines[1]
+    assert "40 samples x 1 side x 3 wavelengths" in lines[1]
     ds = xr.open_zarr(out)
     assert ds.sizes["sample"] == 40 and list(ds["wavelength_nm"].values) == [
         500.0,

@@ -228,9 +228,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         nchunks = ds.sizes["chunk"]
         size = _size_mb(args.out)
         print(os.path.abspath(args.out))
+        ns, nw = ds.sizes["side"], ds.sizes["wavelength_nm"]
         print(
-            f"phyllo lut: {total} samples x {ds.sizes['side']} sides x "
-            f"{ds.sizes['wavelength_nm']} wavelengths ({ds.attrs['model']}, "
+            f"phyllo lut: {total} samples x {ns} side{'s' * (ns > 1)} x "
+            f"{nw} wavelength{'s' * (nw > 1)} ({ds.attrs['model']}, "
             f"{ds.attrs['estimator']}): computed {ds.attrs['chunks_computed']} of "
             f"{nchunks} chunks in {ds.attrs['seconds']:.1f} s; {size:.1f} MB"
         )
