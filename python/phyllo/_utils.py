@@ -415,6 +415,18 @@ def check_stop() -> None:
         raise Stopped(_received[0])
 
 
+def option_message(message: str, options: Mapping[str, str]) -> str:
+    """A Python function's one-line refusal in a command line's words: the parameter
+    it names (``invalid incidence_deg: ...``, or two of them, ``invalid a, b: ...``)
+    written as the option that sets it (``invalid --incidence: ...``) where
+    ``options`` maps it to one."""
+    message = " ".join(message.split())
+    m = re.match(r"invalid ([a-z0-9_]+(?:, [a-z0-9_]+)?)(?=[ :]|$)", message)
+    if m and m.group(1) in options:
+        message = f"invalid {options[m.group(1)]}{message[m.end() :]}"
+    return message
+
+
 def run_command(
     prog: str,
     body: Callable[[], int],

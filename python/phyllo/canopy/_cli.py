@@ -13,6 +13,7 @@ from phyllo._utils import (
     ArgumentParser,
     OutputFile,
     load_leaf,
+    option_message,
     png_bytes,
     run_command,
     write_files,
@@ -42,11 +43,7 @@ _OPTIONS = {
 
 def _cli_message(message: str) -> str:
     """``message`` in one line, with the parameter it names as the option."""
-    message = " ".join(message.split())
-    m = re.match(r"invalid ([a-z_]+(?:, [a-z_]+)?)\b", message)
-    if m and m.group(1) in _OPTIONS:
-        message = f"invalid {_OPTIONS[m.group(1)]}{message[m.end() :]}"
-    return message
+    return option_message(message, _OPTIONS)
 
 
 def error(self, message: str) -> Any:

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -17,6 +16,7 @@ from phyllo import _phyllo
 from phyllo._utils import (
     ArgumentParser,
     OutputFile,
+    option_message,
     png_bytes,
     run_command,
     write_files,
@@ -48,11 +48,7 @@ _OPTIONS = {
 
 def _cli_message(message: str) -> str:
     """``message`` in one line, with the parameter it names as the option."""
-    message = " ".join(message.split())
-    m = re.match(r"invalid ([a-z_]+)\b", message)
-    if m and m.group(1) in _OPTIONS:
-        message = f"invalid {_OPTIONS[m.group(1)]}{message[m.end() :]}"
-    return message
+    return option_message(message, _OPTIONS)
 
 
 def _number(option: str, key: str, text: str) -> float:

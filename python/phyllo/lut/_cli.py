@@ -10,7 +10,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
-from phyllo._utils import ArgumentParser, load_leaf, run_command
+from phyllo._utils import ArgumentParser, load_leaf, option_message, run_command
 
 #: The command line's names of :func:`phyllo.lut.lut`'s parameters.
 _OPTIONS = {
@@ -31,13 +31,8 @@ _OPTIONS = {
 
 
 def _cli_message(message: str) -> str:
-    """``message`` in one line, the parameter it names as the option."""
-    message = " ".join(message.split())
-    for key, option in _OPTIONS.items():
-        for head in (f"invalid {key} ", f"invalid {key}:"):
-            if message.startswith(head):
-                return f"invalid {option}{message[len('invalid ' + key) :]}"
-    return message
+    """``message`` in one line, with the parameter it names as the option."""
+    return option_message(message, _OPTIONS)
 
 
 def _number(option: str, text: str) -> float:
