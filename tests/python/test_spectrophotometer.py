@@ -204,13 +204,18 @@ def test_ctrl_c_stops_a_long_run_with_keyboard_interrupt(soybean):
         or threading.current_thread() is not threading.main_thread()
     ):
         pytest.skip("needs SIGINT on the main thread")
-    start = time.monotonic()
-    with pytest.raises(KeyboardInterrupt):
-        threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGINT)).start()
-        # About 10^9 rays: minutes of work, unless stopped.
-        phyllo.spectrum(
-            soybean, side="both", wavelengths_nm=[500, 550, 600], rays=200_000_000
-        )
-    assert time.monotonic() - start < 5.0
+    # Python's own Ctrl-C handler, whatever an earlier test in this process left.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        start = time.monotonic()
+        with pytest.raises(KeyboardInterrupt):
+            threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGINT)).start()
+            # 4 x 10^8 walks: about a minute of work, unless stopped.
+            phyllo.spectrum(
+                soybean, side="both", wavelengths_nm=[500, 550, 600], rays=200_000_000
+            )
+        assert time.monotonic() - start < 5.0
+    finally:
+        signal.signal(signal.SIGINT, previous)
     # The extension is usable again at once.
     assert phyllo.spectrum(soybean, wavelengths_nm=550, rays=100).rays == 100
