@@ -122,7 +122,7 @@ pub fn analog_block(
     t
 }
 
-/// [`analog_block`] one ray after another with [`walk`] (the definition the lanes are
+/// [`analog_block`] one ray after another with [`crate::walk::walk`] (the definition the lanes are
 /// tested against).
 pub fn analog_block_one_ray(
     stack: &Stack,
