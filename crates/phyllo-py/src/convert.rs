@@ -138,6 +138,20 @@ pub fn number(field: &str, v: &Bound<'_, PyAny>, allowed: &str) -> PyResult<f64>
     v.extract::<f64>().map_err(|_| bad())
 }
 
+/// The spectrophotometer of the Python arguments `source` (default the disk emitter)
+/// and `incidence_deg` (degrees in [0, 90), default 8; `None` takes the default).
+pub fn spectrophotometer(
+    source: Option<SourceArg>,
+    incidence_deg: Option<&Bound<'_, PyAny>>,
+) -> PyResult<phyllo_core::Spectrophotometer> {
+    let incidence_deg = match incidence_deg.filter(|v| !v.is_none()) {
+        Some(v) => number("incidence_deg", v, "degrees in [0, 90)")?,
+        None => phyllo_core::options::DEFAULT_INCIDENCE_DEG,
+    };
+    phyllo_core::Spectrophotometer::new(source.map_or(Source::Disk, |s| s.0), incidence_deg)
+        .map_err(to_py)
+}
+
 /// Numbers from a number, a sequence or a 1-D array, or a `"START:END:STEP"` /
 /// `"450,550"` string; `field` names them in errors.
 pub fn numbers(field: &str, v: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {

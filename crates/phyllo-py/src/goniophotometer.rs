@@ -11,7 +11,7 @@ use crate::leaf::PyLeaf;
 use numpy::{PyArray1, PyArrayMethods};
 use phyllo_core::goniophotometer::{Goniophotometer, Patches};
 use phyllo_core::interactions::{check_max_events, interactions};
-use phyllo_core::{Error, Request, Spectrophotometer};
+use phyllo_core::{Error, Request};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use serde_json::json;
@@ -167,15 +167,7 @@ pub fn measure_interactions<'py>(
     threads: Option<Threads>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let sides = side.map_or_else(|| vec![phyllo_core::Side::Adaxial], |s| s.0);
-    let incidence_deg = match incidence_deg.filter(|v| !v.is_none()) {
-        Some(v) => number("incidence_deg", v, "degrees in [0, 90)")?,
-        None => phyllo_core::options::DEFAULT_INCIDENCE_DEG,
-    };
-    let sp = Spectrophotometer::new(
-        source.map_or(phyllo_core::Source::Disk, |s| s.0),
-        incidence_deg,
-    )
-    .map_err(to_py)?;
+    let sp = crate::convert::spectrophotometer(source, incidence_deg)?;
     let allowed = "an integer from 1 to 1000000";
     let max_events = match max_events.filter(|v| !v.is_none()) {
         Some(v) => {

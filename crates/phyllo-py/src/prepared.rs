@@ -5,14 +5,13 @@
 //! (pigments, water, dry matter and thicknesses free) for the price of the absorbing
 //! core alone. Inversions and look-up tables call it many times.
 
-use crate::convert::{numbers, Grid, Sides, SourceArg, Threads};
+use crate::convert::{numbers, spectrophotometer, Grid, Sides, SourceArg, Threads};
 use crate::detach::run_detached;
-use crate::error::to_py;
 use crate::leaf::PyLeaf;
 use crate::spectrophotometer::result_dict;
 use numpy::{PyArray1, PyArrayMethods};
 use phyllo_core::exact::Prepared;
-use phyllo_core::{Control, Leaf, Provenance, Side, Source, Spectrophotometer};
+use phyllo_core::{Control, Leaf, Provenance, Side, Source};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rayon::prelude::*;
@@ -185,13 +184,8 @@ pub fn prepare(
     threads: Option<Threads>,
     table: bool,
 ) -> PyResult<PyPrepared> {
-    let incidence_deg = match incidence_deg.filter(|v| !v.is_none()) {
-        Some(v) => crate::convert::number("incidence_deg", v, "degrees in [0, 90)")?,
-        None => phyllo_core::options::DEFAULT_INCIDENCE_DEG,
-    };
     let sides = side.map_or_else(|| vec![Side::Adaxial], |s| s.0);
-    let source = source.map_or(Source::Disk, |s| s.0);
-    let instrument = Spectrophotometer::new(source, incidence_deg).map_err(to_py)?;
+    let instrument = spectrophotometer(source, incidence_deg)?;
     let wl = match wavelengths_nm.filter(|v| !v.is_none()) {
         Some(v) => numbers("wavelengths_nm", v)?,
         None => leaf.inner.default_wavelengths_nm(),
@@ -217,8 +211,8 @@ pub fn prepare(
         inner,
         leaf: leaf.inner.clone(),
         sides,
-        source,
-        incidence_deg,
+        source: instrument.source,
+        incidence_deg: instrument.incidence_deg,
         grid,
         threads,
     })

@@ -315,13 +315,8 @@ pub fn walk(
     seed: Option<Seed>,
     threads: Option<Threads>,
 ) -> PyResult<PyPathSet> {
-    let incidence_deg = match incidence_deg.filter(|v| !v.is_none()) {
-        Some(v) => crate::convert::number("incidence_deg", v, "degrees in [0, 90)")?,
-        None => phyllo_core::options::DEFAULT_INCIDENCE_DEG,
-    };
     let sides = side.map_or_else(|| vec![Side::Adaxial], |s| s.0);
-    let source = source.map_or(phyllo_core::Source::Disk, |s| s.0);
-    let instrument = phyllo_core::Spectrophotometer::new(source, incidence_deg).map_err(to_py)?;
+    let instrument = crate::convert::spectrophotometer(source, incidence_deg)?;
     let rays = rays.map_or(1_000_000, |r| r.0);
     let seed = seed.map_or(0, |s| s.0);
     let request = Request::new(sides, leaf.inner.default_wavelengths_nm(), rays, seed);
