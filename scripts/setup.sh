@@ -30,41 +30,34 @@ install -m 755 target/release/phyllo .venv/bin/phyllo
 .venv/bin/maturin develop --release --locked --quiet -m crates/phyllo-py/Cargo.toml 2>&1 | grep -vE '^(📦|🔗|🐍|⚠️|💻|📖|✏️|🛠|🍹|Looking in links|Ignoring |Requirement already satisfied)' || true
 .venv/bin/python -c "import phyllo" 
 
-# The Khronos glTF validator that the tests of phyllo.gltf run (tools/gltf-validator,
-# pinned by its lock file), where npm is; installed again only when the lock file is
-# newer than what npm last installed.
-GLTF_VALIDATOR=tools/gltf-validator
-if command -v npm >/dev/null 2>&1; then
-  installed="$GLTF_VALIDATOR/node_modules/.package-lock.json"
-  if [ ! -e "$installed" ] || [ "$GLTF_VALIDATOR/package-lock.json" -nt "$installed" ]; then
-    npm ci --no-audit --no-fund --silent --prefix "$GLTF_VALIDATOR" >/dev/null 2>&1 \
-      || echo "setup: npm ci --prefix $GLTF_VALIDATOR failed: the glTF validator tests will fail" >&2
+# npm_ci DIR WHAT: the npm packages of DIR, pinned by its lock file, where npm is;
+# installed again only when the lock file is newer than what npm last installed (WHAT
+# says what fails without them).
+npm_ci() {
+  command -v npm >/dev/null 2>&1 || return 0
+  local installed="$1/node_modules/.package-lock.json"
+  if [ ! -e "$installed" ] || [ "$1/package-lock.json" -nt "$installed" ]; then
+    npm ci --no-audit --no-fund --silent --prefix "$1" >/dev/null 2>&1 \
+      || echo "setup: npm ci --prefix $1 failed: $2" >&2
   fi
-fi
+}
+# apt_install PACKAGE: Debian's PACKAGE, as root with apt-get (the package lists
+# updated once if the first try fails); fails where that cannot be done.
+apt_install() {
+  [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1 || return 1
+  local get=(env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "$1")
+  "${get[@]}" >/dev/null 2>&1 || { apt-get update -qq >/dev/null 2>&1 && "${get[@]}" >/dev/null 2>&1; }
+}
+
+# The Khronos glTF validator that the tests of phyllo.gltf run (tools/gltf-validator).
+npm_ci tools/gltf-validator "the glTF validator tests will fail"
 
 # The explorer's build tools and its browser driver (tools/explorer: esbuild,
-# playwright-core, pinned by its lock file), where npm is, as for the validator; and
-# Debian's Chromium, which that driver runs headless in the browser tests of `phyllo
-# serve` (installed as root with apt-get where it is missing; otherwise they skip).
-EXPLORER=tools/explorer
-if command -v npm >/dev/null 2>&1; then
-  installed="$EXPLORER/node_modules/.package-lock.json"
-  if [ ! -e "$installed" ] || [ "$EXPLORER/package-lock.json" -nt "$installed" ]; then
-    npm ci --no-audit --no-fund --silent --prefix "$EXPLORER" >/dev/null 2>&1 \
-      || echo "setup: npm ci --prefix $EXPLORER failed: the explorer's browser tests skip" >&2
-  fi
-fi
-if [ ! -x /usr/bin/chromium ]; then
-  chromium_install() {
-    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends chromium \
-      >/dev/null 2>&1
-  }
-  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1 \
-      && { chromium_install || { apt-get update -qq >/dev/null 2>&1 && chromium_install; }; }; then
-    :
-  else
-    echo "setup: could not install chromium (needs root, apt-get and a network): the explorer's browser tests skip" >&2
-  fi
+# playwright-core), and Debian's Chromium, which that driver runs headless in the
+# browser tests of `phyllo serve` (where it cannot be installed, they skip).
+npm_ci tools/explorer "the explorer's browser tests skip"
+if [ ! -x /usr/bin/chromium ] && ! apt_install chromium; then
+  echo "setup: could not install chromium (needs root, apt-get and a network): the explorer's browser tests skip" >&2
 fi
 
 # Mitsuba's LLVM variant (phyllo.mitsuba, `phyllo render`) needs a libLLVM that Dr.Jit can
@@ -79,12 +72,7 @@ LIBLLVM=/usr/lib/x86_64-linux-gnu/libLLVM-19.so
 probe=0
 [ -e "$LIBLLVM" ] || verdict=$(.venv/bin/python -m phyllo._llvm) || probe=$?
 if [ "$probe" = 1 ]; then
-  apt_install() {
-    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends libllvm19 \
-      >/dev/null 2>&1
-  }
-  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1 \
-      && { apt_install || { apt-get update -qq >/dev/null 2>&1 && apt_install; }; }; then
+  if apt_install libllvm19; then
     verdict=$(.venv/bin/python -m phyllo._llvm) \
       || echo "setup: installed libllvm19, but $verdict: the LLVM tests skip" >&2
   else
