@@ -8,6 +8,8 @@
 | ``GET /api/presets`` | each preset with its ``leaf`` |
 | ``GET /api/measured``, ``GET /api/measured/{id}`` | the shipped measured spectra; one with its data |
 | ``POST /api/spectrum`` | ``phyllo spectrum --format json`` (or csv) of the request (:mod:`._spectrum`) |
+| ``GET /api/invert`` | each model's fit parameters (``phyllo.invert.parameters``) and default free set, the fit's bounds |
+| ``POST /api/invert`` | a leaf fitted to a shipped or uploaded measured spectrum: ``phyllo invert --format json`` of the request, each free parameter with its standard deviation (:mod:`._invert`) |
 | ``POST /api/leaf`` | ``{"text", "filename", "model"}`` of an uploaded leaf file -> ``{"leaf"}`` |
 | ``POST /api/leaf/toml`` | the request's leaf as a leaf file (TOML) |
 | ``GET /api/gonio``, ``POST /api/gonio`` | the runs and limits; a run, streamed (:mod:`._gonio`) |
@@ -15,7 +17,8 @@
 | ``GET /``, ``GET /FILE`` | the page (:mod:`._static`) |
 
 Bad input is HTTP 400 ``{"error": "<the core's one-line message>"}``; an unknown
-route 404, a body too large 413, too many waiting runs 429, all with ``error``.
+route 404, a body too large 413, too many waiting runs or fits 429, a fit where
+scipy is missing 501, all with ``error``.
 """
 
 from __future__ import annotations
@@ -38,7 +41,7 @@ from starlette.routing import Route
 
 import phyllo
 from phyllo import _phyllo
-from phyllo.serve import _solver
+from phyllo.serve import _invert, _solver
 from phyllo.serve._gonio import GonioRuns, GonioStream
 from phyllo.serve._guard import LOOPBACK_NAMES, MAX_BODY_BYTES, BodyTooLarge, Guard
 from phyllo.serve._leaf import (
@@ -113,12 +116,13 @@ def _api(handler: Handler) -> Handler:
 class Explorer:
     """The routes and their state: the exact solver's worker processes, the
     goniophotometer runs, and a bound on the threads of the other work done here
-    (leaf uploads, a run's first check)."""
+    (leaf uploads, a run's first check), and the count of fits running."""
 
     def __init__(self, gonio_threads: int | None = None) -> None:
         self.runs = GonioRuns(gonio_threads)
         self.solver = SolverPool()
         self.limiter = anyio.CapacityLimiter(max(2, os.cpu_count() or 2))
+        self.fits = 0
 
     async def _compute(self, fn: Callable[..., Any], *args: Any) -> Any:
         return await anyio.to_thread.run_sync(fn, *args, limiter=self.limiter)
@@ -129,6 +133,7 @@ class Explorer:
             "models": models(),
             "presets": presets(),
             "measured": measured_list(),
+            "invert": _invert.fit_parameters(),
             "instrument": INSTRUMENT,
             "limits": {
                 "body_bytes": MAX_BODY_BYTES,
@@ -177,6 +182,46 @@ class Explorer:
             headers["content-disposition"] = 'attachment; filename="spectrum.csv"'
         return Response(text, media_type=media, headers=headers)
 
+    async def invert_info(self, request: Request) -> Response:
+        return JSONResponse(_invert.fit_parameters())
+
+    async def invert(self, request: Request) -> Response:
+        body = await _body(request)
+        why = _invert.unavailable()
+        if why is not None:
+            return _error(501, why)
+        if self.fits >= _invert.MAX_FITS:
+            return _error(
+                429,
+                f"too many fits running (allowed: {_invert.MAX_FITS} at once): try "
+                "again when one has ended",
+            )
+        self.fits += 1
+        t0 = time.perf_counter()
+        bound = _invert.FIT_SECONDS
+        try:
+            kind, payload = await self.solver.run(
+                body, partial(_disconnected, request), "invert", bound
+            )
+        except SolverTimeout:
+            return _error(
+                400,
+                f"invert: the fit ran past {bound:g} s, the bound of phyllo serve "
+                "(free lobe exponents, ABM-U and many wavelengths make it slow; "
+                "phyllo invert has no bound)",
+            )
+        except ClientGone:
+            return _error(400, "invert: the client went away")
+        finally:
+            self.fits -= 1
+        if kind == "bad":
+            return _error(400, payload)
+        if kind == "internal":
+            return _error(500, payload)
+        text, media = payload
+        headers = {"server-timing": f"fit;dur={(time.perf_counter() - t0) * 1e3:.1f}"}
+        return Response(text, media_type=media, headers=headers)
+
     async def leaf_upload(self, request: Request) -> Response:
         body = await _body(request)
         check_keys(body, ("text", "filename", "model"))
@@ -207,6 +252,7 @@ class Explorer:
                     "solve_seconds": _solver.SOLVE_SECONDS,
                 },
                 "gonio": self.runs.status(),
+                "fits": self.fits,
             }
         )
 
@@ -262,6 +308,8 @@ def create_app(
         Route("/api/measured", _api(ex.measured_list), methods=get),
         Route("/api/measured/{id}", _api(ex.measured), methods=get),
         Route("/api/spectrum", _api(ex.spectrum), methods=["POST"]),
+        Route("/api/invert", _api(ex.invert_info), methods=get),
+        Route("/api/invert", _api(ex.invert), methods=["POST"]),
         Route("/api/leaf", _api(ex.leaf_upload), methods=["POST"]),
         Route("/api/leaf/toml", _api(ex.leaf_file), methods=["POST"]),
         Route("/api/status", _api(ex.status), methods=get),

@@ -4,16 +4,22 @@ A spectrum takes milliseconds for the presets, but the exact solver's time grows
 steeply with the lobe exponents (``ob`` 50: about a second; ``ob`` 1000: most of a
 minute), and a call into the core cannot be interrupted from another thread. So
 each request runs in one of :data:`WORKERS` child processes (spawned once, each
-with phyllo imported), and a request that runs past :data:`SOLVE_SECONDS`, or whose
-client goes away, has its worker killed and replaced. Queued requests wait for a
-free worker; the answer is the worker's text or its error.
+with phyllo imported), and a request that runs past its bound (:data:`SOLVE_SECONDS`
+for a spectrum), or whose client goes away, has its worker killed and replaced.
+Queued requests wait for a free worker; the answer is the worker's text or its
+error. A request names its task (:data:`TASKS`: a spectrum or a fit); a worker whose
+peak memory has passed :data:`RETIRE_MIB` (a fit with free lobe exponents keeps
+several prepared geometries) is replaced after its answer.
 """
 
 from __future__ import annotations
 
+import importlib
 import multiprocessing
 import os
+import resource
 import signal
+import sys
 import threading
 from collections.abc import Awaitable, Callable, Mapping
 from typing import Any
@@ -27,37 +33,58 @@ BOOT_SECONDS = 120.0
 #: Worker processes: one more than the cores, so that a long solve leaves the page's
 #: redraws a worker.
 WORKERS = (os.cpu_count() or 2) + 1
+#: Peak resident memory past which a worker is replaced after its answer, MiB.
+RETIRE_MIB = 512
+#: What a worker runs, by task name: ``module:function`` of the request body,
+#: returning ``(text, media type)``; imported in the worker on first use.
+TASKS = {
+    "spectrum": "phyllo.serve._spectrum:spectrum_text",
+    "invert": "phyllo.serve._invert:invert_text",
+}
 
 
 class SolverTimeout(Exception):
-    """The request ran past :data:`SOLVE_SECONDS`."""
+    """The request ran past its bound (:data:`SOLVE_SECONDS` for a spectrum)."""
 
 
 class ClientGone(Exception):
     """The client disconnected before the answer."""
 
 
+def _task(name: str) -> Callable[[Mapping[str, Any]], tuple[str, str]]:
+    module, _, function = TASKS[name].partition(":")
+    return getattr(importlib.import_module(module), function)
+
+
+def _peak_mib() -> float:
+    """This process's peak resident memory, MiB (``ru_maxrss``: KiB on Linux, bytes
+    on macOS)."""
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return peak / (1 << 20) if sys.platform == "darwin" else peak / 1024
+
+
 def _serve_requests(conn: Any) -> None:
-    """A worker's loop: ``("ready", None)`` once phyllo is imported, then a request
-    body in, ``("ok", (text, media))``, ``("bad",
-    message)`` or ``("internal", message)`` out, until the pipe closes."""
+    """A worker's loop: ``("ready", None)`` once phyllo is imported, then ``(task,
+    body)`` in, ``("ok", (text, media), peak)``, ``("bad", message, peak)`` or
+    ``("internal", message, peak)`` out (``peak``: the worker's peak memory, MiB),
+    until the pipe closes."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    from phyllo.serve._spectrum import spectrum_text
+    _task("spectrum")
 
     conn.send(("ready", None))
     while True:
         try:
-            body = conn.recv()
+            task, body = conn.recv()
         except (EOFError, OSError):
             return
         try:
-            out: tuple[str, Any] = ("ok", spectrum_text(body))
+            out: tuple[str, Any] = ("ok", _task(task)(body))
         except (ValueError, TypeError, OverflowError) as e:
             out = ("bad", str(e))
         except Exception as e:  # noqa: BLE001 - the parent answers 500 with it
             out = ("internal", f"{type(e).__name__}: {e}")
         try:
-            conn.send(out)
+            conn.send((*out, _peak_mib()))
         except (EOFError, OSError):
             return
 
@@ -121,21 +148,29 @@ class SolverPool:
         self,
         body: Mapping[str, Any],
         disconnected: Callable[[], Awaitable[None]],
+        task: str = "spectrum",
+        seconds: float | None = None,
     ) -> tuple[str, Any]:
-        """``body`` solved in a worker: ``(kind, payload)`` as the worker sends it;
-        :class:`SolverTimeout` past the bound, :class:`ClientGone` when
-        ``await disconnected()`` returns first (the worker is then replaced)."""
+        """``body`` run by ``task`` (:data:`TASKS`) in a worker: ``(kind,
+        payload)`` as the worker sends it; :class:`SolverTimeout` past ``seconds``
+        (default :data:`SOLVE_SECONDS`), :class:`ClientGone` when ``await
+        disconnected()`` returns first (the worker is then replaced)."""
+        if task not in TASKS:
+            raise ValueError(f"unknown task: {task!r} (allowed: {', '.join(TASKS)})")
+        bound = SOLVE_SECONDS if seconds is None else seconds
         self.start()
         assert self._slots is not None
         async with self._slots:
             ready = [i for i, w in enumerate(self._idle) if w.ready]
             worker = self._idle.pop(ready[-1] if ready else -1)
             try:
-                outcome = await self._wait(worker, body, disconnected)
+                outcome = await self._wait(
+                    worker, (task, dict(body)), bound, disconnected
+                )
             except BaseException:
                 self._replace(worker)
                 raise
-            if outcome[0] in ("timeout", "gone", "dead"):
+            if outcome[0] in ("timeout", "gone", "dead") or outcome[1][2] > RETIRE_MIB:
                 self._replace(worker)
             else:
                 self._idle.append(worker)
@@ -145,7 +180,7 @@ class SolverPool:
             raise ClientGone
         if outcome[0] == "dead":
             return "internal", "the solver's worker process ended"
-        return outcome[1]
+        return outcome[1][:2]
 
     def _replace(self, worker: _Worker) -> None:
         worker.kill()
@@ -155,20 +190,21 @@ class SolverPool:
     @staticmethod
     async def _wait(
         worker: _Worker,
-        body: Mapping[str, Any],
+        request: tuple[str, dict[str, Any]],
+        seconds: float,
         disconnected: Callable[[], Awaitable[None]],
     ) -> tuple[str, Any]:
         outcome: list[tuple[str, Any]] = []
         if not await worker.wait_ready():
             return ("dead", None)
         try:
-            worker.conn.send(dict(body))
+            worker.conn.send(request)
         except (OSError, ValueError):
             return ("dead", None)
         async with anyio.create_task_group() as tg:
 
             async def answer() -> None:
-                with anyio.move_on_after(SOLVE_SECONDS):
+                with anyio.move_on_after(seconds):
                     await anyio.wait_readable(worker.conn.fileno())
                     try:
                         got = await anyio.to_thread.run_sync(worker.conn.recv)
