@@ -332,7 +332,7 @@ impl Goniophotometer {
                 self.block(&stacks[wi], side, k, n, &mut rng)
             },
             |acc, c| acc.merge(&c),
-            |_, _| false,
+            |_, _| 0.0,
         )?;
         Ok(counts
             .iter()

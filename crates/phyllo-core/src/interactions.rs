@@ -215,7 +215,7 @@ pub fn interactions(
             h
         },
         |acc, h| acc.merge(&h),
-        |_, _| false,
+        |_, _| 0.0,
     )
 }
 

@@ -306,7 +306,7 @@ impl PathSet {
                 acc.top.merge(&b.top);
                 acc.bottom.merge(&b.bottom);
             },
-            |_, _| false,
+            |_, _| 0.0,
         )?;
         Ok(PathSet {
             leaf: leaf.clone(),

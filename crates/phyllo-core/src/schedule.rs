@@ -10,10 +10,14 @@
 //! bit-identical for any number of threads.
 //!
 //! With a tolerance (adaptive precision), the tasks run in batches: the first batch
-//! has [`FIRST_BATCH_BLOCKS`] blocks, each later one doubles the blocks done so far,
-//! up to the cap; after each batch a task whose `done` test holds stops. The schedule
-//! depends only on whole batches' results, so it is thread-independent too. Between
-//! blocks the scheduler checks for cancellation (Ctrl-C) and reports progress.
+//! has [`FIRST_BATCH_BLOCKS`] blocks; after each batch every task reports its
+//! *shortfall*, the largest ratio of one of its standard errors to the one asked for.
+//! A task whose shortfall is 1 or less stops; the others run on to the rays their
+//! shortfall predicts (standard errors fall as `1/sqrt(rays)`, so the rays must grow
+//! by the shortfall squared), with a margin of [`MARGIN`], at least one block and at
+//! most [`MAX_GROWTH`] times the rays done, up to the cap. The schedule depends only
+//! on whole batches' results, so it is thread-independent too. Between blocks the
+//! scheduler checks for cancellation (Ctrl-C) and reports progress.
 
 use crate::control::Control;
 use crate::error::Result;
@@ -22,9 +26,18 @@ use rayon::prelude::*;
 /// Rays per block of the instruments: the unit of parallel work and of random streams.
 pub const BLOCK_RAYS: u64 = 16_384;
 
-/// Blocks in the first batch of an adaptive run (65,536 rays); later batches double
-/// the rays done so far, up to the cap.
+/// Blocks in the first batch of an adaptive run (65,536 rays); later batches run to
+/// the rays that the standard errors so far predict (see the module's text).
 pub const FIRST_BATCH_BLOCKS: u64 = 4;
+
+/// The factor on the predicted rays of an adaptive batch: 5% more rays (2.5% on the
+/// standard errors), so that the batch after the first usually ends the task rather
+/// than falling just short of its tolerance.
+pub const MARGIN: f64 = 1.05;
+
+/// The most an adaptive batch multiplies the rays done so far, which bounds the cost of
+/// a shortfall estimated from few rays.
+pub const MAX_GROWTH: u64 = 16;
 
 /// Blocks in flight per worker thread: enough to balance the load, few enough that
 /// the results of a window stay small whatever the ray count.
@@ -39,8 +52,8 @@ pub struct Plan {
     pub rays: u64,
     /// Rays per block.
     pub block_rays: u64,
-    /// Batches of doubling size with a `done` test after each (adaptive precision);
-    /// otherwise every task runs all its rays.
+    /// Batches sized by each task's shortfall, tested after each (adaptive
+    /// precision); otherwise every task runs all its rays.
     pub adaptive: bool,
     /// Progress units per ray (a path-reuse walk serves every wavelength).
     pub progress_per_ray: u64,
@@ -69,17 +82,34 @@ impl Plan {
     }
 }
 
+/// The blocks a task runs to after `done` blocks with shortfall `shortfall` (the
+/// largest ratio of a standard error to the one asked for), up to `cap`: the rays the
+/// shortfall predicts, times [`MARGIN`], at least one block more and at most
+/// [`MAX_GROWTH`] times `done`.
+pub fn next_target(done: u64, shortfall: f64, cap: u64) -> u64 {
+    let most = done.saturating_mul(MAX_GROWTH).max(done + 1);
+    let growth = shortfall * shortfall * MARGIN;
+    let predicted = if growth.is_finite() {
+        (done as f64 * growth).ceil().min(most as f64) as u64
+    } else {
+        most
+    };
+    predicted.clamp(done + 1, most).min(cap)
+}
+
 /// Run `plan`: `block(task, b, rays)` computes block `b` of `task`, `merge` adds a
 /// block's result into its task's accumulator (started by `empty(task)`), in block
-/// order; with `plan.adaptive`, a task stops after the first batch after which
-/// `done(task, accumulator)` holds. Returns the accumulators in task order.
+/// order; with `plan.adaptive`, after each batch `shortfall(task, accumulator)` (the
+/// largest ratio of the task's standard errors to the ones asked for) stops the task
+/// at 1 or less and otherwise sizes its next batch ([`next_target`]). Returns the
+/// accumulators in task order.
 pub fn run<T, B>(
     control: &Control,
     plan: Plan,
     empty: impl Fn(usize) -> T,
     block: impl Fn(usize, u64, u64) -> B + Sync,
     merge: impl Fn(&mut T, B) + Sync,
-    done: impl Fn(usize, &T) -> bool + Sync,
+    shortfall: impl Fn(usize, &T) -> f64 + Sync,
 ) -> Result<Vec<T>>
 where
     T: Send,
@@ -87,19 +117,29 @@ where
 {
     let cap = plan.blocks();
     let mut acc: Vec<T> = (0..plan.tasks).map(&empty).collect();
-    let mut active: Vec<usize> = (0..plan.tasks).collect();
-    let mut b0 = 0u64;
+    // Each running task with the blocks it has done and the blocks of its batch.
+    let first = if plan.adaptive {
+        cap.min(FIRST_BATCH_BLOCKS)
+    } else {
+        cap
+    };
+    let mut active: Vec<(usize, u64, u64)> = (0..plan.tasks).map(|t| (t, 0, first)).collect();
     control.install(|| {
         let window = BLOCKS_PER_THREAD * rayon::current_num_threads().max(1);
-        while b0 < cap && !active.is_empty() {
-            let b1 = if plan.adaptive {
-                cap.min(FIRST_BATCH_BLOCKS.max(2 * b0))
-            } else {
-                cap
+        while !active.is_empty() {
+            // The batch's (task, block) pairs, task by task, a window at a time:
+            // pair `i` is block `i - starts[a]` of the batch of `active[a]`.
+            let mut starts = Vec::with_capacity(active.len() + 1);
+            let mut total = 0u64;
+            for &(_, b0, b1) in &active {
+                starts.push(total);
+                total += b1 - b0;
+            }
+            let pair = |i: u64| {
+                let a = starts.partition_point(|&s| s <= i) - 1;
+                let (t, b0, _) = active[a];
+                (t, b0 + (i - starts[a]))
             };
-            // The batch's (task, block) pairs, task by task, a window at a time.
-            let per = b1 - b0;
-            let total = active.len() as u64 * per;
             let mut next = 0u64;
             while next < total {
                 let end = total.min(next + window as u64);
@@ -108,9 +148,7 @@ where
                     .with_max_len(1)
                     .map(|j| {
                         control.check_cancel()?;
-                        let i = next + j as u64;
-                        let t = active[(i / per) as usize];
-                        let b = b0 + i % per;
+                        let (t, b) = pair(next + j as u64);
                         let n = plan.rays_in(b);
                         let out = block(t, b, n);
                         control.report(n * plan.progress_per_ray);
@@ -118,14 +156,20 @@ where
                     })
                     .collect::<Result<_>>()?;
                 for (i, r) in (next..end).zip(results) {
-                    merge(&mut acc[active[(i / per) as usize]], r);
+                    merge(&mut acc[pair(i).0], r);
                 }
                 next = end;
             }
-            b0 = b1;
-            if plan.adaptive {
-                active.retain(|&t| !done(t, &acc[t]));
-            }
+            active = active
+                .iter()
+                .filter_map(|&(t, _, b1)| {
+                    if b1 >= cap || !plan.adaptive {
+                        return None;
+                    }
+                    let short = shortfall(t, &acc[t]);
+                    (short > 1.0).then(|| (t, b1, next_target(b1, short, cap)))
+                })
+                .collect();
         }
         Ok(())
     })?;
@@ -163,7 +207,7 @@ mod tests {
                     acc.1 += n;
                     acc.2 += 1;
                 },
-                |_, _| false,
+                |_, _| 0.0,
             )
             .unwrap()
         };
@@ -173,24 +217,40 @@ mod tests {
     }
 
     #[test]
-    fn adaptive_batches_double_until_done() {
+    fn adaptive_batches_follow_the_shortfall_until_done() {
         let plan = Plan {
-            tasks: 2,
+            tasks: 3,
             rays: 100 * 10,
             block_rays: 10,
             adaptive: true,
             progress_per_ray: 1,
         };
+        // Standard errors that fall as 1/sqrt(blocks), reaching the tolerance at 30
+        // blocks (task 0) and never (task 2); task 1 is done after its first batch.
         let blocks = run(
             &Control::default(),
             plan,
             |_| 0u64,
             |_, _, _| 1u64,
             |acc, x| *acc += x,
-            |t, acc| t == 0 && *acc >= 8,
+            |t, acc| match t {
+                0 => (30.0 / *acc as f64).sqrt(),
+                1 => 0.5,
+                _ => f64::INFINITY,
+            },
         )
         .unwrap();
-        // Task 0: 4, then 8 blocks, then done; task 1 runs to the cap.
-        assert_eq!(blocks, vec![8, 100]);
+        // Task 0: 4 blocks, then ceil(4 * 7.5 * 1.05) = 32 and done; task 2 grows
+        // 16-fold per batch to the cap.
+        assert_eq!(blocks, vec![32, 4, 100]);
+    }
+
+    #[test]
+    fn next_target_is_the_prediction_within_its_bounds() {
+        assert_eq!(next_target(10, 2.0, 1000), 42); // 10 * 4 * 1.05
+        assert_eq!(next_target(10, 1.0001, 1000), 11); // at least one block more
+        assert_eq!(next_target(10, 100.0, 1000), 160); // at most 16 times
+        assert_eq!(next_target(10, f64::NAN, 1000), 160);
+        assert_eq!(next_target(10, 100.0, 50), 50); // the cap
     }
 }

@@ -131,7 +131,8 @@ impl Spectrophotometer {
                 let tol = request.tolerance.unwrap_or(0.0);
                 [t.reflected(side), t.transmitted(side), t.absorbed]
                     .iter()
-                    .all(|&m| Estimate::fraction(m, t.rays).se * Z95 < tol)
+                    .map(|&m| Estimate::fraction(m, t.rays).se * Z95 / tol)
+                    .fold(0.0, f64::max)
             },
         )?;
         let mut sides = Vec::new();
@@ -213,11 +214,13 @@ impl Spectrophotometer {
             |task, t| {
                 let side = request.sides[task];
                 let tol = request.tolerance.unwrap_or(0.0);
-                (0..a.len()).all(|j| {
-                    let (r, tr) = white_estimates(t, side, j);
-                    let ab = absorptance(r, tr, t.rays);
-                    [r, tr, ab].iter().all(|e| e.se * Z95 < tol)
-                })
+                (0..a.len())
+                    .flat_map(|j| {
+                        let (r, tr) = white_estimates(t, side, j);
+                        [r, tr, absorptance(r, tr, t.rays)]
+                    })
+                    .map(|e| e.se * Z95 / tol)
+                    .fold(0.0, f64::max)
             },
         )?;
         let mut sides = Vec::new();

@@ -185,7 +185,7 @@ fn table_task(
                 a.sums.iter_mut().zip(&b.sums).for_each(|(x, y)| *x += y);
             }
         },
-        |_, _| false,
+        |_, _| 0.0,
     )?;
     let b = acc[0].take().expect("at least one block");
     Ok(in_table_layout(&b, p))
