@@ -2,7 +2,8 @@
 playwright-core from tools/explorer; no browser download) drives the page served by
 ``phyllo serve`` on 127.0.0.1 (tools/explorer/test/browser.mjs) and reports what it
 saw; these tests check it. A moved slider redraws the curves, every control does
-what it says, the screenshot has curves in it, the console stays clean.
+what it says, a fit fills its table and moves the sliders, the screenshots have
+curves in them, the console stays clean.
 
 Skipped, saying why, without Chromium (``apt-get install chromium``), Node.js or
 ``tools/explorer/node_modules`` (``npm ci --prefix tools/explorer``). With
@@ -24,6 +25,7 @@ import numpy as np
 import pytest
 
 import phyllo
+from phyllo.serve._invert import invert_request
 from phyllo.serve._measured import measured
 from phyllo.serve._spectrum import spectrum_text
 from phyllo.serve.loadtest import ServerProcess
@@ -49,6 +51,19 @@ eta_a = 1.42
 BAD_TOML = 'model = "abm97"\neta_c = \n'
 
 
+def _measured_csv() -> str:
+    """LOPEX93 tomato's R and T every 10 nm as a measured CSV file, the fit panel's
+    upload."""
+    m = measured("tomato")
+    rows = zip(m["wavelength_nm"], m["reflectance"], m["transmittance"])
+    lines = [f"{w:g},{r:g},{t:g}" for i, (w, r, t) in enumerate(rows) if i % 10 == 0]
+    return (
+        "# LOPEX93 tomato, every 10 nm\nwavelength_nm,reflectance,transmittance\n"
+        + "\n".join(lines)
+        + "\n"
+    )
+
+
 def _missing() -> str | None:
     if not (os.path.isfile(CHROMIUM) and os.access(CHROMIUM, os.X_OK)):
         return f"no Chromium at {CHROMIUM} (apt-get install chromium)"
@@ -70,6 +85,7 @@ def seen(tmp_path_factory):
     (files / "good.toml").write_text(GOOD_TOML)
     (files / "bad.toml").write_text(BAD_TOML)
     shutil.copy(SAMPLE_JSON, files / "sample.json")
+    (files / "measured.csv").write_text(_measured_csv())
     with ServerProcess() as server:
         r = subprocess.run(
             ["node", "test/browser.mjs", server.url + "/", str(out), str(files)],
@@ -232,6 +248,103 @@ def test_the_gonio_view_runs_stops_and_follows_its_controls(seen):
     assert all(r["rays"] < r["rays_requested"] for r in cut)
 
 
+def _shown(answer, key):
+    """The table's value and sd texts of ``key`` for ``answer``: the sd to its
+    second significant digit, the value to the same decimals (fit.js's withSd)."""
+    v, sd = answer["values"][key], answer["uncertainty"][key]
+    d = min(12, max(0, 1 - int(np.floor(np.log10(sd)))))
+    return f"{v:.{d}f}", f"± {sd:.{d}f}"
+
+
+def _same_fit(step):
+    """The fit the page showed is the server's for the body it sent, as
+    phyllo.invert computes it here."""
+    here = invert_request(step["body"])
+    answer = step["answer"]
+    assert answer["free"] == here["free"]
+    for k in here["free"]:
+        assert answer["values"][k] == pytest.approx(here["values"][k], rel=1e-9), k
+    return answer
+
+
+def test_a_fit_fills_its_table_and_moves_the_sliders(seen):
+    s = seen["steps"]["fit_lopex"]
+    assert s["error"] == "" and s["busySeen"] and not s["busyAfter"]
+    assert s["button"] == "Fit"
+    # The checkboxes are the model's fit table, its default free set ticked.
+    from phyllo.invert import DEFAULT_FREE, parameters
+
+    assert s["free"] == [
+        [p.key, p.key in DEFAULT_FREE["abm97"]] for p in parameters("abm97")
+    ]
+    assert s["body"]["free"] == ["chlorophyll_ug_cm2", "carotenoids_ug_cm2", "ob"]
+    assert s["body"]["measured"] == "soybean"
+    answer = _same_fit(s)
+    units = {p.key: p.unit for p in parameters("abm97")}
+    assert [r[0] for r in s["rows"]] == answer["free"]
+    for key, value, sd, unit in s["rows"]:
+        assert (value, sd) == _shown(answer, key), key
+        assert unit.startswith("" if units[key] == "-" else units[key])
+    n = len(answer["results"][0]["wavelength_nm"])
+    r, t = answer["rms"]["reflectance"], answer["rms"]["transmittance"]
+    assert s["rms"] == f"RMS, adaxial, {n} wavelengths: R {r:.4f}, T {t:.4f}"
+    assert s["note"].startswith("converged; ")
+    # The fitted leaf is on the sliders, the curves redrawn from it, and the
+    # measured spectrum fitted is on top.
+    assert (
+        float(s["after"]) == answer["leaf"]["chlorophyll_ug_cm2"] != float(s["before"])
+    )
+    assert float(s["ob"]) == answer["leaf"]["ob"]
+    assert s["leaf"] == answer["leaf"] and s["redrawn"]
+    assert s["measured"] == "soybean" and s["measuredRms"].startswith("RMS difference")
+    assert s["leafSource"] == "fitted to LOPEX93 soybean 0116"
+
+
+def test_the_fitted_leaf_can_be_undone_and_applied_again(seen):
+    s = seen["steps"]["fit_toggle"]
+    before = seen["steps"]["fit_lopex"]["before"]
+    after = seen["steps"]["fit_lopex"]["after"]
+    assert (s["restored"], s["label"]) == (before, "Apply the fitted leaf")
+    assert (s["again"], s["labelAgain"]) == (after, "Back to the start leaf")
+
+
+def test_a_refused_fit_is_shown_next_to_the_panel(seen):
+    from phyllo.invert import parameters
+
+    s = seen["steps"]["fit_error"]
+    keys = ", ".join(p.key for p in parameters("abm97"))
+    assert s["error"] == (
+        f"invalid free: no free parameters (allowed: one or more of {keys})"
+    )
+    assert s["rowsKept"] == 3
+
+
+def test_a_fit_to_an_uploaded_csv_file_draws_it_on_top(seen):
+    s = seen["steps"]["fit_upload"]
+    assert s["fileShown"] and s["error"] == "" and s["busySeen"]
+    assert s["free"] == [
+        "chlorophyll_ab_ug_cm2",
+        "carotenoids_ug_cm2",
+        "water_cm",
+        "dry_matter_g_cm2",
+    ]
+    body = s["body"]
+    assert (body["filename"], body["csv"]) == ("measured.csv", _measured_csv())
+    answer = _same_fit(s)
+    assert answer["name"] == "measured.csv"
+    assert len(answer["results"][0]["wavelength_nm"]) == 211
+    for key, value, sd, _ in s["rows"]:
+        assert (value, sd) == _shown(answer, key), key
+    assert float(s["after"]) == pytest.approx(
+        answer["leaf"]["chlorophyll_a_g_cm3"], rel=1e-12
+    )
+    assert float(s["after"]) != float(s["before"])
+    assert (s["measured"], s["option"]) == ("upload:", "measured.csv (uploaded)")
+    assert s["source"] == "uploaded, at the fit's 211 wavelengths"
+    assert s["measuredRms"].startswith("RMS difference, adaxial, 421 wavelengths: R ")
+    assert s["leafSource"] == "fitted to measured.csv"
+
+
 def _count(img, rgb, tol=40):
     d = np.abs(img[..., :3] - np.array(rgb, dtype=float)).max(axis=-1)
     return int((d <= tol).sum())
@@ -252,6 +365,19 @@ def test_the_screenshot_has_curves_drawn(seen):
     crop = img[y0 : y0 + int(spectra["height"]), x0 : x0 + int(spectra["width"])]
     assert _count(crop, (0x22, 0x22, 0x22), tol=30) > 300  # the measured curves
     assert "RMS difference, adaxial, 61 wavelengths" in step["rmsText"]
+
+
+def test_the_fit_screenshot_has_the_fitted_curves_and_the_measured_on_top(seen):
+    import matplotlib.image as mpimg
+
+    step = seen["steps"]["fit_upload"]
+    img = mpimg.imread(step["path"])[..., :3] * 255.0
+    box = step["spectra"]
+    x0, y0 = int(box["x"]), int(box["y"])
+    crop = img[y0 : y0 + int(box["height"]), x0 : x0 + int(box["width"])]
+    assert _count(crop, REFLECTANCE_RGB) > 1500
+    assert _count(crop, TRANSMITTANCE_RGB) > 1500
+    assert _count(crop, (0x22, 0x22, 0x22), tol=30) > 300
 
 
 def test_the_console_has_no_errors_but_the_refusals_asked_for(seen):

@@ -1,11 +1,12 @@
 // The leaf explorer's page: one state (the leaf, the instrument, the measured
 // spectrum), controls that change it, and views that redraw from it. The views are
 // the spectra (exact solver, live) and the goniophotometer (Monte Carlo in the
-// background); a fit view (the inversion, once phyllo has one) would be one more,
-// reading the same state and measured spectrum.
+// background); the fit panel (the inversion) reads the same state and sets the
+// leaf and the measured spectrum to its fit.
 
 import { ApiError, download, getJson, post } from "./api.js";
 import { buildParams, numberRow, showError } from "./controls.js";
+import { FitPanel } from "./fit.js";
 import { GonioView } from "./gonio.js";
 import { SpectraView } from "./spectra.js";
 
@@ -30,6 +31,9 @@ const state = {
   incidence: 8,
   wavelengths: "",
   measured: null,
+  // An uploaded spectrum a fit drew on: {id, name, wavelength_nm, reflectance,
+  // transmittance}, its values at the fit's wavelengths.
+  uploaded: null,
 };
 
 // What the browser test and the status line read: latencies from an input to the
@@ -180,7 +184,11 @@ function showRms() {
   $("rms").textContent = !m
     ? ""
     : r
-      ? `RMS difference, adaxial, ${r.n} wavelengths: R ${r.reflectance.toFixed(4)}, T ${r.transmittance.toFixed(4)}`
+      ? `RMS difference, adaxial, ${r.n} wavelengths: ` +
+        ["reflectance", "transmittance"]
+          .filter((q) => r[q] !== null)
+          .map((q) => `${q[0].toUpperCase()} ${r[q].toFixed(4)}`)
+          .join(", ")
       : "no wavelength of the model's inside the measured range";
 }
 
@@ -201,6 +209,7 @@ function setLeaf(leaf, sourceText) {
     $("preset").value = "";
     inputChanged();
   });
+  fit.setModel(leaf.model);
   showError(fieldNames(), null, "general");
 }
 
@@ -232,13 +241,48 @@ async function loadLeafFile(file) {
 async function selectMeasured(id) {
   if (!id) {
     state.measured = null;
+  } else if (id === state.uploaded?.id) {
+    state.measured = state.uploaded;
   } else {
     state.measured = await getJson(`api/measured/${encodeURIComponent(id)}`);
   }
   const entry = state.info.measured.find((m) => m.id === id);
-  $("measured-source").textContent = entry ? entry.provenance : "";
+  $("measured-source").textContent = entry
+    ? entry.provenance
+    : id
+      ? `uploaded, at the fit's ${state.measured.wavelength_nm.length} wavelengths`
+      : "";
   spectra.setMeasured(state.measured);
   showRms();
+  fit.followMeasured(id);
+}
+
+// A fit's answer applied: its leaf on the sliders, its measured spectrum on top.
+async function applyFit(answer, measured) {
+  $("preset").value = "";
+  $("leaf-file").value = "";
+  setLeaf(answer.leaf, `fitted to ${answer.name}`);
+  let id = measured.id;
+  if (measured.upload !== undefined) {
+    const r = answer.results[0];
+    id = "upload:";
+    state.uploaded = {
+      id, name: answer.name, wavelength_nm: r.wavelength_nm,
+      reflectance: r.measured_reflectance, transmittance: r.measured_transmittance,
+    };
+    let option = [...$("measured").options].find((o) => o.value === id);
+    if (!option) $("measured").append((option = new Option("", id)));
+    option.textContent = `${answer.name} (uploaded)`;
+  }
+  $("measured").value = id;
+  inputChanged();
+  await selectMeasured(id);
+}
+
+function restoreLeaf(leaf) {
+  $("preset").value = "";
+  setLeaf(leaf, "the fit's start leaf");
+  inputChanged();
 }
 
 async function downloadCsv() {
@@ -263,6 +307,7 @@ async function downloadToml() {
 
 let spectra;
 let gonio;
+let fit;
 
 async function init() {
   const info = await getJson("api/info");
@@ -293,6 +338,25 @@ async function init() {
       onError: (message) => showError([], message, "gonio"),
       raysChoices: choices,
       defaultRays: g.default_rays,
+    },
+  );
+
+  fit = new FitPanel(
+    {
+      panel: $("fit-panel"), measured: $("fit-measured"), fileRow: $("fit-file-row"),
+      file: $("fit-file"), side: $("fit-side"), free: $("fit-free"), run: $("fit-run"),
+      busy: $("fit-busy"), limits: $("fit-limits"), result: $("fit-result"),
+      rows: $("fit-rows"), rms: $("fit-rms"), note: $("fit-note"), toggle: $("fit-toggle"),
+    },
+    {
+      info,
+      inputs: () => ({ leaf: state.leaf, source: state.source, incidence: state.incidence }),
+      onFitted: (answer, measured) => {
+        applyFit(answer, measured).catch((e) => showError([], e.message, "fit"));
+      },
+      onRestore: restoreLeaf,
+      onError: (message) => showError([], message, "fit"),
+      probe,
     },
   );
 

@@ -34,20 +34,25 @@ export function interpolate(mw, mv, w) {
 }
 
 // RMS difference of the model's adaxial R and T from the measured ones over the
-// model's wavelengths inside the measured range.
+// model's wavelengths inside the measured range (null for a quantity not measured).
 export function rmsDifference(side, m) {
   let n = 0, sr = 0, st = 0;
   const w = side.wavelength_nm;
+  // A quantity not measured counts as 0 here and is reported as null.
   for (let i = 0; i < w.length; i++) {
-    const r = interpolate(m.wavelength_nm, m.reflectance, w[i]);
-    const t = interpolate(m.wavelength_nm, m.transmittance, w[i]);
+    const r = m.reflectance ? interpolate(m.wavelength_nm, m.reflectance, w[i]) : 0;
+    const t = m.transmittance ? interpolate(m.wavelength_nm, m.transmittance, w[i]) : 0;
     if (r === null || t === null) continue;
     sr += (side.reflectance[i] - r) ** 2;
     st += (side.transmittance[i] - t) ** 2;
     n++;
   }
   if (n === 0) return null;
-  return { n, reflectance: Math.sqrt(sr / n), transmittance: Math.sqrt(st / n) };
+  return {
+    n,
+    reflectance: m.reflectance ? Math.sqrt(sr / n) : null,
+    transmittance: m.transmittance ? Math.sqrt(st / n) : null,
+  };
 }
 
 export class SpectraView {
@@ -109,7 +114,8 @@ export class SpectraView {
       const lo = w[0], hi = w[w.length - 1];
       const keep = m.wavelength_nm.map((x, i) => (x >= lo && x <= hi ? i : -1)).filter((i) => i >= 0);
       const mw = keep.map((i) => m.wavelength_nm[i]);
-      const measured = [mw, keep.map((i) => m.reflectance[i]), keep.map((i) => m.transmittance[i])];
+      const values = (v) => keep.map((i) => (v ? v[i] : null));
+      const measured = [mw, values(m.reflectance), values(m.transmittance)];
       data = mw.length ? uPlot.join([model, measured]) : [...model, w.map(() => null), w.map(() => null)];
     } else {
       data = [...model, w.map(() => null), w.map(() => null)];

@@ -4,9 +4,10 @@
 //
 //   node test/browser.mjs URL OUT_DIR FILES_DIR
 //
-// OUT_DIR receives the screenshot (explorer.png) and the downloads (spectrum.csv,
-// leaf.toml); FILES_DIR holds the leaf files to upload: good.toml, bad.toml,
-// sample.json (a reference ABM-U sample file).
+// OUT_DIR receives the screenshots (explorer.png, fit.png) and the downloads
+// (spectrum.csv, leaf.toml); FILES_DIR holds the files to upload: good.toml,
+// bad.toml, sample.json (a reference ABM-U sample file), measured.csv (a measured
+// spectrum for the fit panel).
 
 import { chromium } from "playwright-core";
 import { join } from "node:path";
@@ -287,6 +288,94 @@ await step("screenshot", async () => {
   await page.screenshot({ path, fullPage: true });
   const box = async (sel) => page.locator(`${sel} canvas`).boundingBox();
   return { path, spectra: await box("#spectra-plot"), gonio: await box("#gonio-plot"), rmsText: await text("#rms") };
+});
+
+// A fit: the result table's rows, the RMS and note, and whether the busy indicator
+// showed while it ran.
+const fitDone = (n) =>
+  page.waitForFunction((n) => window.explorer.fit.done + window.explorer.fit.errors > n, n, { timeout: 60000 });
+async function runFit() {
+  await idle();
+  const n = (await probe()).fit.done + (await probe()).fit.errors;
+  await page.evaluate(() => {
+    window.busySeen = false;
+    const busy = document.getElementById("fit-busy");
+    new MutationObserver(() => {
+      if (!busy.hidden && document.getElementById("fit-run").textContent === "Stop") window.busySeen = true;
+    }).observe(busy, { attributes: true, childList: true });
+  });
+  await page.click("#fit-run");
+  await fitDone(n);
+  await idle();
+  await page.waitForTimeout(200);
+  await idle();
+  const rows = await page.$$eval("#fit-rows tr", (trs) =>
+    trs.map((tr) => [...tr.children].map((c) => c.textContent)));
+  const p = await probe();
+  return {
+    rows, rms: await text("#fit-rms"), note: await text("#fit-note"),
+    busySeen: await page.evaluate(() => window.busySeen),
+    busyAfter: await page.locator("#fit-busy").isVisible(),
+    button: await text("#fit-run"), body: p.fit.lastBody, answer: p.fit.answer,
+    error: await errorAt("fit"), measured: await page.inputValue("#measured"),
+    leafSource: await text("#leaf-source"),
+  };
+}
+
+await step("fit_lopex", async () => {
+  await page.selectOption("#preset", "soybean-1997");
+  await idle();
+  await page.selectOption("#measured", "");
+  const free = await page.$$eval("#fit-free input", (xs) => xs.map((x) => [x.value, x.checked]));
+  const before = await page.inputValue("#p-chlorophyll_ug_cm2");
+  const hash = await canvasHash("#spectra-plot");
+  await page.selectOption("#fit-measured", "soybean");
+  await page.check("#fit-free-ob");
+  const out = await runFit();
+  return {
+    ...out, free, before, after: await page.inputValue("#p-chlorophyll_ug_cm2"),
+    ob: await page.inputValue("#p-ob"), redrawn: hash !== (await canvasHash("#spectra-plot")),
+    measuredRms: await text("#rms"), leaf: (await probe()).lastBody.leaf,
+  };
+});
+
+await step("fit_toggle", async () => {
+  await page.click("#fit-toggle");
+  await idle();
+  const restored = await page.inputValue("#p-chlorophyll_ug_cm2");
+  const label = await text("#fit-toggle");
+  await page.click("#fit-toggle");
+  await idle();
+  return { restored, label, again: await page.inputValue("#p-chlorophyll_ug_cm2"), labelAgain: await text("#fit-toggle") };
+});
+
+await step("fit_error", async () => {
+  for (const box of await page.locator("#fit-free input").all()) await box.uncheck();
+  const out = await runFit();
+  report.deliberate400++;
+  await page.check("#fit-free-chlorophyll_ug_cm2");
+  return { error: out.error, rowsKept: out.rows.length };
+});
+
+await step("fit_upload", async () => {
+  await page.selectOption("#model", "abmb");
+  await idle();
+  const free = await page.$$eval("#fit-free input:checked", (xs) => xs.map((x) => x.value));
+  const before = await page.inputValue("#p-chlorophyll_a_g_cm3");
+  await page.selectOption("#fit-measured", "upload");
+  const fileShown = await page.locator("#fit-file").isVisible();
+  await page.setInputFiles("#fit-file", join(filesDir, "measured.csv"));
+  const out = await runFit();
+  const option = await page.$eval("#measured", (s) => s.selectedOptions[0].textContent);
+  const path = join(outDir, "fit.png");
+  await page.evaluate(() => document.activeElement?.blur());
+  await page.mouse.move(0, 0);
+  await page.screenshot({ path, fullPage: true });
+  return {
+    ...out, free, fileShown, before, after: await page.inputValue("#p-chlorophyll_a_g_cm3"),
+    option, source: await text("#measured-source"), measuredRms: await text("#rms"), path,
+    spectra: await page.locator("#spectra-plot canvas").boundingBox(),
+  };
 });
 
 report.probe = await probe();
