@@ -5,14 +5,17 @@ from the exact solver (milliseconds a spectrum) and redraws them while a paramet
 slider moves; shows a shipped LOPEX93 spectrum on top with the RMS difference; and
 draws the goniophotometer's BRDF and BTDF in the plane of incidence (the paper's
 Figure 7) from a Monte Carlo run in the background, bounded in rays and time and
-cancelled when the inputs change. It downloads the spectra as CSV (the command
-line's) and the leaf as a TOML leaf file (which ``phyllo spectrum --leaf`` reads).
+cancelled when the inputs change; fits the leaf to a shipped or uploaded measured
+spectrum (:func:`phyllo.invert`, bounded in wavelengths, free parameters and time)
+and shows the fitted values with their standard deviations. It downloads the
+spectra as CSV (the command line's) and the leaf as a TOML leaf file (which
+``phyllo spectrum --leaf`` reads).
 
 The server is Starlette on uvicorn over phyllo's Python API (:func:`create_app`);
 the page is built from ``tools/explorer`` (npm: uPlot, bundled by esbuild) into
 ``static/``. Its JSON API and its safety rules are in the modules' docstrings:
-``_app`` (routes), ``_spectrum``, ``_gonio``, ``_guard`` (hosts, bodies, headers),
-``_static`` (files).
+``_app`` (routes), ``_spectrum``, ``_invert`` (fits), ``_gonio``, ``_guard`` (hosts,
+bodies, headers), ``_static`` (files).
 
 >>> from phyllo.serve import create_app
 >>> app = create_app()   # an ASGI application: uvicorn.run(app, port=8765)
