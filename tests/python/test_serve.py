@@ -1176,6 +1176,32 @@ def test_a_fit_is_bounded_in_time(monkeypatch):
         app.explorer.solver.close()
 
 
+def test_a_fit_stops_when_its_client_goes_away(server):
+    """The page's Stop button drops the request: the worker is killed, the fit no
+    longer counts, and the next fit runs."""
+    before = json.loads(request(server, "GET", "/api/status")[2])["solver"]["replaced"]
+    body = json.dumps({"measured": "0141-0142", "preset": "corn-0141"}).encode()
+    with socket.create_connection(server.address, timeout=30) as s:
+        s.sendall(
+            b"POST /api/invert HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+            b"Content-Type: application/json\r\n"
+            + f"Content-Length: {len(body)}\r\n\r\n".encode()
+            + body
+        )
+        time.sleep(0.3)
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 5:
+        status = json.loads(request(server, "GET", "/api/status")[2])
+        if status["solver"]["replaced"] > before:
+            break
+        time.sleep(0.05)
+    assert status["solver"]["replaced"] == before + 1 and status["fits"] == 0
+    assert (
+        request(server, "POST", "/api/invert", {**SOY_FIT, "free": ["water_cm"]})[0]
+        == 200
+    )
+
+
 def test_too_many_fits_at_once_are_429(monkeypatch):
     monkeypatch.setattr(_invert, "MAX_FITS", 0)
     body = json.dumps(SOY_FIT).encode()
