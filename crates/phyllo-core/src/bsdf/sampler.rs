@@ -568,9 +568,9 @@ impl Feed for QueryFeed<'_> {
             self.next += 1;
             let i = self.first + j;
             let weight = &mut self.out.weight[j * k..(j + 1) * k];
-            weight.iter_mut().for_each(|w| *w = 0.0);
             let [x, y, z] = self.q.wi[i];
             let Some((d0, side)) = LeafBsdf::entry(Vec3::new(x, y, z)) else {
+                weight.iter_mut().for_each(|w| *w = 0.0);
                 self.out.wo[j] = [0.0; 3];
                 self.out.is_transmission[j] = false;
                 self.out.absorbed[j] = true;
@@ -592,7 +592,8 @@ impl Feed for QueryFeed<'_> {
                 Sampler::White {
                     start_nm, a_per_cm, ..
                 } => {
-                    // The coefficients wait in the weights until the walk ends.
+                    // The coefficients wait in the weights (all k of them) until the
+                    // walk ends.
                     let mut a_min = f64::INFINITY;
                     for (w, &l) in weight.iter_mut().zip(lam) {
                         *w = LeafBsdf::white_coefficient(*start_nm, a_per_cm, l);
@@ -608,6 +609,7 @@ impl Feed for QueryFeed<'_> {
                     stacks,
                     tables,
                 } => {
+                    weight.iter_mut().for_each(|w| *w = 0.0);
                     let h = ((rng.uniform_of(lane) * k as f32) as usize).min(k - 1);
                     self.lane_hero[lane] = h;
                     start.stack =
