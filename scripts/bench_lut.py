@@ -9,7 +9,10 @@
 2. The goal tables: ABM-B pigments and water (thickness) varied, and abm97 chlorophyll
    and mesophyll thickness, SAMPLES leaves each on a LocalCluster of 2 workers: wall
    time, the store's size, the per-chunk seconds and the write rate.
-3. Scaling: the ABM-B table of SAMPLES/5 leaves on 1 worker and on 2.
+3. Scaling: the ABM-B goal table (SCALING leaves, default SAMPLES) on 1 worker and on
+   2, the client and the workers warmed first in both, as a running cluster is.
+
+    .venv/bin/python scripts/bench_lut.py --scaling-only [--scaling-samples 20000]
 """
 
 from __future__ import annotations
@@ -97,8 +100,12 @@ def table_run(model: str, vary: dict, wl, samples: int, workers: int, path: str)
     )
     client = Client(cluster)
     try:
-        # Warm the workers (imports) before the clock starts, as a running cluster is.
+        # Warm the workers and this process (imports) before the clock starts, as a
+        # running cluster and a session that has made a table before are.
         client.run(lambda: __import__("phyllo.lut._compute"))
+        __import__("phyllo.lut._compute")
+        __import__("xarray")
+        __import__("scipy.stats.qmc")
         t0 = time.perf_counter()
         ds = phyllo.lut(
             model,
@@ -154,6 +161,8 @@ def main() -> None:
     ap.add_argument("--samples", type=int, default=100_000)
     ap.add_argument("--per-leaf-only", action="store_true")
     ap.add_argument("--out", default="/tmp/phyllo-bench-lut")
+    ap.add_argument("--scaling-only", action="store_true")
+    ap.add_argument("--scaling-samples", type=int, default=None)
     args = ap.parse_args()
     os.makedirs(args.out, exist_ok=True)
     cpu = subprocess.run(
@@ -182,7 +191,7 @@ def main() -> None:
     if args.per_leaf_only:
         return
     n = args.samples
-    for model, vary, wl in (
+    for model, vary, wl in () if args.scaling_only else (
         ("abmb", ABMB_VARY, ABMB_WL),
         ("abm97", ABM97_VARY, ABM97_WL),
     ):
@@ -197,11 +206,16 @@ def main() -> None:
             f"compressed, {2000 * 2 * len(wl) * 4 * 4 / 1e6 / write:.0f} MB/s raw)"
         )
         shutil.rmtree(path, ignore_errors=True)
-    m = n // 5
+    m = args.scaling_samples or n
     walls = {}
     for w in (1, 2):
         path = os.path.join(args.out, f"scale{w}.zarr")
-        walls[w], _, _ = table_run("abmb", ABMB_VARY, ABMB_WL, m, w, path)
+        walls[w], _, ds = table_run("abmb", ABMB_VARY, ABMB_WL, m, w, path)
+        cs = np.asarray(ds.attrs["chunk_seconds"])
+        print(
+            f"  {w} worker(s): {walls[w]:.1f} s; {cs.size} chunks, {cs.sum():.1f} s in all "
+            f"(first {cs[0]:.2f} s, median {np.median(cs):.2f} s)"
+        )
         shutil.rmtree(path, ignore_errors=True)
     print(
         f"scaling, ABM-B {m} leaves: 1 worker {walls[1]:.1f} s, 2 workers "
