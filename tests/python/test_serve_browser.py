@@ -7,8 +7,8 @@ curves in them, the console stays clean.
 
 Skipped, saying why, without Chromium (``apt-get install chromium``), Node.js or
 ``tools/explorer/node_modules`` (``npm ci --prefix tools/explorer``). With
-``PHYLLO_EXPLORER_SCREENSHOT=PATH`` the screenshot is also copied to PATH (the
-README's is docs/img/explorer.png).
+``PHYLLO_EXPLORER_SCREENSHOT=PATH`` the screenshot after the fit is also copied to
+PATH (the README's is docs/img/explorer.png).
 """
 
 from __future__ import annotations
@@ -106,7 +106,7 @@ def seen(tmp_path_factory):
     assert failed == {}, failed
     target = os.environ.get("PHYLLO_EXPLORER_SCREENSHOT")
     if target:
-        shutil.copy(out / "explorer.png", target)
+        shutil.copy(out / "fit.png", target)
     report["out"] = out
     report["gonio_runs"] = gonio_runs
     return report
