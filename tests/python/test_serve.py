@@ -242,6 +242,64 @@ def test_the_spectrum_is_what_the_command_line_prints(server, body, args):
     assert headers["server-timing"].startswith("solve;dur=")
 
 
+@pytest.mark.parametrize(
+    "preset, changes",
+    [
+        (
+            "soybean-0219",
+            [
+                {"chlorophyll_a_g_cm3": 0.003},
+                {"thickness_m": 2e-4},
+                {"cuticle_undulations": 7.0},
+                {"carotenoids_g_cm3": 0.002},
+            ],
+        ),
+        (
+            "soybean-1997",
+            [{"chlorophyll_ug_cm2": 20.0}, {"ob": 6.0}, {"mesophyll_thickness_cm": 0.01}],
+        ),
+    ],
+)
+def test_a_kept_geometry_gives_the_command_lines_spectrum(server, tmp_path, preset, changes):
+    # Slider moves one after another, as the page sends them: an absorber or a
+    # thickness reuses the solver worker's prepared geometry, an index or a lobe
+    # prepares another; every answer is the command line's text for its leaf.
+    leaf = phyllo.Leaf.preset(preset).to_dict()
+    for i, change in enumerate(changes):
+        leaf.update(change)
+        status, _, data = request(
+            server, "POST", "/api/spectrum", {"leaf": leaf, "side": "both"}
+        )
+        assert status == 200, data
+        f = tmp_path / f"leaf{i}.toml"
+        f.write_bytes(request(server, "POST", "/api/leaf/toml", {"leaf": leaf})[2])
+        assert data.decode() == _cli_text(
+            ["--leaf", str(f), "--side", "both", "--format", "json"]
+        ), change
+
+
+def test_a_pigment_change_is_solved_on_the_kept_geometry(monkeypatch):
+    from phyllo.serve import _spectrum
+
+    monkeypatch.setattr(_spectrum, "_prepared", [])
+    leaf = phyllo.Leaf.preset("soybean-0219").to_dict()
+    first, _ = _spectrum.spectrum_text({"leaf": leaf, "wavelengths": "500:900:100"})
+    kept = _spectrum._prepared[0][2]
+    leaf["chlorophyll_a_g_cm3"] = 0.002
+    second, _ = _spectrum.spectrum_text({"leaf": leaf, "wavelengths": "500:900:100"})
+    assert len(_spectrum._prepared) == 1 and _spectrum._prepared[0][2] is kept
+    fresh = phyllo.spectrum(
+        phyllo.Leaf.preset("soybean-0219").replace(chlorophyll_a_g_cm3=0.002),
+        estimator="exact",
+        wavelengths_nm="500:900:100",
+    )
+    assert second == _phyllo.format_result("spectrum", fresh.to_json(), "json")
+    assert second != first
+    leaf["cuticle_undulations"] = 9.0
+    _spectrum.spectrum_text({"leaf": leaf, "wavelengths": "500:900:100"})
+    assert len(_spectrum._prepared) == 2 and _spectrum._prepared[1][2] is kept
+
+
 def test_a_leaf_object_is_a_leaf_file(server, tmp_path):
     leaf = phyllo.Leaf.preset("soybean-1997").replace(chlorophyll_ug_cm2=20.5).to_dict()
     status, _, data = request(

@@ -9,6 +9,12 @@ number or a list), ``"source"``, ``"incidence"`` (degrees), ``"estimator"`` (onl
 explorer's Monte Carlo is the goniophotometer's job), ``"grid"`` and ``"format"``
 (``"json"``, default, or ``"csv"``). Omitted keys take the command line's
 defaults.
+
+A solver worker keeps the geometries it prepared last (:func:`phyllo.prepare`, at
+most :data:`PREPARED_KEPT`): a request whose leaf differs from one of them only in
+its absorbers and thicknesses (a pigment or water slider moved) is solved on that
+geometry, which gives the same numbers as solving afresh (the same solver on the same
+geometry; the tests compare the texts) in a quarter of the time for ABM-B.
 """
 
 from __future__ import annotations
@@ -38,6 +44,13 @@ KEYS = (
 #: up to about 2 ms per wavelength and side (ABM-U), so this bounds a request to a
 #: few seconds; the core alone allows 100,000.
 MAX_WAVELENGTHS = 2101
+
+#: Prepared geometries a solver worker keeps (the newest first): about 65 MB each for
+#: ABM-B and ABM-U at their 421 default wavelengths, well inside the workers' bound.
+PREPARED_KEPT = 2
+
+#: ``(options, leaf's model, Prepared)`` of the geometries kept, newest first.
+_prepared: list[tuple[tuple, str, Any]] = []
 
 _RANGE = re.compile(r"^\s*([^:,]+):([^:,]+):([^:,]+)\s*$")
 
@@ -93,15 +106,33 @@ def measure(body: Mapping[str, Any]) -> phyllo.Spectrum:
     leaf = leaf_from_request(body)
     w = body.get("wavelengths")
     check_wavelengths(w)
-    return phyllo.spectrum(
-        leaf,
+    options = dict(
         side=body.get("side"),
         wavelengths_nm=w,
         incidence_deg=body.get("incidence"),
         source=body.get("source"),
-        estimator="exact",
         grid=body.get("grid"),
     )
+    key = repr(sorted(options.items()))
+    for i, (k, model, prepared) in enumerate(_prepared):
+        if k != key or model != leaf.model:
+            continue
+        try:
+            spec = prepared.spectrum(leaf)
+        except ValueError:
+            # Another geometry (an index or a lobe changed): prepared afresh below.
+            continue
+        _prepared.insert(0, _prepared.pop(i))
+        return spec
+    try:
+        prepared = phyllo.prepare(leaf, **options)
+    except ValueError:
+        # The command line's own message for what is wrong.
+        phyllo.spectrum(leaf, estimator="exact", **options)
+        raise
+    _prepared.insert(0, (key, leaf.model, prepared))
+    del _prepared[PREPARED_KEPT:]
+    return prepared.spectrum(leaf)
 
 
 def spectrum_text(body: Mapping[str, Any]) -> tuple[str, str]:
