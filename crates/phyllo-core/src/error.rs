@@ -98,6 +98,7 @@ impl Error {
 }
 
 /// Check that `value` is finite and lies in `[lo, hi]` (either bound may be open).
+#[inline]
 pub fn check_range(
     field: &str,
     value: f64,

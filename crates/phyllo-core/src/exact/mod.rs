@@ -384,10 +384,11 @@ impl Prepared {
     /// other wavelengths, and at all without a table. Each wavelength is solved alone,
     /// on the calling thread: callers parallelise over leaves.
     pub fn spectrum_tabulated(&self, leaf: &Leaf, control: &Control) -> Result<Spectrum> {
+        leaf.validate()?;
         let stacks = self
             .wavelengths_nm
             .iter()
-            .map(|&w| leaf.stack(w))
+            .map(|&w| leaf.stack_validated(w))
             .collect::<Result<Vec<Stack>>>()?;
         self.check_stacks(&stacks)?;
         let mut values = Vec::with_capacity(stacks.len());

@@ -413,7 +413,14 @@ impl Abm2006 {
     /// The stack of `kind` at one wavelength: the table of spec 2.2
     /// ([`Abm2006::table`]).
     pub fn stack(&self, wavelength_nm: f64, kind: Kind) -> Result<Stack> {
-        let (interfaces, layers) = self.table(wavelength_nm, kind)?;
+        self.validate(kind)?;
+        self.stack_validated(wavelength_nm, kind)
+    }
+
+    /// [`Self::stack`] of parameters already validated (a leaf's stacks at many
+    /// wavelengths check its parameters once).
+    pub(super) fn stack_validated(&self, wavelength_nm: f64, kind: Kind) -> Result<Stack> {
+        let (interfaces, layers) = self.table_validated(wavelength_nm, kind)?;
         Stack::new(interfaces, layers)
     }
 
@@ -421,6 +428,15 @@ impl Abm2006 {
     /// spec 2.2 give them.
     pub fn table(&self, wavelength_nm: f64, kind: Kind) -> Result<(Vec<Interface>, Vec<Layer>)> {
         self.validate(kind)?;
+        self.table_validated(wavelength_nm, kind)
+    }
+
+    /// [`Self::table`] of parameters already validated.
+    fn table_validated(
+        &self,
+        wavelength_nm: f64,
+        kind: Kind,
+    ) -> Result<(Vec<Interface>, Vec<Layer>)> {
         let (eta_c, eta_m, eta_a) = self.indices(wavelength_nm)?;
         let a = self.absorption_per_cm(wavelength_nm)?;
         let t_m = self.mesophyll_thickness_cm();

@@ -188,6 +188,12 @@ impl Abm97 {
     /// The stack at one wavelength (spec 2.1 table); `reduced` keeps interfaces 1-2.
     pub fn stack(&self, wavelength_nm: f64, reduced: bool) -> Result<Stack> {
         self.validate(reduced)?;
+        self.stack_validated(wavelength_nm, reduced)
+    }
+
+    /// [`Self::stack`] of parameters already validated (a leaf's stacks at many
+    /// wavelengths check its parameters once).
+    pub(super) fn stack_validated(&self, wavelength_nm: f64, reduced: bool) -> Result<Stack> {
         let ob = Some(self.ob);
         let diffuse = Some(1.0);
         let mesophyll = Layer::Absorbing(Absorbing {

@@ -247,12 +247,26 @@ impl Leaf {
         }
     }
 
+    /// The stack at one wavelength of a leaf whose parameters [`Self::validate`] has
+    /// accepted (a leaf's stacks at many wavelengths check its parameters once).
+    pub fn stack_validated(&self, wavelength_nm: f64) -> Result<Stack> {
+        match self {
+            Leaf::Abm97(p) => p.stack_validated(wavelength_nm, false),
+            Leaf::Abm97Reduced(p) => p.stack_validated(wavelength_nm, true),
+            Leaf::Abmb(p) => p.stack_validated(wavelength_nm, Kind::Bifacial),
+            Leaf::Abmu(p) => p.stack_validated(wavelength_nm, Kind::Unifacial),
+        }
+    }
+
     /// The stacks at every wavelength of `wavelengths_nm`, in parallel, all built before
     /// any work so that a bad wavelength fails first; the first bad one is reported.
     pub fn stacks(&self, wavelengths_nm: &[f64]) -> Result<Vec<Stack>> {
         use rayon::prelude::*;
-        let stacks: Vec<Result<Stack>> =
-            wavelengths_nm.par_iter().map(|&w| self.stack(w)).collect();
+        self.validate()?;
+        let stacks: Vec<Result<Stack>> = wavelengths_nm
+            .par_iter()
+            .map(|&w| self.stack_validated(w))
+            .collect();
         stacks.into_iter().collect()
     }
 
