@@ -762,24 +762,32 @@ def test_a_spectrum_is_bounded_in_time(monkeypatch):
         app.explorer.solver.close()
 
 
-def test_a_slow_spectrum_stops_when_its_client_goes_away(server):
-    before = json.loads(request(server, "GET", "/api/status")[2])["solver"]["replaced"]
-    body = json.dumps(SLOW).encode()
+def _post_and_leave(server, path, body, replaced_before):
+    """POST ``body`` to ``path`` and close the connection before the answer, as a
+    page that stops waiting does; then ``/api/status`` once the solver has replaced
+    its worker (or after 5 s)."""
+    data = json.dumps(body).encode()
     with socket.create_connection(server.address, timeout=30) as s:
         s.sendall(
-            b"POST /api/spectrum HTTP/1.1\r\nHost: 127.0.0.1\r\n"
-            b"Content-Type: application/json\r\n"
-            + f"Content-Length: {len(body)}\r\n\r\n".encode()
-            + body
+            f"POST {path} HTTP/1.1\r\nHost: 127.0.0.1\r\n".encode()
+            + b"Content-Type: application/json\r\n"
+            + f"Content-Length: {len(data)}\r\n\r\n".encode()
+            + data
         )
         time.sleep(0.3)
     t0 = time.monotonic()
     while time.monotonic() - t0 < 5:
-        solver = json.loads(request(server, "GET", "/api/status")[2])["solver"]
-        if solver["replaced"] > before:
+        status = json.loads(request(server, "GET", "/api/status")[2])
+        if status["solver"]["replaced"] > replaced_before:
             break
         time.sleep(0.05)
-    assert solver["replaced"] == before + 1
+    return status
+
+
+def test_a_slow_spectrum_stops_when_its_client_goes_away(server):
+    before = json.loads(request(server, "GET", "/api/status")[2])["solver"]["replaced"]
+    status = _post_and_leave(server, "/api/spectrum", SLOW, before)
+    assert status["solver"]["replaced"] == before + 1
     t1 = time.monotonic()
     assert (
         request(server, "POST", "/api/spectrum", {"preset": "soybean-1997"})[0] == 200
@@ -1238,21 +1246,9 @@ def test_a_fit_stops_when_its_client_goes_away(server):
     """The page's Stop button drops the request: the worker is killed, the fit no
     longer counts, and the next fit runs."""
     before = json.loads(request(server, "GET", "/api/status")[2])["solver"]["replaced"]
-    body = json.dumps({"measured": "0141-0142", "preset": "corn-0141"}).encode()
-    with socket.create_connection(server.address, timeout=30) as s:
-        s.sendall(
-            b"POST /api/invert HTTP/1.1\r\nHost: 127.0.0.1\r\n"
-            b"Content-Type: application/json\r\n"
-            + f"Content-Length: {len(body)}\r\n\r\n".encode()
-            + body
-        )
-        time.sleep(0.3)
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < 5:
-        status = json.loads(request(server, "GET", "/api/status")[2])
-        if status["solver"]["replaced"] > before:
-            break
-        time.sleep(0.05)
+    status = _post_and_leave(
+        server, "/api/invert", {"measured": "0141-0142", "preset": "corn-0141"}, before
+    )
     assert status["solver"]["replaced"] == before + 1 and status["fits"] == 0
     assert (
         request(server, "POST", "/api/invert", {**SOY_FIT, "free": ["water_cm"]})[0]

@@ -81,6 +81,21 @@ def _error(status: int, message: str) -> JSONResponse:
     return JSONResponse({"error": " ".join(str(message).split())}, status_code=status)
 
 
+def _answer(kind: str, payload: Any, timing: str, t0: float) -> Response:
+    """A solver worker's answer: its text (a CSV as a download) with the time since
+    ``t0`` as ``server-timing`` ``timing``, or its one-line error (400 for bad input,
+    500 for a fault)."""
+    if kind == "bad":
+        return _error(400, payload)
+    if kind == "internal":
+        return _error(500, payload)
+    text, media = payload
+    headers = {"server-timing": f"{timing};dur={(time.perf_counter() - t0) * 1e3:.1f}"}
+    if media.startswith("text/csv"):
+        headers["content-disposition"] = 'attachment; filename="spectrum.csv"'
+    return Response(text, media_type=media, headers=headers)
+
+
 async def _body(request: Request) -> dict[str, Any]:
     raw = await request.body()
     try:
@@ -172,15 +187,7 @@ class Explorer:
             )
         except ClientGone:
             return _error(400, "spectrum: the client went away")
-        if kind == "bad":
-            return _error(400, payload)
-        if kind == "internal":
-            return _error(500, payload)
-        text, media = payload
-        headers = {"server-timing": f"solve;dur={(time.perf_counter() - t0) * 1e3:.1f}"}
-        if media.startswith("text/csv"):
-            headers["content-disposition"] = 'attachment; filename="spectrum.csv"'
-        return Response(text, media_type=media, headers=headers)
+        return _answer(kind, payload, "solve", t0)
 
     async def invert_info(self, request: Request) -> Response:
         return JSONResponse(_invert.fit_parameters())
@@ -214,13 +221,7 @@ class Explorer:
             return _error(400, "invert: the client went away")
         finally:
             self.fits -= 1
-        if kind == "bad":
-            return _error(400, payload)
-        if kind == "internal":
-            return _error(500, payload)
-        text, media = payload
-        headers = {"server-timing": f"fit;dur={(time.perf_counter() - t0) * 1e3:.1f}"}
-        return Response(text, media_type=media, headers=headers)
+        return _answer(kind, payload, "fit", t0)
 
     async def leaf_upload(self, request: Request) -> Response:
         body = await _body(request)

@@ -52,7 +52,8 @@ export function formatNumber(v) {
   return String(Number(v.toPrecision(6)));
 }
 
-function el(tag, attrs = {}, ...children) {
+/** An element with attributes (`class`, `text` for its text, others as they are) and children. */
+export function el(tag, attrs = {}, ...children) {
   const e = document.createElement(tag);
   for (const [k, v] of Object.entries(attrs)) {
     if (k === "class") e.className = v;

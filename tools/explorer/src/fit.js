@@ -6,20 +6,9 @@
 // applied to the sliders (undone by one button).
 
 import { ApiError, post } from "./api.js";
-import { formatNumber } from "./controls.js";
+import { el, formatNumber } from "./controls.js";
 
 const UPLOAD = "upload";
-
-function el(tag, attrs = {}, ...children) {
-  const e = document.createElement(tag);
-  for (const [k, v] of Object.entries(attrs)) {
-    if (k === "class") e.className = v;
-    else if (k === "text") e.textContent = v;
-    else e.setAttribute(k, v);
-  }
-  e.append(...children);
-  return e;
-}
 
 // A value and its standard deviation to the sd's second significant digit:
 // "37.3 ± 1.2", "0.00773 ± 0.00011"; the value alone where there is no sd.

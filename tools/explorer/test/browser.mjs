@@ -206,8 +206,20 @@ await step("gonio_controls", async () => {
   await page.selectOption("#gonio-rays", "10000000");
   await page.waitForFunction(() => / of /.test(document.getElementById("gonio-status").textContent));
   await page.locator("#p-eta_c-range").focus();
+  // Every status the input leads to, in order (a loaded machine can read the
+  // status after the rest has already ended and a new run begun).
+  await page.evaluate(() => {
+    const el = document.getElementById("gonio-status");
+    window.gonioStatuses = [];
+    window.gonioObserver?.disconnect();
+    window.gonioObserver = new MutationObserver(() => window.gonioStatuses.push(el.textContent));
+    window.gonioObserver.observe(el, { childList: true, characterData: true, subtree: true });
+  });
   await page.keyboard.press("ArrowRight");
-  out.afterInput = await text("#gonio-status");
+  out.afterInput = await page.evaluate(() => {
+    window.gonioObserver.disconnect();
+    return window.gonioStatuses[0] ?? document.getElementById("gonio-status").textContent;
+  });
   await page.uncheck("#gonio-on");
   out.off = await text("#gonio-status");
   await page.selectOption("#gonio-rays", "1000000");
