@@ -191,10 +191,11 @@ def main() -> None:
     if args.per_leaf_only:
         return
     n = args.samples
-    for model, vary, wl in () if args.scaling_only else (
+    goal_tables = (
         ("abmb", ABMB_VARY, ABMB_WL),
         ("abm97", ABM97_VARY, ABM97_WL),
-    ):
+    )
+    for model, vary, wl in () if args.scaling_only else goal_tables:
         path = os.path.join(args.out, f"{model}.zarr")
         wall, mb, ds = table_run(model, vary, wl, n, 2, path)
         solve, write = chunk_costs(path, model, vary, wl, n)

@@ -256,11 +256,17 @@ def test_the_spectrum_is_what_the_command_line_prints(server, body, args):
         ),
         (
             "soybean-1997",
-            [{"chlorophyll_ug_cm2": 20.0}, {"ob": 6.0}, {"mesophyll_thickness_cm": 0.01}],
+            [
+                {"chlorophyll_ug_cm2": 20.0},
+                {"ob": 6.0},
+                {"mesophyll_thickness_cm": 0.01},
+            ],
         ),
     ],
 )
-def test_a_kept_geometry_gives_the_command_lines_spectrum(server, tmp_path, preset, changes):
+def test_a_kept_geometry_gives_the_command_lines_spectrum(
+    server, tmp_path, preset, changes
+):
     # Slider moves one after another, as the page sends them: an absorber or a
     # thickness reuses the solver worker's prepared geometry, an index or a lobe
     # prepares another; every answer is the command line's text for its leaf.

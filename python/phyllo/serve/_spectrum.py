@@ -106,13 +106,13 @@ def measure(body: Mapping[str, Any]) -> phyllo.Spectrum:
     leaf = leaf_from_request(body)
     w = body.get("wavelengths")
     check_wavelengths(w)
-    options = dict(
-        side=body.get("side"),
-        wavelengths_nm=w,
-        incidence_deg=body.get("incidence"),
-        source=body.get("source"),
-        grid=body.get("grid"),
-    )
+    options = {
+        "side": body.get("side"),
+        "wavelengths_nm": w,
+        "incidence_deg": body.get("incidence"),
+        "source": body.get("source"),
+        "grid": body.get("grid"),
+    }
     key = repr(sorted(options.items()))
     for i, (k, model, prepared) in enumerate(_prepared):
         if k != key or model != leaf.model:

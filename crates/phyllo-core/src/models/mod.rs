@@ -249,7 +249,7 @@ impl Leaf {
 
     /// The stack at one wavelength of a leaf whose parameters [`Self::validate`] has
     /// accepted (a leaf's stacks at many wavelengths check its parameters once).
-    pub fn stack_validated(&self, wavelength_nm: f64) -> Result<Stack> {
+    pub(crate) fn stack_validated(&self, wavelength_nm: f64) -> Result<Stack> {
         match self {
             Leaf::Abm97(p) => p.stack_validated(wavelength_nm, false),
             Leaf::Abm97Reduced(p) => p.stack_validated(wavelength_nm, true),
