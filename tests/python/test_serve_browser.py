@@ -19,6 +19,7 @@ import os
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -77,6 +78,10 @@ def _missing() -> str | None:
 pytestmark = pytest.mark.skipif(_missing() is not None, reason=str(_missing()))
 
 
+#: How long the server may take to cancel the runs of a page that has closed.
+GONE_S = 5.0
+
+
 @pytest.fixture(scope="module")
 def seen(tmp_path_factory):
     """What the browser saw: the driver's report, its screenshot and downloads."""
@@ -96,10 +101,18 @@ def seen(tmp_path_factory):
             check=False,
             env={**os.environ, "CHROMIUM": CHROMIUM},
         )
-        conn = http.client.HTTPConnection(*server.address, timeout=30)
-        conn.request("GET", "/api/gonio", headers={"host": "127.0.0.1"})
-        gonio_runs = json.loads(conn.getresponse().read())
-        conn.close()
+        # The page's last run (its rays may still be running when the browser
+        # closes) is cancelled once the server sees its client gone: wait for that,
+        # a few seconds at most, then take the server's record of the runs.
+        t0 = time.monotonic()
+        while True:
+            conn = http.client.HTTPConnection(*server.address, timeout=30)
+            conn.request("GET", "/api/gonio", headers={"host": "127.0.0.1"})
+            gonio_runs = json.loads(conn.getresponse().read())
+            conn.close()
+            if not gonio_runs["running"] or time.monotonic() - t0 > GONE_S:
+                break
+            time.sleep(0.05)
     assert r.returncode == 0, r.stderr[-4000:]
     report = json.loads(r.stdout)
     failed = {k: v["failed"] for k, v in report["steps"].items() if "failed" in v}
@@ -241,7 +254,7 @@ def test_the_gonio_view_runs_stops_and_follows_its_controls(seen):
     assert g["off"] == "off"
     assert g["on"].startswith("1,000,000 rays in ")
     # On the server: the stopped run and the one dropped by the input both ended
-    # short of their rays, and nothing runs on.
+    # short of their rays, and nothing runs on once the page has closed.
     runs = seen["gonio_runs"]
     cut = [r for r in runs["recent"] if r["status"] == "cancelled"]
     assert runs["running"] == [] and len(cut) >= 2
