@@ -140,7 +140,7 @@ def speed(report, data):
 
     # Interleaved, so that both see the same moments of a shared host.
     for _ in range(REPEATS):
-        _fit.CACHE._items.clear()  # every fit prepares its geometry, as a new process would
+        _fit.CACHE.clear()  # every fit prepares its geometry, as a new process would
         c0 = time.process_time()
         f = invert(m5, model="abmb")
         cpu.append(time.process_time() - c0)

@@ -285,15 +285,17 @@ def test_a_kept_geometry_gives_the_command_lines_spectrum(
 
 
 def test_a_pigment_change_is_solved_on_the_kept_geometry(monkeypatch):
+    from phyllo._geometry_cache import GeometryCache
     from phyllo.serve import _spectrum
 
-    monkeypatch.setattr(_spectrum, "_prepared", [])
+    cache = GeometryCache(2)
+    monkeypatch.setattr(_spectrum, "GEOMETRIES", cache)
     leaf = phyllo.Leaf.preset("soybean-0219").to_dict()
     first, _ = _spectrum.spectrum_text({"leaf": leaf, "wavelengths": "500:900:100"})
-    kept = _spectrum._prepared[0][2]
+    [kept] = cache.kept()
     leaf["chlorophyll_a_g_cm3"] = 0.002
     second, _ = _spectrum.spectrum_text({"leaf": leaf, "wavelengths": "500:900:100"})
-    assert len(_spectrum._prepared) == 1 and _spectrum._prepared[0][2] is kept
+    assert len(cache) == 1 and cache.kept()[0] is kept
     fresh = phyllo.spectrum(
         phyllo.Leaf.preset("soybean-0219").replace(chlorophyll_a_g_cm3=0.002),
         estimator="exact",
@@ -303,7 +305,7 @@ def test_a_pigment_change_is_solved_on_the_kept_geometry(monkeypatch):
     assert second != first
     leaf["cuticle_undulations"] = 9.0
     _spectrum.spectrum_text({"leaf": leaf, "wavelengths": "500:900:100"})
-    assert len(_spectrum._prepared) == 2 and _spectrum._prepared[1][2] is kept
+    assert len(cache) == 2 and cache.kept()[0] is kept
 
 
 def test_a_leaf_object_is_a_leaf_file(server, tmp_path):

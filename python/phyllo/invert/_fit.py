@@ -28,9 +28,7 @@ and kept in a small cache, so a batch of spectra with one start leaf prepares on
 
 from __future__ import annotations
 
-import collections
 import dataclasses
-import threading
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -39,9 +37,10 @@ from typing import Any
 import numpy as np
 
 from phyllo import _phyllo
+from phyllo._geometry_cache import GeometryCache
 from phyllo.invert._params import LeafMaker, Parameter
 from phyllo.measured import MeasuredSpectrum
-from phyllo.spectrophotometer import Prepared, prepare
+from phyllo.spectrophotometer import Prepared
 
 #: Candidates of the coarse look-up table (a power of two, for Sobol's balance).
 LUT_SIZE = 32
@@ -59,41 +58,8 @@ COARSE_TOL = 1e-3
 #: Whether least squares runs at the coarse wavelengths first.
 COARSE_TO_FINE = True
 
-_CACHE_SIZE = 8
-
-
-class _PreparedCache:
-    """Prepared geometries by (geometry of the leaf, instrument, wavelengths); the
-    last few (each holds tens of MB)."""
-
-    def __init__(self) -> None:
-        self._items: collections.OrderedDict[Any, Prepared] = collections.OrderedDict()
-        self._lock = threading.Lock()
-
-    def get(
-        self, leaf: _phyllo.Leaf, settings: Mapping[str, Any], w: np.ndarray
-    ) -> Prepared:
-        geometry = tuple(
-            (k, v)
-            for k, v in sorted(leaf.to_dict().items())
-            if not k.endswith("_g_cm3")
-            and k not in ("thickness_m", "chlorophyll_ug_cm2", "carotenoids_ug_cm2")
-            and k != "mesophyll_thickness_cm"
-        )
-        key = (geometry, tuple(sorted(settings.items())), w.tobytes())
-        with self._lock:
-            if key in self._items:
-                self._items.move_to_end(key)
-                return self._items[key]
-        p = prepare(leaf, wavelengths_nm=w, **settings)
-        with self._lock:
-            self._items[key] = p
-            while len(self._items) > _CACHE_SIZE:
-                self._items.popitem(last=False)
-        return p
-
-
-CACHE = _PreparedCache()
+#: The prepared geometries the fits keep.
+CACHE = GeometryCache(8)
 
 
 @dataclass

@@ -10,9 +10,9 @@ explorer's Monte Carlo is the goniophotometer's job), ``"grid"`` and ``"format"`
 (``"json"``, default, or ``"csv"``). Omitted keys take the command line's
 defaults.
 
-A solver worker keeps the geometries it prepared last (:func:`phyllo.prepare`, at
-most :data:`PREPARED_KEPT`): a request whose leaf differs from one of them only in
-its absorbers and thicknesses (a pigment or water slider moved) is solved on that
+A solver worker keeps the geometries it prepared last (:func:`phyllo.prepare`, in
+:data:`GEOMETRIES`, a cache of the kind :func:`phyllo.invert` keeps): a request whose
+leaf differs from one of them only in its absorbers and thicknesses (a pigment or water slider moved) is solved on that
 geometry, which gives the same numbers as solving afresh (the same solver on the same
 geometry; the tests compare the texts) in a quarter of the time for ABM-B.
 """
@@ -26,6 +26,7 @@ from typing import Any
 
 import phyllo
 from phyllo import _phyllo
+from phyllo._geometry_cache import GeometryCache
 from phyllo.serve._leaf import echo, leaf_from_request
 
 #: The request keys.
@@ -45,12 +46,10 @@ KEYS = (
 #: few seconds; the core alone allows 100,000.
 MAX_WAVELENGTHS = 2101
 
-#: Prepared geometries a solver worker keeps (the newest first): about 65 MB each for
-#: ABM-B and ABM-U at their 421 default wavelengths, well inside the workers' bound.
-PREPARED_KEPT = 2
-
-#: ``(options, leaf's model, Prepared)`` of the geometries kept, newest first.
-_prepared: list[tuple[tuple, str, Any]] = []
+#: The prepared geometries a solver worker keeps, the last two used (about 65 MB each
+#: for ABM-B and ABM-U at their 421 default wavelengths, well inside the workers'
+#: bound).
+GEOMETRIES = GeometryCache(2)
 
 _RANGE = re.compile(r"^\s*([^:,]+):([^:,]+):([^:,]+)\s*$")
 
@@ -106,32 +105,18 @@ def measure(body: Mapping[str, Any]) -> phyllo.Spectrum:
     leaf = leaf_from_request(body)
     w = body.get("wavelengths")
     check_wavelengths(w)
-    options = {
+    settings = {
         "side": body.get("side"),
-        "wavelengths_nm": w,
         "incidence_deg": body.get("incidence"),
         "source": body.get("source"),
         "grid": body.get("grid"),
     }
-    key = repr(sorted(options.items()))
-    for i, (k, model, prepared) in enumerate(_prepared):
-        if k != key or model != leaf.model:
-            continue
-        try:
-            spec = prepared.spectrum(leaf)
-        except ValueError:
-            # Another geometry (an index or a lobe changed): prepared afresh below.
-            continue
-        _prepared.insert(0, _prepared.pop(i))
-        return spec
     try:
-        prepared = phyllo.prepare(leaf, **options)
+        prepared = GEOMETRIES.get(leaf, settings, w)
     except ValueError:
         # The command line's own message for what is wrong.
-        phyllo.spectrum(leaf, estimator="exact", **options)
+        phyllo.spectrum(leaf, estimator="exact", wavelengths_nm=w, **settings)
         raise
-    _prepared.insert(0, (key, leaf.model, prepared))
-    del _prepared[PREPARED_KEPT:]
     return prepared.spectrum(leaf)
 
 
