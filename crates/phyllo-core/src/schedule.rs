@@ -88,11 +88,12 @@ impl Plan {
 /// [`MAX_GROWTH`] times `done`.
 pub fn next_target(done: u64, shortfall: f64, cap: u64) -> u64 {
     let most = done.saturating_mul(MAX_GROWTH).max(done + 1);
-    let growth = shortfall * shortfall * MARGIN;
-    let predicted = if growth.is_finite() {
-        (done as f64 * growth).ceil().min(most as f64) as u64
-    } else {
+    let predicted = (done as f64 * shortfall * shortfall * MARGIN).ceil();
+    // A NaN shortfall takes the most (a float's conversion saturates otherwise).
+    let predicted = if predicted.is_nan() {
         most
+    } else {
+        predicted as u64
     };
     predicted.clamp(done + 1, most).min(cap)
 }

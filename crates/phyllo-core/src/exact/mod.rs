@@ -406,15 +406,7 @@ impl Prepared {
                 Some(v) => v,
                 None => {
                     control.check_cancel()?;
-                    solve_one(
-                        stack,
-                        &self.nested[g],
-                        &self.sides,
-                        &self.incidence,
-                        self.split_nodes,
-                        &stop,
-                    )
-                    .ok_or(Error::Cancelled)?
+                    self.solve_in_group(stack, g, &stop)?
                 }
             };
             values.push(v);
@@ -446,19 +438,29 @@ impl Prepared {
                 .zip(&self.group_of)
                 .map(|(stack, &g)| {
                     let stop = || control.check_cancel().is_err();
-                    solve_one(
-                        stack,
-                        &self.nested[g],
-                        &self.sides,
-                        &self.incidence,
-                        self.split_nodes,
-                        &stop,
-                    )
-                    .ok_or(Error::Cancelled)
+                    self.solve_in_group(stack, g, &stop)
                 })
                 .collect::<Result<Vec<Vec<Values>>>>()
         })?;
         Ok(extrapolated(&self.sides, &self.wavelengths_nm, &values))
+    }
+
+    /// The values of `stack` solved afresh on geometry group `g`'s nested grids.
+    fn solve_in_group(
+        &self,
+        stack: &Stack,
+        g: usize,
+        stop: &dyn Fn() -> bool,
+    ) -> Result<Vec<Values>> {
+        solve_one(
+            stack,
+            &self.nested[g],
+            &self.sides,
+            &self.incidence,
+            self.split_nodes,
+            stop,
+        )
+        .ok_or(Error::Cancelled)
     }
 
     /// Check that `stacks` are one per prepared wavelength, each with its geometry.
