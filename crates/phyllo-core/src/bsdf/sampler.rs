@@ -65,8 +65,9 @@ pub struct LeafBsdf {
     sampler: Sampler,
 }
 
-/// A batch of samples (row-major arrays).
-#[derive(Debug, Clone, PartialEq)]
+/// A batch of samples (row-major arrays). [`LeafBsdf::sample_batch_into`] refills
+/// one in place, keeping its memory from call to call.
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct SampleBatch {
     /// Exit directions, `[n][3]`.
     pub wo: Vec<[f64; 3]>,
@@ -76,6 +77,35 @@ pub struct SampleBatch {
     pub is_transmission: Vec<bool>,
     /// Absorbed flags, `[n]`.
     pub absorbed: Vec<bool>,
+}
+
+impl SampleBatch {
+    /// A batch of `n` samples of `k` weights, all zero (fresh zeroed pages: no
+    /// writes).
+    fn zeroed(n: usize, k: usize) -> SampleBatch {
+        SampleBatch {
+            wo: vec![[0.0; 3]; n],
+            weight: vec![0.0; n * k],
+            is_transmission: vec![false; n],
+            absorbed: vec![false; n],
+        }
+    }
+
+    /// The arrays at the lengths of `n` samples of `k` weights; what they held stays
+    /// (the batch overwrites all of it).
+    fn fit(&mut self, n: usize, k: usize) {
+        fn fit<T: Clone>(v: &mut Vec<T>, len: usize, fill: T) {
+            if v.len() >= len {
+                v.truncate(len);
+            } else {
+                v.resize(len, fill);
+            }
+        }
+        fit(&mut self.wo, n, [0.0; 3]);
+        fit(&mut self.weight, n * k, 0.0);
+        fit(&mut self.is_transmission, n, false);
+        fit(&mut self.absorbed, n, false);
+    }
 }
 
 impl LeafBsdf {
@@ -294,7 +324,49 @@ impl LeafBsdf {
         roulette: bool,
         control: &Control,
     ) -> Result<SampleBatch> {
-        self.batch(false, wi, wavelengths_nm, k, seed, keys, roulette, control)
+        let mut out = SampleBatch::zeroed(wi.len(), k);
+        self.batch(
+            false,
+            wi,
+            wavelengths_nm,
+            k,
+            seed,
+            keys,
+            roulette,
+            control,
+            &mut out,
+        )?;
+        Ok(out)
+    }
+
+    /// [`sample_batch`](Self::sample_batch) into `out`, whose arrays are resized to
+    /// the batch and overwritten (the same numbers as `sample_batch` gives). A
+    /// renderer that samples one wavefront after another into the same `out` keeps
+    /// its memory, instead of having fresh pages mapped and zeroed on every call.
+    /// After an error `out`'s contents are unspecified.
+    #[allow(clippy::too_many_arguments)] // as sample_batch
+    pub fn sample_batch_into(
+        &self,
+        wi: &[[f64; 3]],
+        wavelengths_nm: &[f64],
+        k: usize,
+        seed: u64,
+        keys: Option<&[u64]>,
+        roulette: bool,
+        control: &Control,
+        out: &mut SampleBatch,
+    ) -> Result<()> {
+        self.batch(
+            false,
+            wi,
+            wavelengths_nm,
+            k,
+            seed,
+            keys,
+            roulette,
+            control,
+            out,
+        )
     }
 
     /// [`sample_batch`](Self::sample_batch) one query after another with
@@ -311,7 +383,19 @@ impl LeafBsdf {
         roulette: bool,
         control: &Control,
     ) -> Result<SampleBatch> {
-        self.batch(true, wi, wavelengths_nm, k, seed, keys, roulette, control)
+        let mut out = SampleBatch::zeroed(wi.len(), k);
+        self.batch(
+            true,
+            wi,
+            wavelengths_nm,
+            k,
+            seed,
+            keys,
+            roulette,
+            control,
+            &mut out,
+        )?;
+        Ok(out)
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -325,7 +409,8 @@ impl LeafBsdf {
         keys: Option<&[u64]>,
         roulette: bool,
         control: &Control,
-    ) -> Result<SampleBatch> {
+        out: &mut SampleBatch,
+    ) -> Result<()> {
         let n = wi.len();
         let shared = wavelength_layout(wavelengths_nm, n, k)?;
         if let Some(keys) = keys {
@@ -348,12 +433,9 @@ impl LeafBsdf {
                 "finite, non-zero directions toward the light (they are normalised)",
             ));
         }
-        let mut out = SampleBatch {
-            wo: vec![[0.0; 3]; n],
-            weight: vec![0.0; n * k],
-            is_transmission: vec![false; n],
-            absorbed: vec![false; n],
-        };
+        // Every number of every query is written below, so the arrays need no
+        // zeroing.
+        out.fit(n, k);
         // Enough queries per task that the lanes are rarely idle at its end.
         const CHUNK: usize = 4096;
         let queries = Queries {
@@ -382,7 +464,7 @@ impl LeafBsdf {
                     absorbed: &mut out.absorbed,
                 },
             );
-            return Ok(out);
+            return Ok(());
         }
         control.install(|| {
             out.wo
@@ -406,8 +488,7 @@ impl LeafBsdf {
                     control.report(len);
                     Ok(())
                 })
-        })?;
-        Ok(out)
+        })
     }
 
     /// The lanes' tables of the sampler.
@@ -442,17 +523,13 @@ impl LeafBsdf {
         let Some(tables) = self.tables() else {
             return self.chunk_one_ray(q, first, chunk);
         };
-        let len = chunk.wo.len();
         let mut feed = QueryFeed {
             bsdf: self,
             q,
-            prefix: stream_key(q.seed, &[SAMPLE_STREAM]),
             first,
             next: 0,
-            out: chunk,
-            factor: vec![0.0; len],
+            ready: Ready::new(self, q, first, chunk),
             lane_query: [0; lanes::LANES],
-            lane_side: [Side::Adaxial; lanes::LANES],
             lane_hero: [0; lanes::LANES],
         };
         // Every lane is seeded from its query's key when the query starts.
@@ -461,7 +538,7 @@ impl LeafBsdf {
         match self.sampler {
             Sampler::White { .. } => {
                 lanes::walk_on::<true, false, _>(isa, tables, &mut rng, &mut feed);
-                finish_white(feed.out.weight, &feed.factor, q.k);
+                finish_white(feed.ready.out.weight, &feed.ready.factor, q.k);
             }
             Sampler::Hero { .. } => {
                 lanes::walk_on::<false, true, _>(isa, tables, &mut rng, &mut feed)
@@ -539,86 +616,153 @@ struct Chunk<'a> {
     absorbed: &'a mut [bool],
 }
 
-/// A chunk's queries as the lanes' rays: each lane's generator seeded from its
-/// query's key when the query starts; a query's results written when its walk ends.
-struct QueryFeed<'a> {
-    bsdf: &'a LeafBsdf,
-    q: &'a Queries<'a>,
-    /// `stream_key(seed, [SAMPLE_STREAM])`, which each query's key extends.
-    prefix: u64,
-    /// The chunk's first query, and the next one (relative to it) to start.
-    first: usize,
-    next: usize,
+/// What the lanes need of a chunk's queries, made in loops over the whole chunk
+/// before the walks (loops that vectorise, so that a lane's refill is a copy): each
+/// query's direction into the leaf, the side it lights and its lane's generator state
+/// and, for path reuse, its medium's coefficients (in its weights) and its roulette's
+/// smallest one.
+struct Ready<'a> {
     out: Chunk<'a>,
+    /// The direction into the leaf (`f32`), and the roulette's smallest coefficient
+    /// (1/cm; 0 without roulette).
+    start: Vec<[f32; 4]>,
+    /// 1 = adaxial, 2 = abaxial; 0 = a grazing or degenerate `wi` (an absorbed
+    /// sample).
+    lit: Vec<u8>,
+    /// The generator state of the query's lane, from its key.
+    state: Vec<[u32; 4]>,
     /// Path reuse: each query's roulette factor (0 when absorbed) until
     /// [`finish_white`] makes its weights.
     factor: Vec<f64>,
-    /// The query (relative), the side it lights and its hero wavelength, per lane.
+}
+
+impl<'a> Ready<'a> {
+    /// The queries `first..first + out.wo.len()` of `q`; those without an entry
+    /// ([`LeafBsdf::entry`]) are written as absorbed at once.
+    fn new(bsdf: &LeafBsdf, q: &Queries, first: usize, out: Chunk<'a>) -> Ready<'a> {
+        let len = out.wo.len();
+        let k = q.k;
+        let mut r = Ready {
+            out,
+            start: vec![[0.0; 4]; len],
+            lit: vec![0; len],
+            state: vec![[0; 4]; len],
+            factor: vec![0.0; len],
+        };
+        let wi = &q.wi[first..first + len];
+        for ((s, lit), &[x, y, z]) in r.start.iter_mut().zip(&mut r.lit).zip(wi) {
+            // LeafBsdf::entry without its branches.
+            let wi = Vec3::new(x, y, z);
+            let l = wi.length();
+            let ok = l.is_finite() && l > 0.0 && z != 0.0;
+            let d = -(wi * (1.0 / l));
+            *s = [d.x as f32, d.y as f32, d.z as f32, 0.0];
+            *lit = if !ok {
+                0
+            } else if z > 0.0 {
+                1
+            } else {
+                2
+            };
+        }
+        let prefix = stream_key(q.seed, &[SAMPLE_STREAM]);
+        for (j, st) in r.state.iter_mut().enumerate() {
+            *st = LaneRng::state_of(chain_key(prefix, q.key(first + j)));
+        }
+        if let Sampler::Hero { .. } = &bsdf.sampler {
+            // Every weight but the hero's stays 0.
+            r.out.weight.fill(0.0);
+        }
+        if let Sampler::White {
+            start_nm, a_per_cm, ..
+        } = &bsdf.sampler
+        {
+            // The coefficients wait in the weights (all k of them) until the walk
+            // ends.
+            let coefficient = |l: f64| LeafBsdf::white_coefficient(*start_nm, a_per_cm, l);
+            if q.shared {
+                let a: Vec<f64> = q.wavelengths_nm.iter().map(|&l| coefficient(l)).collect();
+                for w in r.out.weight.chunks_exact_mut(k) {
+                    w.copy_from_slice(&a);
+                }
+            } else {
+                let lam = &q.wavelengths_nm[first * k..(first + len) * k];
+                for (w, &l) in r.out.weight.iter_mut().zip(lam) {
+                    *w = coefficient(l);
+                }
+            }
+            if q.roulette {
+                for (s, w) in r.start.iter_mut().zip(r.out.weight.chunks_exact(k)) {
+                    let a_min = w.iter().fold(f64::INFINITY, |m, &a| m.min(a));
+                    s[3] = if a_min > 0.0 { a_min as f32 } else { 0.0 };
+                }
+            }
+        }
+        for (j, &lit) in r.lit.iter().enumerate() {
+            if lit == 0 {
+                r.out.weight[j * k..(j + 1) * k].fill(0.0);
+                r.out.wo[j] = [0.0; 3];
+                r.out.is_transmission[j] = false;
+                r.out.absorbed[j] = true;
+            }
+        }
+        r
+    }
+}
+
+/// A chunk's queries as the lanes' rays ([`Ready`]): each lane's generator set from
+/// its query's key when the query starts; a query's results written when its walk
+/// ends.
+struct QueryFeed<'a> {
+    bsdf: &'a LeafBsdf,
+    q: &'a Queries<'a>,
+    /// The chunk's first query, and the next one (relative to it) to start.
+    first: usize,
+    next: usize,
+    ready: Ready<'a>,
+    /// The query (relative) and its hero wavelength, per lane.
     lane_query: [usize; lanes::LANES],
-    lane_side: [Side; lanes::LANES],
     lane_hero: [usize; lanes::LANES],
 }
 
 impl Feed for QueryFeed<'_> {
     #[inline(always)]
     fn start(&mut self, rng: &mut LaneRng, lane: usize) -> Option<Start> {
-        let k = self.q.k;
-        while self.next < self.out.wo.len() {
+        let r = &self.ready;
+        while self.next < r.lit.len() {
             let j = self.next;
             self.next += 1;
-            let i = self.first + j;
-            let weight = &mut self.out.weight[j * k..(j + 1) * k];
-            let [x, y, z] = self.q.wi[i];
-            let Some((d0, side)) = LeafBsdf::entry(Vec3::new(x, y, z)) else {
-                weight.iter_mut().for_each(|w| *w = 0.0);
-                self.out.wo[j] = [0.0; 3];
-                self.out.is_transmission[j] = false;
-                self.out.absorbed[j] = true;
+            if r.lit[j] == 0 {
                 continue;
-            };
-            rng.seed(lane, chain_key(self.prefix, self.q.key(i)));
+            }
+            rng.set(lane, r.state[j]);
             self.lane_query[lane] = j;
-            self.lane_side[lane] = side;
-            let lam = self.q.wavelengths(i);
+            let [x, y, z, a_min] = r.start[j];
             let mut start = Start {
-                d: Vec3::new(d0.x as f32, d0.y as f32, d0.z as f32),
-                down: side == Side::Adaxial,
+                d: Vec3::new(x, y, z),
+                down: r.lit[j] == 1,
                 p: 0.0,
                 budget: 0.0,
-                a_min: 0.0,
+                a_min,
                 stack: 0,
             };
-            match &self.bsdf.sampler {
-                Sampler::White {
-                    start_nm, a_per_cm, ..
-                } => {
-                    // The coefficients wait in the weights (all k of them) until the
-                    // walk ends.
-                    let mut a_min = f64::INFINITY;
-                    for (w, &l) in weight.iter_mut().zip(lam) {
-                        *w = LeafBsdf::white_coefficient(*start_nm, a_per_cm, l);
-                        a_min = a_min.min(*w);
-                    }
-                    if self.q.roulette && a_min > 0.0 {
-                        start.a_min = a_min as f32;
-                    }
+            if let Sampler::Hero {
+                start_nm,
+                step_nm,
+                stacks,
+                tables,
+            } = &self.bsdf.sampler
+            {
+                let k = self.q.k;
+                let lam = self.q.wavelengths(self.first + j);
+                let h = ((rng.uniform_of(lane) * k as f32) as usize).min(k - 1);
+                self.lane_hero[lane] = h;
+                start.stack =
+                    LeafBsdf::hero_stack(*start_nm, *step_nm, stacks.len(), lam[h]) as u32;
+                if tables.as_ref().is_some_and(|t| t.split()) {
+                    start.p = rng.uniform_of(lane);
                 }
-                Sampler::Hero {
-                    start_nm,
-                    step_nm,
-                    stacks,
-                    tables,
-                } => {
-                    weight.iter_mut().for_each(|w| *w = 0.0);
-                    let h = ((rng.uniform_of(lane) * k as f32) as usize).min(k - 1);
-                    self.lane_hero[lane] = h;
-                    start.stack =
-                        LeafBsdf::hero_stack(*start_nm, *step_nm, stacks.len(), lam[h]) as u32;
-                    if tables.as_ref().is_some_and(|t| t.split()) {
-                        start.p = rng.uniform_of(lane);
-                    }
-                    start.budget = lanes::exp1::<false>(rng.uniform_of(lane));
-                }
+                start.budget = lanes::exp1::<false>(rng.uniform_of(lane));
             }
             return Some(start);
         }
@@ -627,13 +771,14 @@ impl Feed for QueryFeed<'_> {
 
     #[inline(always)]
     fn end(&mut self, lane: usize, e: &End) {
-        let (j, side) = (self.lane_query[lane], self.lane_side[lane]);
+        let j = self.lane_query[lane];
         let k = self.q.k;
-        let weight = &mut self.out.weight[j * k..(j + 1) * k];
+        let r = &mut self.ready;
+        let weight = &mut r.out.weight[j * k..(j + 1) * k];
         let left = e.exit != Exit::Absorbed;
-        self.out.absorbed[j] = !left;
-        self.out.is_transmission[j] = left && (e.exit == Exit::Bottom) == (side == Side::Adaxial);
-        self.out.wo[j] = if left {
+        r.out.absorbed[j] = !left;
+        r.out.is_transmission[j] = left && (e.exit == Exit::Bottom) == (r.lit[j] == 1);
+        r.out.wo[j] = if left {
             [e.direction.x, e.direction.y, e.direction.z]
         } else {
             [0.0; 3]
@@ -645,7 +790,7 @@ impl Feed for QueryFeed<'_> {
                 for w in weight.iter_mut() {
                     *w = beer::attenuation_exponent(*w, e.path_cm);
                 }
-                self.factor[j] = if left { e.factor } else { 0.0 };
+                r.factor[j] = if left { e.factor } else { 0.0 };
             }
             Sampler::Hero { .. } => {
                 if left {

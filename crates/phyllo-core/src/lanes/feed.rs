@@ -40,11 +40,22 @@ impl LaneRng {
     /// (the state from two SplitMix64 outputs; never all zero).
     #[inline]
     pub(crate) fn seed(&mut self, i: usize, seed: u64) {
+        self.set(i, Self::state_of(seed));
+    }
+
+    /// The state [`Self::seed`] gives a lane from `seed`.
+    #[inline(always)]
+    pub(crate) fn state_of(seed: u64) -> [u32; 4] {
         let [w0, w1] = splitmix_pair(seed);
-        let mut s = [w0 as u32, (w0 >> 32) as u32, w1 as u32, (w1 >> 32) as u32];
-        if s == [0; 4] {
-            s[0] = 1;
-        }
+        let s = [w0 as u32, (w0 >> 32) as u32, w1 as u32, (w1 >> 32) as u32];
+        // All zero is xoshiro's one forbidden state.
+        let zero = u32::from(s == [0; 4]);
+        [s[0] | zero, s[1], s[2], s[3]]
+    }
+
+    /// Put the state `s` (from [`Self::state_of`]) into lane `i`.
+    #[inline(always)]
+    pub(crate) fn set(&mut self, i: usize, s: [u32; 4]) {
         for j in 0..4 {
             self.s[j][i] = s[j];
         }

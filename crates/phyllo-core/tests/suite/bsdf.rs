@@ -7,7 +7,9 @@
 //! Statistical comparisons pass within 4 standard errors (combined with the exact
 //! solver's own error estimate where it is the reference).
 
-use phyllo_core::bsdf::{integration_weights_sr, patch_of, BsdfTable, LeafBsdf, DEFAULT_PATCHES};
+use phyllo_core::bsdf::{
+    integration_weights_sr, patch_of, BsdfTable, LeafBsdf, SampleBatch, DEFAULT_PATCHES,
+};
 use phyllo_core::rng::stream;
 use phyllo_core::vec3::Vec3;
 use phyllo_core::{presets, Control, Estimator, Leaf, Request, Side, Source, Spectrophotometer};
@@ -586,6 +588,59 @@ fn a_query_samples_the_same_in_any_batch() {
             );
             assert_eq!(one.is_transmission[0], all.is_transmission[q]);
             assert_eq!(one.absorbed[0], all.absorbed[q]);
+        }
+    }
+}
+
+#[test]
+fn a_batch_into_a_used_one_equals_a_fresh_batch() {
+    // sample_batch_into overwrites every number of the batch it is given: after a
+    // larger batch at other wavelengths (the hero sampler's weights are mostly 0, so
+    // stale ones would show) and after a smaller one, with grazing queries (absorbed
+    // samples) among them, on both samplers, with shared and per-query wavelengths,
+    // in one task and in several.
+    for preset in ["soybean-1997", "soybean-0219"] {
+        let bsdf = LeafBsdf::new(&presets::preset(preset).unwrap()).unwrap();
+        let c = Control::default();
+        let queries = |n: usize, turn: f64| -> Vec<[f64; 3]> {
+            (0..n)
+                .map(|i| match i % 97 {
+                    5 => [0.3, 0.4, 0.0],
+                    11 => [0.0, -2.0, 0.0],
+                    _ => {
+                        let side = if i % 2 == 0 {
+                            Side::Adaxial
+                        } else {
+                            Side::Abaxial
+                        };
+                        let w = wi(side, (i % 80) as f64, turn + i as f64);
+                        [w.x, w.y, w.z]
+                    }
+                })
+                .collect()
+        };
+        let mut out = SampleBatch::default();
+        for (n, k, shared, seed) in [
+            (9000, 3, false, 1),
+            (5000, 2, false, 2),
+            (6000, 4, true, 3),
+            (1, 2, false, 4),
+            (4100, 1, true, 5),
+        ] {
+            let dirs = queries(n, seed as f64);
+            let rows = if shared { 1 } else { n };
+            let lam: Vec<f64> = (0..rows * k)
+                .map(|i| 420.0 + ((i * 37) % 600) as f64)
+                .collect();
+            let fresh = bsdf
+                .sample_batch(&dirs, &lam, k, seed, None, true, &c)
+                .unwrap();
+            bsdf.sample_batch_into(&dirs, &lam, k, seed, None, true, &c, &mut out)
+                .unwrap();
+            assert_eq!(out, fresh, "{preset}: {n} queries, {k} wavelengths");
+            if n > 1 {
+                assert!(fresh.absorbed.iter().any(|&a| a) && fresh.absorbed.iter().any(|&a| !a));
+            }
         }
     }
 }
