@@ -80,25 +80,17 @@ pub struct SampleBatch {
 }
 
 impl SampleBatch {
-    /// A batch of `n` samples of `k` weights, all zero (fresh zeroed pages: no
-    /// writes).
-    fn zeroed(n: usize, k: usize) -> SampleBatch {
-        SampleBatch {
-            wo: vec![[0.0; 3]; n],
-            weight: vec![0.0; n * k],
-            is_transmission: vec![false; n],
-            absorbed: vec![false; n],
-        }
-    }
-
-    /// The arrays at the lengths of `n` samples of `k` weights; what they held stays
-    /// (the batch overwrites all of it).
+    /// The arrays at the lengths of `n` samples of `k` weights. What they held stays
+    /// (the batch overwrites all of it); an array too small for them is replaced by
+    /// fresh zeroed memory (mapped on first write, with nothing to copy or fill).
     fn fit(&mut self, n: usize, k: usize) {
-        fn fit<T: Clone>(v: &mut Vec<T>, len: usize, fill: T) {
+        fn fit<T: Clone>(v: &mut Vec<T>, len: usize, zero: T) {
             if v.len() >= len {
                 v.truncate(len);
+            } else if v.capacity() >= len {
+                v.resize(len, zero);
             } else {
-                v.resize(len, fill);
+                *v = vec![zero; len];
             }
         }
         fit(&mut self.wo, n, [0.0; 3]);
@@ -324,7 +316,7 @@ impl LeafBsdf {
         roulette: bool,
         control: &Control,
     ) -> Result<SampleBatch> {
-        let mut out = SampleBatch::zeroed(wi.len(), k);
+        let mut out = SampleBatch::default();
         self.batch(
             false,
             wi,
@@ -383,7 +375,7 @@ impl LeafBsdf {
         roulette: bool,
         control: &Control,
     ) -> Result<SampleBatch> {
-        let mut out = SampleBatch::zeroed(wi.len(), k);
+        let mut out = SampleBatch::default();
         self.batch(
             true,
             wi,
