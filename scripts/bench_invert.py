@@ -229,6 +229,17 @@ def noisy(leaf, w, rng, rays=100_000):
     )
 
 
+def other_lobes(rng):
+    """Four lobe exponents unlike the start leaf's, each log-uniform in 2-20."""
+    keys = (
+        "cuticle_undulations",
+        "epidermis_cell_caps",
+        "palisade_cell_caps",
+        "spongy_cell_caps",
+    )
+    return {k: float(np.exp(rng.uniform(np.log(2), np.log(20)))) for k in keys}
+
+
 def recovery(report, data):
     rng = np.random.default_rng(15)
     rows = []
@@ -240,16 +251,7 @@ def recovery(report, data):
         if noise.endswith("other lobes"):
             # The truth's structure differs from the start leaf's, which the fit
             # keeps: each lobe exponent drawn log-uniformly in 2-20.
-            lobes = {
-                k: float(np.exp(rng.uniform(np.log(2), np.log(20))))
-                for k in (
-                    "cuticle_undulations",
-                    "epidermis_cell_caps",
-                    "palisade_cell_caps",
-                    "spongy_cell_caps",
-                )
-            }
-            leaf = leaf.replace(**lobes)
+            leaf = leaf.replace(**other_lobes(rng))
         if noise == "analog":
             s = phyllo.spectrum(
                 leaf, wavelengths_nm=w, rays=100_000, seed=int(rng.integers(1 << 30))
@@ -313,15 +315,7 @@ def unknown_structure(report, data):
     rows = []
     for _ in range(5):
         leaf, truth = draw_leaf("abmb", rng)
-        lobes = {
-            k: float(np.exp(rng.uniform(np.log(2), np.log(20))))
-            for k in (
-                "cuticle_undulations",
-                "epidermis_cell_caps",
-                "palisade_cell_caps",
-                "spongy_cell_caps",
-            )
-        }
+        lobes = other_lobes(rng)
         r, t = noisy(leaf.replace(**lobes), w, rng)
         m = {"wavelength_nm": w, "reflectance": r, "transmittance": t}
         row = {"lobes": lobes}

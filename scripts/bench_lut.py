@@ -10,7 +10,10 @@
    and mesophyll thickness, SAMPLES leaves each on a LocalCluster of 2 workers: wall
    time, the store's size, the per-chunk seconds and the write rate.
 3. Scaling: the ABM-B goal table (SCALING leaves, default SAMPLES) on 1 worker and on
-   2, the client and the workers warmed first in both, as a running cluster is.
+   2, the client and the workers warmed first, as a running cluster is: on
+   ``phyllo.lut``'s own local cluster (``workers`` threads in one process, what
+   ``phyllo lut --workers N`` runs) and on worker processes of one thread each (a
+   cluster's layout).
 
     .venv/bin/python scripts/bench_lut.py --scaling-only [--scaling-samples 20000]
 """
@@ -91,21 +94,38 @@ def per_leaf(preset: str, wl: np.ndarray, vary: dict, n: int) -> dict:
     }
 
 
-def table_run(model: str, vary: dict, wl, samples: int, workers: int, path: str):
+def table_run(
+    model: str,
+    vary: dict,
+    wl,
+    samples: int,
+    workers: int,
+    path: str,
+    processes: bool = True,
+):
+    """One table on ``workers`` worker processes of one thread each (a cluster's
+    layout), or with ``processes=False`` on ``phyllo.lut``'s own local cluster
+    (``client=None``: ``workers`` threads in this process, ``phyllo lut --workers``)."""
     shutil.rmtree(path, ignore_errors=True)
     from distributed import Client, LocalCluster
 
-    cluster = LocalCluster(
-        n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
-    )
-    client = Client(cluster)
-    try:
-        # Warm the workers and this process (imports) before the clock starts, as a
-        # running cluster and a session that has made a table before are.
+    # Warm this process (imports) before the clock starts, as a session that has
+    # made a table before is.
+    __import__("phyllo.lut._compute")
+    __import__("xarray")
+    __import__("scipy.stats.qmc")
+    cluster = client = None
+    if processes:
+        cluster = LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+        )
+        client = Client(cluster)
+        # Warm the workers too, as a running cluster's are.
         client.run(lambda: __import__("phyllo.lut._compute"))
-        __import__("phyllo.lut._compute")
-        __import__("xarray")
-        __import__("scipy.stats.qmc")
+    try:
         t0 = time.perf_counter()
         ds = phyllo.lut(
             model,
@@ -114,13 +134,15 @@ def table_run(model: str, vary: dict, wl, samples: int, workers: int, path: str)
             sides="both",
             wavelengths_nm=wl,
             client=client,
+            workers=None if processes else workers,
             store=path,
             chunk=2000,
         )
         wall = time.perf_counter() - t0
     finally:
-        client.close()
-        cluster.close()
+        if client is not None:
+            client.close()
+            cluster.close()
     return wall, size_mb(path), ds
 
 
@@ -208,20 +230,35 @@ def main() -> None:
         )
         shutil.rmtree(path, ignore_errors=True)
     m = args.scaling_samples or n
-    walls = {}
-    for w in (1, 2):
-        path = os.path.join(args.out, f"scale{w}.zarr")
-        walls[w], _, ds = table_run("abmb", ABMB_VARY, ABMB_WL, m, w, path)
-        cs = np.asarray(ds.attrs["chunk_seconds"])
-        print(
-            f"  {w} worker(s): {walls[w]:.1f} s; {cs.size} chunks, {cs.sum():.1f} s in all "
-            f"(first {cs[0]:.2f} s, median {np.median(cs):.2f} s)"
+    for processes in (False, True):
+        layout = (
+            "worker processes" if processes else "threads of phyllo.lut's own cluster"
         )
-        shutil.rmtree(path, ignore_errors=True)
-    print(
-        f"scaling, ABM-B {m} leaves: 1 worker {walls[1]:.1f} s, 2 workers "
-        f"{walls[2]:.1f} s: {walls[1] / walls[2]:.2f}x"
-    )
+        walls = {}
+        for w in (1, 2):
+            path = os.path.join(args.out, f"scale{w}.zarr")
+            walls[w], _, ds = table_run(
+                "abmb", ABMB_VARY, ABMB_WL, m, w, path, processes=processes
+            )
+            cs = np.asarray(ds.attrs["chunk_seconds"])
+            ws = np.asarray(ds.attrs["chunk_write_seconds"])
+            line = (
+                f"  {w} {layout}: {walls[w]:.1f} s; {cs.size} chunks, {cs.sum():.1f} s "
+                f"in all (first {cs[0]:.2f} s, median {np.median(cs):.2f} s, of it "
+                f"writing {np.median(ws):.2f} s"
+            )
+            if processes:
+                # Per chunk, its worker's processor time (with threads, the
+                # process's, which the other thread's chunk shares).
+                cpu = np.asarray(ds.attrs["chunk_cpu_seconds"])
+                line += f"; processor time median {np.median(cpu):.2f} s"
+            print(line + ")", flush=True)
+            shutil.rmtree(path, ignore_errors=True)
+        print(
+            f"scaling, ABM-B {m} leaves on {layout}: 1: {walls[1]:.1f} s, 2: "
+            f"{walls[2]:.1f} s: {walls[1] / walls[2]:.2f}x",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

@@ -205,6 +205,22 @@ def _cli(*args, cwd=None):
     )
 
 
+def _exact_spectrum(exe, leaf, wavelength_nm):
+    """``phyllo spectrum --estimator exact`` of the leaf file at those wavelengths:
+    its one result row."""
+    w = ",".join(f"{x:g}" for x in wavelength_nm)
+    p = subprocess.run(
+        [str(exe), "spectrum", "--leaf", str(leaf), "--estimator", "exact"]
+        + ["--wavelengths", w, "--format", "json"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert p.returncode == 0, p.stderr
+    (row,) = json.loads(p.stdout)["results"]
+    return row
+
+
 def test_the_fitted_leaf_file_reproduces_the_fit_through_phyllo_spectrum(tmp_path):
     out, leaf, png = tmp_path / "fit.json", tmp_path / "fit.toml", tmp_path / "fit.png"
     p = _cli(
@@ -247,26 +263,7 @@ def test_the_fitted_leaf_file_reproduces_the_fit_through_phyllo_spectrum(tmp_pat
     if not exe.exists():
         pytest.skip("the phyllo binary is not installed beside this interpreter")
     res = fit["results"][0]
-    w = ",".join(f"{x:g}" for x in res["wavelength_nm"])
-    p = subprocess.run(
-        [
-            str(exe),
-            "spectrum",
-            "--leaf",
-            str(leaf),
-            "--estimator",
-            "exact",
-            "--wavelengths",
-            w,
-            "--format",
-            "json",
-        ],
-        capture_output=True,
-        text=True,
-        check=False,
-    )
-    assert p.returncode == 0, p.stderr
-    (row,) = json.loads(p.stdout)["results"]
+    row = _exact_spectrum(exe, leaf, res["wavelength_nm"])
     # The fit solves from the solver's table in optical depth (within 3e-8).
     np.testing.assert_allclose(
         row["reflectance"], res["reflectance"], rtol=0, atol=1e-7
@@ -290,25 +287,7 @@ def test_the_fitted_leaf_file_reproduces_the_fit_through_phyllo_spectrum(tmp_pat
     )
     assert p.returncode == 0, p.stderr
     res = json.loads(out.read_text())["results"][0]
-    w = ",".join(f"{x:g}" for x in res["wavelength_nm"])
-    p = subprocess.run(
-        [
-            str(exe),
-            "spectrum",
-            "--leaf",
-            str(leaf),
-            "--estimator",
-            "exact",
-            "--wavelengths",
-            w,
-            "--format",
-            "json",
-        ],
-        capture_output=True,
-        text=True,
-        check=False,
-    )
-    (row,) = json.loads(p.stdout)["results"]
+    row = _exact_spectrum(exe, leaf, res["wavelength_nm"])
     assert row["reflectance"] == res["reflectance"]
     assert row["transmittance"] == res["transmittance"]
 
