@@ -64,6 +64,11 @@ def _vectors(values: npt.ArrayLike, name: str) -> np.ndarray:
         raise ValueError(
             f"invalid {name}: shape {a.shape} (allowed: unit vectors, shape (n, 3))"
         )
+    # One pass for the usual batch: every squared length finite and positive (a
+    # length that overflows or underflows is left to the core's own check).
+    l2 = np.einsum("ij,ij->i", a, a)
+    if np.isfinite(l2).all() and (l2 > 0.0).all():
+        return a
     bad = np.flatnonzero(~np.all(np.isfinite(a), axis=1) | ~np.any(a != 0.0, axis=1))
     if len(bad):
         i = int(bad[0])

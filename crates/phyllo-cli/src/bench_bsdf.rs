@@ -49,9 +49,10 @@ pub fn section(quick: bool) -> Result<String, Failure> {
          The BSDF's batch sampler (`LeafBsdf::sample_batch`, which `phyllo.Bsdf.sample` and \
          the Mitsuba plugin call, and `sample_batch_into`), soybean-1997 (`abm97`), {n} renderer-like queries (`wi` cosine-distributed over \
          both sides, 4 wavelengths per sample from a hero wavelength in 400-700 nm), \
-         roulette on. Goal: at least {GOAL_SAMPLES_PER_S:.0e} samples/s on 2 cores, in a \
-         renderer's loop (one batch after another into the same output, \
-         `sample_batch_into`; best of 3 calls).\n\n\
+         roulette on, best of 3 calls: into the same output batch, as a renderer's loop \
+         of wavefronts (`sample_batch_into`), and into a fresh one every call \
+         (`sample_batch`). Goal: at least {GOAL_SAMPLES_PER_S:.0e} samples/s on 2 \
+         cores.\n\n\
          | call | threads | seconds | samples/s |\n|---|---|---|---|\n"
     );
     let mut threads: Vec<usize> = vec![cores];
@@ -81,8 +82,8 @@ pub fn section(quick: bool) -> Result<String, Failure> {
             n as f64 / dt
         ));
     }
-    // A fresh batch every call (`sample_batch`, and the Python `Bsdf.sample`): its
-    // pages are mapped and zeroed by the kernel on first write.
+    // A fresh batch every call (`sample_batch`, and the Python `Bsdf.sample`): the
+    // kernel maps and zeroes its pages on first write (huge pages where it can).
     let control = Control {
         threads: Some(cores),
         ..Default::default()
@@ -95,7 +96,7 @@ pub fn section(quick: bool) -> Result<String, Failure> {
         std::hint::black_box(&b);
     }
     md.push_str(&format!(
-        "| `sample` ({isa:?} lanes), a fresh batch | {cores} | {dt:.3} | {:.3e} |\n",
+        "| `sample` ({isa:?} lanes), a fresh batch | {cores} | {dt:.3} | **{:.3e}** |\n",
         n as f64 / dt
     ));
     // The one-ray sampler beside it, on all cores.

@@ -110,7 +110,8 @@ impl PyBsdfSampler {
             self.inner
                 .sample_batch(&wi, &lam, k, seed, keys.as_deref(), roulette, c)
         })?;
-        let wo: Vec<f64> = b.wo.iter().flatten().copied().collect();
+        // The rows as one flat array, without a copy.
+        let wo: Vec<f64> = b.wo.into_flattened();
         Ok((
             PyArray1::from_vec(py, wo),
             PyArray1::from_vec(py, b.weight),

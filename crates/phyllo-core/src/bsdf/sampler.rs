@@ -91,6 +91,7 @@ impl SampleBatch {
                 v.resize(len, zero);
             } else {
                 *v = vec![zero; len];
+                huge_pages(v);
             }
         }
         fit(&mut self.wo, n, [0.0; 3]);
@@ -98,6 +99,39 @@ impl SampleBatch {
         fit(&mut self.is_transmission, n, false);
         fit(&mut self.absorbed, n, false);
     }
+}
+
+/// Ask Linux to back the fresh zeroed memory of a large array (4 MB or more) with
+/// transparent huge pages where the system allows it (`madvise` mode, as most
+/// distributions set; numpy does the same for its large arrays): 2 MB pages,
+/// mapped and zeroed 512 at a time instead of one fault per 4 KB page on the
+/// batch's first write. Only advice: the contents and their meaning do not change,
+/// and a refusal (another page size, huge pages off) leaves ordinary pages.
+fn huge_pages<T>(v: &mut [T]) {
+    #[cfg(target_os = "linux")]
+    {
+        let bytes = std::mem::size_of_val(v);
+        if bytes < 4 << 20 {
+            return;
+        }
+        // SAFETY: sysconf reads a constant of the system.
+        let page = unsafe { libc::sysconf(libc::_SC_PAGESIZE) };
+        let Ok(page) = usize::try_from(page) else {
+            return;
+        };
+        let start = v.as_mut_ptr() as usize;
+        let first = start.next_multiple_of(page);
+        let end = (start + bytes) / page * page;
+        if end > first {
+            // SAFETY: the whole pages of `first..end` lie inside this allocation,
+            // and MADV_HUGEPAGE only advises how to back them (no contents change).
+            unsafe {
+                libc::madvise(first as *mut libc::c_void, end - first, libc::MADV_HUGEPAGE);
+            }
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    let _ = v;
 }
 
 impl LeafBsdf {

@@ -626,6 +626,9 @@ fn a_batch_into_a_used_one_equals_a_fresh_batch() {
             (6000, 4, true, 3),
             (1, 2, false, 4),
             (4100, 1, true, 5),
+            // Arrays of 4 MB and more, which Linux is asked to back with huge pages.
+            (160_000, 4, true, 6),
+            (150_000, 4, true, 7),
         ] {
             let dirs = queries(n, seed as f64);
             let rows = if shared { 1 } else { n };
