@@ -350,19 +350,7 @@ impl LeafBsdf {
         roulette: bool,
         control: &Control,
     ) -> Result<SampleBatch> {
-        let mut out = SampleBatch::default();
-        self.batch(
-            false,
-            wi,
-            wavelengths_nm,
-            k,
-            seed,
-            keys,
-            roulette,
-            control,
-            &mut out,
-        )?;
-        Ok(out)
+        self.fresh(false, wi, wavelengths_nm, k, seed, keys, roulette, control)
     }
 
     /// [`sample_batch`](Self::sample_batch) into `out`, whose arrays are resized to
@@ -409,9 +397,25 @@ impl LeafBsdf {
         roulette: bool,
         control: &Control,
     ) -> Result<SampleBatch> {
+        self.fresh(true, wi, wavelengths_nm, k, seed, keys, roulette, control)
+    }
+
+    /// [`Self::batch`] into a new batch.
+    #[allow(clippy::too_many_arguments)]
+    fn fresh(
+        &self,
+        one_ray: bool,
+        wi: &[[f64; 3]],
+        wavelengths_nm: &[f64],
+        k: usize,
+        seed: u64,
+        keys: Option<&[u64]>,
+        roulette: bool,
+        control: &Control,
+    ) -> Result<SampleBatch> {
         let mut out = SampleBatch::default();
         self.batch(
-            true,
+            one_ray,
             wi,
             wavelengths_nm,
             k,
