@@ -25,10 +25,10 @@ opened by ``xarray.open_zarr``):
 Precision (attribute ``precision``): reflectance and transmittance are kept to the
 nearest multiple of 2^-15 (3.05e-5; each value within 1.53e-5 of the solver's),
 stored as 16-bit integers (``numcodecs.FixedScaleOffset``) differenced along the
-wavelengths (``Delta``) and compressed (zstd), and read back as float32. That is a
-quarter of the exact solver's own discretisation error on ABM-B's default grid
-(its spectra are within 6e-5 of a grid four times finer), a sixtieth of a
-spectrophotometer's 1e-3 and of the paper's +-0.001: enough for retrieval and
+wavelengths (``Delta``) and compressed (zstd, :func:`_compressor`), and read back as
+float32. That is a quarter of the exact solver's own discretisation error on ABM-B's
+default grid (its spectra are within 6e-5 of a grid four times finer), a sixtieth of
+a spectrophotometer's 1e-3 and of the paper's +-0.001: enough for retrieval and
 emulators, and it keeps 100,000 x 2 x 421 spectra under 200 MB. Standard errors keep
 3 bits of float32 mantissa (each within 6% of its value): an error estimate needs
 no more.
@@ -91,10 +91,21 @@ def rounded(x: np.ndarray, keep: int) -> np.ndarray:
     return np.where(np.isfinite(a), out, a)
 
 
+#: Blosc's block, bytes: a chunk's variable (3.4 MB of 16-bit spectra for 2000
+#: ABM-B leaves) in one or two blocks, which zstd compresses a third smaller than
+#: Blosc's own choice of block, at the same cost.
+BLOCK_BYTES = 1 << 22
+
+
 def _compressor() -> Any:
+    """zstd at level 2 on blocks of :data:`BLOCK_BYTES`. On one chunk of the ABM-B
+    goal table: 2.37 MB in 33 ms, against 2.99 MB in 162 ms at level 5 on Blosc's
+    default blocks (7x slower still in a Dask worker process, whose
+    ``MALLOC_TRIM_THRESHOLD_`` makes zstd map its working memory afresh for every
+    block)."""
     from numcodecs import Blosc
 
-    return Blosc(cname="zstd", clevel=5, shuffle=Blosc.SHUFFLE)
+    return Blosc(cname="zstd", clevel=2, shuffle=Blosc.SHUFFLE, blocksize=BLOCK_BYTES)
 
 
 def _filters(name: str) -> list[Any]:
