@@ -230,6 +230,23 @@ impl LeafBsdf {
         a[i] * (1.0 - f) + a[i + 1] * f
     }
 
+    /// The medium's coefficients at `wavelengths_nm` into `a_out` (1/cm), and the
+    /// smallest of them (the roulette's).
+    #[inline]
+    fn white_coefficients(
+        start_nm: f64,
+        a: &[f64],
+        wavelengths_nm: &[f64],
+        a_out: &mut [f64],
+    ) -> f64 {
+        let mut a_min = f64::INFINITY;
+        for (w, &l) in a_out.iter_mut().zip(wavelengths_nm) {
+            *w = Self::white_coefficient(start_nm, a, l);
+            a_min = a_min.min(*w);
+        }
+        a_min
+    }
+
     /// The index of the stack of wavelength `w` among `n` bins of `step_nm` from
     /// `start_nm`.
     #[inline]
@@ -294,11 +311,7 @@ impl LeafBsdf {
                 a_per_cm,
                 ..
             } => {
-                let mut a_min = f64::INFINITY;
-                for (w, &l) in weight.iter_mut().zip(wavelengths_nm) {
-                    *w = Self::white_coefficient(*start_nm, a_per_cm, l);
-                    a_min = a_min.min(*w);
-                }
+                let a_min = Self::white_coefficients(*start_nm, a_per_cm, wavelengths_nm, weight);
                 let mut rec = PathRecorder::new(a_min, roulette && a_min > 0.0);
                 let o = walk(geometry, side, d0, rng, &mut rec);
                 let s = exit_of(o.exit, o.direction);
@@ -681,50 +694,30 @@ impl<'a> Ready<'a> {
         };
         let wi = &q.wi[first..first + len];
         for ((s, lit), &[x, y, z]) in r.start.iter_mut().zip(&mut r.lit).zip(wi) {
-            // LeafBsdf::entry without its branches.
-            let wi = Vec3::new(x, y, z);
-            let l = wi.length();
-            let ok = l.is_finite() && l > 0.0 && z != 0.0;
-            let d = -(wi * (1.0 / l));
-            *s = [d.x as f32, d.y as f32, d.z as f32, 0.0];
-            *lit = if !ok {
-                0
-            } else if z > 0.0 {
-                1
-            } else {
-                2
-            };
+            if let Some((d, side)) = LeafBsdf::entry(Vec3::new(x, y, z)) {
+                *s = [d.x as f32, d.y as f32, d.z as f32, 0.0];
+                *lit = if side == Side::Adaxial { 1 } else { 2 };
+            }
         }
         let prefix = stream_key(q.seed, &[SAMPLE_STREAM]);
         for (j, st) in r.state.iter_mut().enumerate() {
             *st = LaneRng::state_of(chain_key(prefix, q.key(first + j)));
         }
-        if let Sampler::Hero { .. } = &bsdf.sampler {
+        match &bsdf.sampler {
             // Every weight but the hero's stays 0.
-            r.out.weight.fill(0.0);
-        }
-        if let Sampler::White {
-            start_nm, a_per_cm, ..
-        } = &bsdf.sampler
-        {
-            // The coefficients wait in the weights (all k of them) until the walk
-            // ends.
-            let coefficient = |l: f64| LeafBsdf::white_coefficient(*start_nm, a_per_cm, l);
-            if q.shared {
-                let a: Vec<f64> = q.wavelengths_nm.iter().map(|&l| coefficient(l)).collect();
-                for w in r.out.weight.chunks_exact_mut(k) {
-                    w.copy_from_slice(&a);
-                }
-            } else {
-                let lam = &q.wavelengths_nm[first * k..(first + len) * k];
-                for (w, &l) in r.out.weight.iter_mut().zip(lam) {
-                    *w = coefficient(l);
-                }
-            }
-            if q.roulette {
-                for (s, w) in r.start.iter_mut().zip(r.out.weight.chunks_exact(k)) {
-                    let a_min = w.iter().fold(f64::INFINITY, |m, &a| m.min(a));
-                    s[3] = if a_min > 0.0 { a_min as f32 } else { 0.0 };
+            Sampler::Hero { .. } => r.out.weight.fill(0.0),
+            Sampler::White {
+                start_nm, a_per_cm, ..
+            } => {
+                // The coefficients wait in the weights (all k of them) until the walk
+                // ends.
+                let weights = r.out.weight.chunks_exact_mut(k);
+                for (j, (s, w)) in r.start.iter_mut().zip(weights).enumerate() {
+                    let lam = q.wavelengths(first + j);
+                    let a_min = LeafBsdf::white_coefficients(*start_nm, a_per_cm, lam, w);
+                    if q.roulette && a_min > 0.0 {
+                        s[3] = a_min as f32;
+                    }
                 }
             }
         }
