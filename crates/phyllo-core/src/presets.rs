@@ -3,6 +3,7 @@
 use crate::error::{Error, Result};
 use crate::models::abm2006::Abm2006;
 use crate::models::abm97::Abm97;
+use crate::models::dorsiventral::Dorsiventral;
 use crate::models::Leaf;
 
 /// One preset: its name, model and where its numbers come from.
@@ -38,6 +39,11 @@ pub const PRESETS: &[Preset] = &[
         model: "abmb",
         source: "ABM-U/ABM-B reference program (NPSG), samples/lopex_0219_0220.json: soybean, LOPEX93 0219/0220, run as ABM-B",
     },
+    Preset {
+        name: "soybean-0219-dorsiventral",
+        model: "dorsiventral",
+        source: "phyllo's dorsiventral extension of soybean-0219: the same leaf with 70% of its pigments, water and dry matter in the palisade and 30% in the spongy tissue (spec 2.3)",
+    },
 ];
 
 /// The names of every preset, comma-separated (for messages).
@@ -60,6 +66,7 @@ pub fn preset(name: &str) -> Result<Leaf> {
         }
         "corn-0141" => Ok(Leaf::Abmu(Abm2006::corn_0141())),
         "soybean-0219" => Ok(Leaf::Abmb(Abm2006::soybean_0219())),
+        "soybean-0219-dorsiventral" => Ok(Leaf::Dorsiventral(Dorsiventral::soybean_0219())),
         _ => Err(Error::UnknownPreset {
             name: crate::error::quoted(name),
             allowed: names(),

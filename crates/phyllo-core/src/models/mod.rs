@@ -3,17 +3,20 @@
 
 pub mod abm2006;
 pub mod abm97;
+pub mod dorsiventral;
 pub mod parameters;
 
 use crate::error::{Error, Result};
 use crate::stack::Stack;
 use abm2006::{Abm2006, Kind};
 use abm97::Abm97;
+use dorsiventral::Dorsiventral;
 use serde::de::DeserializeOwned;
 use serde::Serialize;
 
 /// The model names phyllo knows.
-pub const MODELS: &[&str] = &["abm97", "abm97-reduced", "abmb", "abmu"];
+/// `dorsiventral` is phyllo's own extension of `abmb`; the others are the authors' models.
+pub const MODELS: &[&str] = &["abm97", "abm97-reduced", "abmb", "abmu", "dorsiventral"];
 
 /// A leaf: a model and its parameters.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -31,6 +34,11 @@ pub enum Leaf {
     /// ABM-U, the unifacial model for 400-2500 nm (spec 2.2).
     #[serde(rename = "abmu")]
     Abmu(Abm2006),
+    /// phyllo's two-face extension of ABM-B: absorbers shared between the palisade
+    /// and the spongy tissue, each face with its own surface (not one of the
+    /// authors' models; `models::dorsiventral`).
+    #[serde(rename = "dorsiventral")]
+    Dorsiventral(Dorsiventral),
 }
 
 /// A reader's (serde's) message about `source` in the project's words: the key, the
@@ -104,6 +112,7 @@ pub fn parameters(model: &str) -> Option<&'static [parameters::Parameter]> {
         "abm97-reduced" => Some(&abm97::PARAMETERS[..6]),
         "abmb" => Some(&abm2006::PARAMETERS[..]),
         "abmu" => Some(&abm2006::UNIFACIAL_PARAMETERS[..]),
+        "dorsiventral" => Some(&dorsiventral::PARAMETERS[..]),
         _ => None,
     }
 }
@@ -116,6 +125,7 @@ impl Leaf {
             Leaf::Abm97Reduced(_) => "abm97-reduced",
             Leaf::Abmb(_) => "abmb",
             Leaf::Abmu(_) => "abmu",
+            Leaf::Dorsiventral(_) => "dorsiventral",
         }
     }
 
@@ -158,6 +168,7 @@ impl Leaf {
             "abm97-reduced" => Leaf::Abm97Reduced(parse(value, source)?),
             "abmb" => Leaf::Abmb(parse(value, source)?),
             "abmu" => Leaf::Abmu(parse(value, source)?),
+            "dorsiventral" => Leaf::Dorsiventral(parse(value, source)?),
             other => {
                 return Err(Error::UnknownModel {
                     name: crate::error::quoted(other),
@@ -234,6 +245,7 @@ impl Leaf {
             Leaf::Abm97Reduced(p) => p.validate(true),
             Leaf::Abmb(p) => p.validate(Kind::Bifacial),
             Leaf::Abmu(p) => p.validate(Kind::Unifacial),
+            Leaf::Dorsiventral(p) => p.validate(),
         }
     }
 
@@ -244,6 +256,7 @@ impl Leaf {
             Leaf::Abm97Reduced(p) => p.stack(wavelength_nm, true),
             Leaf::Abmb(p) => p.stack(wavelength_nm, Kind::Bifacial),
             Leaf::Abmu(p) => p.stack(wavelength_nm, Kind::Unifacial),
+            Leaf::Dorsiventral(p) => p.stack(wavelength_nm),
         }
     }
 
@@ -255,6 +268,7 @@ impl Leaf {
             Leaf::Abm97Reduced(p) => p.stack_validated(wavelength_nm, true),
             Leaf::Abmb(p) => p.stack_validated(wavelength_nm, Kind::Bifacial),
             Leaf::Abmu(p) => p.stack_validated(wavelength_nm, Kind::Unifacial),
+            Leaf::Dorsiventral(p) => p.stack_validated(wavelength_nm),
         }
     }
 
@@ -275,6 +289,7 @@ impl Leaf {
         match self {
             Leaf::Abm97(p) | Leaf::Abm97Reduced(p) => p.wavelength_range_nm(),
             Leaf::Abmb(p) | Leaf::Abmu(p) => p.wavelength_range_nm(),
+            Leaf::Dorsiventral(p) => p.wavelength_range_nm(),
         }
     }
 
@@ -286,6 +301,7 @@ impl Leaf {
                 (0..=60).map(|i| 400.0 + 5.0 * i as f64).collect()
             }
             Leaf::Abmb(p) | Leaf::Abmu(p) => p.default_wavelengths_nm(),
+            Leaf::Dorsiventral(p) => p.default_wavelengths_nm(),
         }
     }
 
@@ -296,15 +312,15 @@ impl Leaf {
     pub fn piecewise_grid_nm(&self) -> Option<(f64, f64)> {
         match self {
             Leaf::Abm97(_) | Leaf::Abm97Reduced(_) => None,
-            Leaf::Abmb(_) | Leaf::Abmu(_) => {
+            Leaf::Abmb(_) | Leaf::Abmu(_) | Leaf::Dorsiventral(_) => {
                 let c = crate::data::chlorophyll_ab();
                 Some((c.start_nm, c.step_nm))
             }
         }
     }
 
-    /// True when the refractive indices do not depend on wavelength (false for `abmb`
-    /// and `abmu`, whose indices are tabulated per 5 nm).
+    /// True when the refractive indices do not depend on wavelength (false for `abmb`,
+    /// `abmu` and `dorsiventral`, whose indices are tabulated per 5 nm).
     pub fn indices_constant(&self) -> bool {
         matches!(self, Leaf::Abm97(_) | Leaf::Abm97Reduced(_))
     }
@@ -335,6 +351,7 @@ impl Leaf {
     ///   antidermal wall (interface 5, `down_T`) needs a finer grid than the other
     ///   lobes: the soybean spectrum is within 5.7e-5 of a grid of 128 at 32, 4.8e-4
     ///   at 16.
+    /// - `dorsiventral`, grid 32, as ABM-B, whose interfaces and lobes it has.
     /// - `abmu`, grid 32: the corn leaf converges more slowly (its two mesophylls
     ///   around an air gap scatter light back and forth): within 9e-5 of a grid of 128
     ///   at 32, 3e-4 at 16. 12 nodes in the split depth: the corn leaf's values move by
@@ -346,7 +363,7 @@ impl Leaf {
     pub fn exact_settings(&self) -> ExactSettings {
         const SPLIT_NODES: usize = 12;
         match self {
-            Leaf::Abmb(_) | Leaf::Abmu(_) => ExactSettings {
+            Leaf::Abmb(_) | Leaf::Abmu(_) | Leaf::Dorsiventral(_) => ExactSettings {
                 grid: 32,
                 split_nodes: SPLIT_NODES,
             },

@@ -14,6 +14,7 @@ use phyllo_core::exact::{self, check_grid};
 use phyllo_core::fresnel::fresnel;
 use phyllo_core::models::abm2006::Abm2006;
 use phyllo_core::models::abm97::Abm97;
+use phyllo_core::models::dorsiventral::Dorsiventral;
 use phyllo_core::stack::{Absorbing, Interface, Layer, Split, Stack};
 use phyllo_core::{
     presets, Control, Estimator, Leaf, Request, Side, Source, Spectrophotometer, Spectrum,
@@ -380,6 +381,7 @@ fn a_prepared_geometry_solves_other_absorbers_and_thicknesses_as_a_fresh_solve()
         ("soybean-0219", vec![450.0, 680.0, 1450.0, 2100.0]),
         ("corn-0141", vec![550.0, 1200.0, 1940.0]),
         ("soybean-1997", vec![450.0, 550.0, 680.0]),
+        ("soybean-0219-dorsiventral", vec![450.0, 680.0, 1450.0]),
     ] {
         let leaf = presets::preset(name).unwrap();
         let prepared =
@@ -409,6 +411,18 @@ fn a_prepared_geometry_solves_other_absorbers_and_thicknesses_as_a_fresh_solve()
                     Leaf::Abm97(q)
                 })
                 .collect(),
+            // The palisade's shares move absorption between its two layers.
+            Leaf::Dorsiventral(p) => [(0.5, 1.0, 0.2), (1.7, 1.3, 1.0), (0.2, 0.6, 0.0)]
+                .iter()
+                .map(|&(pigments, thickness, share)| {
+                    let mut q = p.clone();
+                    q.chlorophyll_a_g_cm3 *= pigments;
+                    q.thickness_m *= thickness;
+                    q.palisade_pigment_fraction = share;
+                    q.palisade_water_fraction = 1.0 - share;
+                    Leaf::Dorsiventral(q)
+                })
+                .collect(),
         };
         for v in std::iter::once(&leaf).chain(&variants) {
             let fresh = measure(v, Source::Disk, 8.0, &wl, Estimator::Exact, 1, None);
@@ -427,6 +441,10 @@ fn a_prepared_geometry_solves_other_absorbers_and_thicknesses_as_a_fresh_solve()
             }),
             Leaf::Abm97(p) | Leaf::Abm97Reduced(p) => Leaf::Abm97(Abm97 {
                 eta_m: 1.4,
+                ..p.clone()
+            }),
+            Leaf::Dorsiventral(p) => Leaf::Dorsiventral(Dorsiventral {
+                abaxial_epidermis_cell_caps: Some(7.0),
                 ..p.clone()
             }),
         };
@@ -456,7 +474,7 @@ fn with_lobe(leaf: &Leaf, key: &str, e: f64) -> Leaf {
                 _ => Leaf::Abmu(q),
             }
         }
-        Leaf::Abm97Reduced(_) => unreachable!(),
+        Leaf::Abm97Reduced(_) | Leaf::Dorsiventral(_) => unreachable!(),
     }
 }
 
@@ -691,6 +709,13 @@ fn absorber_variants(leaf: &Leaf, n: usize) -> Vec<Leaf> {
                         Leaf::Abm97(_) => Leaf::Abm97(q),
                         _ => Leaf::Abm97Reduced(q),
                     }
+                }
+                Leaf::Dorsiventral(p) => {
+                    let mut q = p.clone();
+                    q.chlorophyll_a_g_cm3 *= pigments;
+                    q.chlorophyll_b_g_cm3 *= pigments;
+                    q.thickness_m *= thickness;
+                    Leaf::Dorsiventral(q)
                 }
             }
         })

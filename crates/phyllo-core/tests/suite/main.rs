@@ -5,6 +5,7 @@ mod common;
 
 mod abm_models;
 mod bsdf;
+mod dorsiventral;
 mod estimators;
 mod exact;
 mod exact_imports;
