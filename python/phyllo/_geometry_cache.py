@@ -15,7 +15,13 @@ from phyllo.spectrophotometer import Prepared, prepare
 
 #: The leaf keys that change only absorption (contents and thicknesses): leaves
 #: differing in nothing else share a prepared geometry.
-_ABSORPTION_ONLY = ("thickness_m", "chlorophyll_ug_cm2", "carotenoids_ug_cm2")
+_ABSORPTION_ONLY = (
+    "thickness_m",
+    "chlorophyll_ug_cm2",
+    "carotenoids_ug_cm2",
+    "palisade_pigment_fraction",
+    "palisade_water_fraction",
+)
 
 
 def geometry_key(leaf: _phyllo.Leaf) -> tuple:

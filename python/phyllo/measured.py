@@ -184,8 +184,114 @@ def measured_spectrum(
     )
 
 
-#: The columns a measured CSV may have.
-CSV_COLUMNS = ("wavelength_nm", "reflectance", "transmittance", "weight")
+#: The columns a measured CSV may have (``side``: the face each row was measured
+#: on, ``adaxial`` or ``abaxial``, as ``phyllo spectrum`` writes it).
+CSV_COLUMNS = ("side", "wavelength_nm", "reflectance", "transmittance", "weight")
+
+#: The faces of a leaf, in the order a two-face result lists them.
+SIDES = ("adaxial", "abaxial")
+
+
+@dataclass(frozen=True, eq=False)
+class MeasuredFaces:
+    """The measured faces of one leaf: one :class:`MeasuredSpectrum` per face
+    (``adaxial`` first), each at the same wavelengths, fitted together as one leaf
+    by :func:`phyllo.invert`."""
+
+    faces: tuple[MeasuredSpectrum, ...]
+
+    @property
+    def wavelength_nm(self) -> npt.NDArray[np.float64]:
+        return self.faces[0].wavelength_nm
+
+    @property
+    def sides(self) -> tuple[str, ...]:
+        return tuple(f.side for f in self.faces)
+
+    @property
+    def side(self) -> str:
+        """The one face's side, or ``"both"``."""
+        return self.faces[0].side if len(self.faces) == 1 else "both"
+
+    @property
+    def name(self) -> str:
+        return self.faces[0].name
+
+    @property
+    def provenance(self) -> str:
+        return self.faces[0].provenance
+
+    def face(self, side: str) -> MeasuredSpectrum:
+        """The face measured with ``side`` toward the light."""
+        for f in self.faces:
+            if f.side == side:
+                return f
+        raise ValueError(
+            f"invalid side: {side} (measured {self.name} has "
+            f"{', '.join(self.sides)}; allowed: a face it has)"
+        )
+
+    def only(self, side: str | None) -> MeasuredFaces:
+        """The faces ``side`` picks: ``adaxial``, ``abaxial``, ``both`` or ``None``
+        (every face measured)."""
+        if side is None:
+            return self
+        if side not in (*SIDES, "both"):
+            raise ValueError(
+                f"invalid side: {side!r} (allowed: adaxial, abaxial, both)"
+            )
+        if side == "both":
+            if len(self.faces) < 2:
+                raise ValueError(
+                    f"invalid side: both (measured {self.name} has only the "
+                    f"{self.faces[0].side} face; allowed: {self.faces[0].side})"
+                )
+            return self
+        return MeasuredFaces((self.face(side),))
+
+    def select(self, wavelengths_nm: Any) -> MeasuredFaces:
+        """The same faces at some of their wavelengths."""
+        return MeasuredFaces(tuple(f.select(wavelengths_nm) for f in self.faces))
+
+
+def measured_faces(faces: Any) -> MeasuredFaces:
+    """Checked :class:`MeasuredFaces` from measured spectra (or a mapping side ->
+    spectrum): at most one per side, every face at the first one's wavelengths."""
+    if isinstance(faces, MeasuredFaces):
+        return faces
+    if isinstance(faces, MeasuredSpectrum):
+        faces = [faces]
+    items = list(faces.values()) if isinstance(faces, dict) else list(faces)
+    if not items:
+        raise ValueError(
+            "invalid measured: no faces (allowed: adaxial, abaxial or both)"
+        )
+    seen = [f.side for f in items]
+    for side in SIDES:
+        if seen.count(side) > 1:
+            raise ValueError(
+                f"invalid side: {side} given twice for {items[0].name} (allowed: "
+                "each face once)"
+            )
+    items.sort(key=lambda f: SIDES.index(f.side))
+    first = items[0]
+    for f in items[1:]:
+        w0, w1 = first.wavelength_nm, f.wavelength_nm
+        if len(w0) != len(w1) or np.abs(w0 - w1).max() > 1e-9:
+            differ = [
+                x
+                for x in np.union1d(w0, w1)
+                if not (
+                    np.isclose(w0, x, rtol=0, atol=1e-9).any()
+                    and np.isclose(w1, x, rtol=0, atol=1e-9).any()
+                )
+            ]
+            raise ValueError(
+                f"invalid measured {first.name}: the {f.side} face's wavelengths "
+                f"differ from the {first.side} face's (first at {differ[0]:g} nm; "
+                "allowed: both faces at the same wavelengths)"
+            )
+    return MeasuredFaces(tuple(items))
 
 
 def parse_measured(
@@ -195,7 +301,19 @@ def parse_measured(
     ``reflectance`` and/or ``transmittance`` (optionally ``weight``; other columns,
     such as standard errors, are ignored), one row per wavelength, ``#`` comment
     lines (the first is the provenance; a later one naming ``wavelength_nm`` before
-    the rows is the header if there is no other) and blank lines skipped."""
+    the rows is the header if there is no other) and blank lines skipped. A file
+    with a ``side`` column (both faces, :func:`parse_measured_faces`) gives its
+    ``side`` face."""
+    return parse_measured_faces(text, name, side).face(side)
+
+
+def parse_measured_faces(
+    text: str, name: str = "measured", side: str = "adaxial"
+) -> MeasuredFaces:
+    """Every face of a measured CSV text (:func:`parse_measured`'s layout): with a
+    ``side`` column (``adaxial`` or ``abaxial`` per row, the layout ``phyllo
+    spectrum`` writes), one face per side in it, each at the same wavelengths;
+    without one, the file's one face, measured on ``side``."""
     provenance = ""
     header: list[str] | None = None
     rows: list[list[str]] = []
@@ -238,13 +356,42 @@ def parse_measured(
         rows.append(cells)
     if not rows:
         raise ValueError(f"invalid measured file {name}: no rows under the header")
+    numbered = list(zip([n for n, _ in lines[1:]], rows))
+    if "side" not in header:
+        return MeasuredFaces((_columns(numbered, header, name, side, provenance),))
+    j = header.index("side")
+    groups: dict[str, list[tuple[int, list[str]]]] = {}
+    for number, cells in numbered:
+        face = cells[j].strip().lower()
+        if face not in SIDES:
+            raise ValueError(
+                f"invalid side: {_short(cells[j])} on line {number} of {name} "
+                "(allowed: adaxial, abaxial)"
+            )
+        groups.setdefault(face, []).append((number, cells))
+    return measured_faces(
+        [
+            _columns(rows_of, header, name, face, provenance)
+            for face, rows_of in groups.items()
+        ]
+    )
+
+
+def _columns(
+    numbered: list[tuple[int, list[str]]],
+    header: list[str],
+    name: str,
+    side: str,
+    provenance: str,
+) -> MeasuredSpectrum:
+    """One face's spectrum from its numbered rows of cells."""
     columns: dict[str, list[float]] = {}
-    for key in CSV_COLUMNS:
+    for key in CSV_COLUMNS[1:]:
         if key not in header:
             continue
         j = header.index(key)
         values = []
-        for (number, _), cells in zip(lines[1:], rows):
+        for number, cells in numbered:
             try:
                 v = float(cells[j]) if cells[j] else math.nan
             except ValueError:
@@ -270,6 +417,14 @@ def read_measured(
 ) -> MeasuredSpectrum:
     """A measured spectrum from a CSV file (:func:`parse_measured`); its name
     defaults to the file's stem. ``ValueError`` (one line) if it cannot be read."""
+    return read_measured_faces(path, side, name).face(side)
+
+
+def read_measured_faces(
+    path: str | os.PathLike[str], side: str = "adaxial", name: str | None = None
+) -> MeasuredFaces:
+    """Every face of a measured CSV file (:func:`parse_measured_faces`); a file
+    without a ``side`` column is one face, measured on ``side``."""
     shown = os.fspath(path)
     try:
         text = Path(shown).read_text(encoding="utf-8")
@@ -280,7 +435,7 @@ def read_measured(
     except UnicodeDecodeError:
         raise ValueError(f"invalid measured file {shown}: not UTF-8 text") from None
     stem = Path(shown).stem if name is None else name
-    return parse_measured(text, stem, side)
+    return parse_measured_faces(text, stem, side)
 
 
 def data_dir() -> Path | None:

@@ -44,9 +44,14 @@ How a fit is made (coarse look-up table, bounded least squares, the covariance):
 
 Measured input: a :class:`~phyllo.measured.MeasuredSpectrum`, a CSV path
 (``wavelength_nm`` and ``reflectance`` and/or ``transmittance`` columns, optionally
-``weight``), ``"lopex:ID"`` for a shipped LOPEX93 spectrum, a mapping of arrays
-(``{"wavelength_nm": ..., "reflectance": ...}``), or a list of them (fitted in
-parallel; a list of results). Bad input raises one-line ``ValueError`` naming the
+``weight``; with a ``side`` column, ``adaxial``/``abaxial`` per row as ``phyllo
+spectrum`` writes it, every face in the file), ``"lopex:ID"`` for a shipped LOPEX93
+spectrum, a mapping of arrays (``{"wavelength_nm": ..., "reflectance": ...}``), a
+tuple ``(wavelength_nm, reflectance[, transmittance])``, a mapping of faces
+(``{"adaxial": ..., "abaxial": ...}``, each any of the above), or a list of them
+(fitted in parallel; a list of results). Both faces of one leaf are fitted together
+as one leaf (``side="both"``, the default where both are measured): the result's
+``rms_sides`` gives each face's RMS. Bad input raises one-line ``ValueError`` naming the
 field, the value and what is allowed. From the shell: ``phyllo invert``
 (``python -m phyllo.invert --help``).
 """
@@ -80,10 +85,13 @@ from phyllo.invert._params import (
 )
 from phyllo.invert._result import BANDS, Inversion, leaf_toml, summary_csv
 from phyllo.measured import (
+    SIDES,
+    MeasuredFaces,
     MeasuredSpectrum,
     lopex,
+    measured_faces,
     measured_spectrum,
-    read_measured,
+    read_measured_faces,
 )
 
 __all__ = [
@@ -103,22 +111,39 @@ __all__ = [
 ]
 
 
-def as_measured(measured: Any, side: str | None = None) -> MeasuredSpectrum:
-    """A :class:`~phyllo.measured.MeasuredSpectrum` of any measured input that
-    :func:`invert` takes (one spectrum), on ``side`` if given."""
+def _relabelled(m: MeasuredSpectrum, side: str) -> MeasuredSpectrum:
+    return measured_spectrum(
+        m.wavelength_nm,
+        m.reflectance,
+        m.transmittance,
+        weight=m.weight,
+        side=side,
+        name=m.name,
+        provenance=m.provenance,
+    )
+
+
+def _one_face(measured: Any, face: str | None = None) -> MeasuredFaces:
+    """The faces of one measured input that is not a mapping of faces."""
+    if isinstance(measured, MeasuredFaces):
+        return measured
     if isinstance(measured, MeasuredSpectrum):
         m = measured
     elif isinstance(measured, str) and measured.startswith("lopex:"):
         m = lopex(measured[len("lopex:") :])
     elif isinstance(measured, (str, os.PathLike)):
-        m = read_measured(measured)
+        return read_measured_faces(measured, side=face or "adaxial")
+    elif isinstance(measured, tuple) and len(measured) in (2, 3):
+        # (wavelength_nm, reflectance) or (wavelength_nm, reflectance, transmittance)
+        m = measured_spectrum(*measured)
     elif isinstance(measured, Mapping):
         allowed = {"wavelength_nm", "reflectance", "transmittance", "weight", "name"}
         unknown = sorted(set(measured) - allowed)
         if unknown:
             raise ValueError(
                 f"invalid measured: unknown key {unknown[0]!r} (allowed: "
-                f"{', '.join(sorted(allowed))})"
+                f"{', '.join(sorted(allowed))}, or a mapping of faces adaxial, "
+                "abaxial)"
             )
         if "wavelength_nm" not in measured:
             raise ValueError(
@@ -135,20 +160,33 @@ def as_measured(measured: Any, side: str | None = None) -> MeasuredSpectrum:
     else:
         raise ValueError(
             f"invalid measured: {type(measured).__name__} (allowed: a "
-            "MeasuredSpectrum, a CSV path, 'lopex:ID', a mapping of arrays, or a "
-            "list of them)"
+            "MeasuredSpectrum, a CSV path, 'lopex:ID', a mapping of arrays, a "
+            "mapping of faces {adaxial: ..., abaxial: ...}, or a list of them)"
         )
-    if side is not None and side != m.side:
-        m = measured_spectrum(
-            m.wavelength_nm,
-            m.reflectance,
-            m.transmittance,
-            weight=m.weight,
-            side=side,
-            name=m.name,
-            provenance=m.provenance,
-        )
-    return m
+    if face is not None and m.side != face:
+        m = _relabelled(m, face)
+    return MeasuredFaces((m,))
+
+
+def as_measured(measured: Any, side: str | None = None) -> MeasuredFaces:
+    """The :class:`~phyllo.measured.MeasuredFaces` of any measured input that
+    :func:`invert` takes (one leaf): a spectrum of one face, a CSV file (with a
+    ``side`` column, every face in it), or a mapping ``{"adaxial": ...,
+    "abaxial": ...}`` of one input per face. ``side`` picks faces (``adaxial``,
+    ``abaxial``, ``both``; default every face given); for an input of one face
+    without a side of its own (arrays, a CSV without a ``side`` column) it says
+    which side faced the light."""
+    if side is not None and side not in (*SIDES, "both"):
+        raise ValueError(f"invalid side: {side!r} (allowed: adaxial, abaxial, both)")
+    if isinstance(measured, Mapping) and set(measured) and set(measured) <= set(SIDES):
+        faces = []
+        for face, item in measured.items():
+            got = _one_face(item, face)
+            faces.append(
+                got.only(face).faces[0] if len(got.faces) > 1 else got.faces[0]
+            )
+        return measured_faces(faces).only(side)
+    return _one_face(measured, side if side in SIDES else None).only(side)
 
 
 def _start_leaf(model: str | None, start: Any) -> _phyllo.Leaf:
@@ -244,8 +282,8 @@ def _prior(
 
 
 def _fit_wavelengths(
-    m: MeasuredSpectrum, leaf: _phyllo.Leaf, wavelengths_nm: Any, weights: Any
-) -> MeasuredSpectrum:
+    m: MeasuredFaces, leaf: _phyllo.Leaf, wavelengths_nm: Any, weights: Any
+) -> MeasuredFaces:
     if weights is not None:
         w = np.asarray(weights, dtype=np.float64)
         if w.shape != m.wavelength_nm.shape:
@@ -253,14 +291,19 @@ def _fit_wavelengths(
                 f"invalid weights: {w.size} values (allowed: one per measured "
                 f"wavelength, {len(m.wavelength_nm)})"
             )
-        m = measured_spectrum(
-            m.wavelength_nm,
-            m.reflectance,
-            m.transmittance,
-            weight=m.weight * w,
-            side=m.side,
-            name=m.name,
-            provenance=m.provenance,
+        m = MeasuredFaces(
+            tuple(
+                measured_spectrum(
+                    f.wavelength_nm,
+                    f.reflectance,
+                    f.transmittance,
+                    weight=f.weight * w,
+                    side=f.side,
+                    name=f.name,
+                    provenance=f.provenance,
+                )
+                for f in m.faces
+            )
         )
     if wavelengths_nm is not None:
         m = m.select(wavelengths_nm)
@@ -272,13 +315,13 @@ def _fit_wavelengths(
             f"{lo:g}-{hi:g} nm, the {leaf.model} model's range; choose a subset with "
             "wavelengths_nm)"
         )
-    if not (m.weight > 0).any():
+    if not any((f.weight > 0).any() for f in m.faces):
         raise ValueError("invalid weights: all zero at the fit's wavelengths")
     return m
 
 
 def _problem(
-    m: MeasuredSpectrum,
+    m: MeasuredFaces,
     start: _phyllo.Leaf,
     keys: tuple[str, ...],
     bounds: Any,
@@ -326,9 +369,11 @@ def invert(
     """Fit a leaf to a measured spectrum (or to each of a list of them, in
     parallel); returns an :class:`Inversion` (a list of them for a list).
 
-    ``measured``: see the module. ``model``: ``abm97``, ``abm97-reduced``, ``abmb``
-    or ``abmu`` (default the start leaf's). ``side``: the side facing the light
-    (default the measured spectrum's, adaxial). ``free``: keys to fit (a list or a
+    ``measured``: see the module. ``model``: ``abm97``, ``abm97-reduced``, ``abmb``,
+    ``abmu`` or ``dorsiventral`` (default the start leaf's). ``side``: which faces
+    enter the fit, ``adaxial``, ``abaxial`` or ``both`` (default every face
+    measured; for a spectrum of one face without a side of its own, the side that
+    faced the light, default adaxial). ``free``: keys to fit (a list or a
     comma-separated string), ``"default"`` (:data:`DEFAULT_FREE`, the default) or
     ``"structure"`` (:data:`STRUCTURE_FREE`). ``fixed``: values set on
     the start leaf (fit keys or the leaf file's keys). ``start``: the start leaf or a
@@ -370,7 +415,7 @@ def invert(
     problems = []
     for m in spectra:
         settings = {
-            "side": m.side,
+            "side": m.side,  # one face, or "both"
             "incidence_deg": float(incidence_deg),
             "source": source,
             "grid": grid,
@@ -402,6 +447,7 @@ def invert(
 def _inversion(problem: Problem, fit: Mapping[str, Any]) -> Inversion:
     x = fit["x"]
     r, t = problem.solve([x])
+    r, t = r[0], t[0]
     leaf = problem.leaves([x])[0]
     cov = fit["covariance"]
     sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))
@@ -416,9 +462,12 @@ def _inversion(problem: Problem, fit: Mapping[str, Any]) -> Inversion:
         uncertainty={k: float(v) for k, v in zip(keys, sd)},
         correlation=corr,
         derived=derived(leaf),
-        measured=problem.measured,
+        measured=problem.measured.faces[0],
         reflectance=r[0],
         transmittance=t[0],
+        faces=problem.measured,
+        face_reflectance={f.side: r[k] for k, f in enumerate(problem.measured.faces)},
+        face_transmittance={f.side: t[k] for k, f in enumerate(problem.measured.faces)},
         evaluations=problem.evaluations,
         seconds=fit["seconds"],
         sigma=fit["sigma"],

@@ -39,7 +39,7 @@ import numpy as np
 from phyllo import _phyllo
 from phyllo._geometry_cache import GeometryCache
 from phyllo.invert._params import LeafMaker, Parameter
-from phyllo.measured import MeasuredSpectrum
+from phyllo.measured import MeasuredFaces
 from phyllo.spectrophotometer import Prepared
 
 #: Candidates of the coarse look-up table (a power of two, for Sobol's balance).
@@ -66,7 +66,7 @@ CACHE = GeometryCache(8)
 class Problem:
     """One fit: the measured values, the leaves it makes, the solver settings."""
 
-    measured: MeasuredSpectrum
+    measured: MeasuredFaces
     maker: LeafMaker
     free: tuple[Parameter, ...]
     bounds: tuple[np.ndarray, np.ndarray]
@@ -88,8 +88,8 @@ class Problem:
     def solve(
         self, xs: Sequence[np.ndarray], w: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
-        """R and T, arrays (len(xs), wavelengths), at the fit's wavelengths (or
-        ``w``, a subset): one batch per distinct geometry."""
+        """R and T, arrays (len(xs), faces, wavelengths), at the fit's wavelengths
+        (or ``w``, a subset): one batch per distinct geometry, every face of it."""
         full = w is None
         w = self.measured.wavelength_nm if w is None else w
         if full and len(xs) == 1 and self._last is not None:
@@ -104,28 +104,30 @@ class Problem:
             p = CACHE.get(leaf, self.settings, w)
             groups.setdefault(id(p), []).append(i)
             prepared[id(p)] = p
-        r = np.empty((len(leaves), len(w)))
-        t = np.empty((len(leaves), len(w)))
+        faces = len(self.measured.faces)
+        r = np.empty((len(leaves), faces, len(w)))
+        t = np.empty((len(leaves), faces, len(w)))
         for pid, idx in groups.items():
             out = prepared[pid].spectra([leaves[i] for i in idx])
-            r[idx] = out["reflectance"][:, 0, :]
-            t[idx] = out["transmittance"][:, 0, :]
+            r[idx] = out["reflectance"]
+            t[idx] = out["transmittance"]
         if full and len(xs) == 1:
             self._last = (xs[0].tobytes(), r, t)
         return r, t
 
     def residuals(
-        self, r: np.ndarray, t: np.ndarray, m: MeasuredSpectrum | None = None
+        self, r: np.ndarray, t: np.ndarray, m: MeasuredFaces | None = None
     ) -> np.ndarray:
-        """Weighted residuals ``sqrt(w) (model - measured)`` of R then T, rows per
-        candidate."""
+        """Weighted residuals ``sqrt(w) (model - measured)``, face by face R then T,
+        rows per candidate."""
         m = self.measured if m is None else m
-        sw = np.sqrt(m.weight)
         parts = []
-        if m.reflectance is not None:
-            parts.append((r - m.reflectance) * sw)
-        if m.transmittance is not None:
-            parts.append((t - m.transmittance) * sw)
+        for k, face in enumerate(m.faces):
+            sw = np.sqrt(face.weight)
+            if face.reflectance is not None:
+                parts.append((r[:, k] - face.reflectance) * sw)
+            if face.transmittance is not None:
+                parts.append((t[:, k] - face.transmittance) * sw)
         return np.concatenate(parts, axis=-1)
 
 
@@ -183,7 +185,7 @@ def _prior_terms(
     return np.array(res), np.array(rows).reshape(len(rows), len(x))
 
 
-def _coarse(m: MeasuredSpectrum) -> MeasuredSpectrum:
+def _coarse(m: MeasuredFaces) -> MeasuredFaces:
     """About :data:`LUT_WAVELENGTHS` of the measured wavelengths, evenly spread."""
     step = max(1, len(m.wavelength_nm) // LUT_WAVELENGTHS)
     return m.select(m.wavelength_nm[::step]) if step > 1 else m

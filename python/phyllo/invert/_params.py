@@ -28,7 +28,7 @@ from typing import Any
 from phyllo import _phyllo
 
 #: The models an inversion fits.
-MODELS = ("abm97", "abm97-reduced", "abmb", "abmu")
+MODELS = ("abm97", "abm97-reduced", "abmb", "abmu", "dorsiventral")
 
 
 @dataclass(frozen=True)
@@ -111,6 +111,41 @@ _LOBES_ABM = (
     _lobe("spongy_cell_caps", "aspect ratio of the spongy cell caps d_sp"),
 )
 
+#: The dorsiventral model's own: each face's surface (geometry) and the palisade's
+#: shares of the absorbers (absorption only: the same prepared geometry).
+_DORSIVENTRAL = (
+    _lobe(
+        "abaxial_cuticle_undulations",
+        "aspect ratio of the abaxial cuticle's undulations",
+    ),
+    _lobe(
+        "abaxial_epidermis_cell_caps",
+        "aspect ratio of the abaxial epidermis cell caps",
+    ),
+    Parameter(
+        "palisade_pigment_fraction",
+        "the palisade's share of the chlorophylls and carotenoids",
+        "-",
+        (0.0, 1.0),
+        (0.3, 1.0),
+        0.2,
+    ),
+    Parameter(
+        "palisade_water_fraction",
+        "the palisade's share of the water and dry matter",
+        "-",
+        (0.0, 1.0),
+        (0.3, 1.0),
+        0.2,
+    ),
+)
+
+#: Keys of :data:`_DORSIVENTRAL` whose leaf-file default is another key's value.
+_ABAXIAL_DEFAULTS = {
+    "abaxial_cuticle_undulations": "cuticle_undulations",
+    "abaxial_epidermis_cell_caps": "epidermis_cell_caps",
+}
+
 _ABM97 = (
     Parameter(
         "chlorophyll_ug_cm2",
@@ -140,6 +175,8 @@ def parameters(model: str) -> tuple[Parameter, ...]:
     if model in ("abmb", "abmu"):
         lobes = _LOBES_ABM if model == "abmb" else _LOBES_ABM[:2] + _LOBES_ABM[3:]
         return _CONTENTS_ABM + lobes
+    if model == "dorsiventral":
+        return _CONTENTS_ABM + _LOBES_ABM + _DORSIVENTRAL
     if model == "abm97":
         return _ABM97
     if model == "abm97-reduced":
@@ -163,6 +200,14 @@ DEFAULT_FREE = {
     ),
     "abm97": ("chlorophyll_ug_cm2", "carotenoids_ug_cm2"),
     "abm97-reduced": ("chlorophyll_ug_cm2", "carotenoids_ug_cm2"),
+    "dorsiventral": (
+        "chlorophyll_ab_ug_cm2",
+        "carotenoids_ug_cm2",
+        "water_cm",
+        "dry_matter_g_cm2",
+        "palisade_pigment_fraction",
+        "palisade_water_fraction",
+    ),
 }
 
 #: ``free="structure"``: the default set and the model's geometry (lobe exponents;
@@ -178,9 +223,12 @@ DEFAULT_START = {
     "abmu": "corn-0141",
     "abm97": "soybean-1997",
     "abm97-reduced": "soybean-1997-reduced",
+    "dorsiventral": "soybean-0219-dorsiventral",
 }
 
 _DRY = ("protein", "cellulose", "lignin")
+#: The dorsiventral model's keys that a leaf takes as they are.
+_DORSIVENTRAL_KEYS = tuple(p.key for p in _DORSIVENTRAL)
 #: a / (a + b) where a start leaf has no chlorophyll to take the ratio from.
 _CHL_A_SHARE = 0.75
 
@@ -207,8 +255,9 @@ def contents(leaf: _phyllo.Leaf) -> dict[str, float]:
     for k in _DRY:
         out[f"{k}_g_cm2"] = d[f"{k}_g_cm3"] * t_m
     for p in parameters(d["model"]):
-        if p.geometry:
-            out[p.key] = float(d[p.key])
+        if p.geometry or p.key in _DORSIVENTRAL_KEYS:
+            default = d.get(_ABAXIAL_DEFAULTS.get(p.key, p.key))
+            out[p.key] = float(d.get(p.key, default))
     return out
 
 
@@ -272,9 +321,9 @@ class LeafMaker:
         else:
             for k in _DRY:
                 changes[f"{k}_g_cm3"] = c[f"{k}_g_cm2"] / t_m
-        for p in parameters(self.model):
-            if p.geometry and p.key in values:
-                changes[p.key] = float(values[p.key])
+        direct = {p.key for p in parameters(self.model) if p.geometry}
+        for k in (direct | set(_DORSIVENTRAL_KEYS)) & values.keys():
+            changes[k] = float(values[k])
         for k, v in changes.items():
             changes[k] = min(max(v, 0.0), self._max.get(k, v))
         return self.base.replace(**changes)

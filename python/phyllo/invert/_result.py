@@ -9,7 +9,7 @@ import json
 import math
 import os
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -17,7 +17,7 @@ import numpy.typing as npt
 
 from phyllo import _phyllo
 from phyllo._utils import OutputFile, csv_table, figure, number_texts, png_bytes
-from phyllo.measured import MeasuredSpectrum
+from phyllo.measured import MeasuredFaces, MeasuredSpectrum
 
 #: The bands of :attr:`Inversion.rms_bands`, nm (ends included).
 BANDS = {
@@ -45,6 +45,17 @@ def _rms(
         return None
     d = model[sel] - measured[sel]
     return float(np.sqrt(np.mean(d * d)))
+
+
+def _rms_faces(
+    pairs: list[tuple[np.ndarray, np.ndarray | None]], sel: np.ndarray
+) -> float | None:
+    """The RMS of model minus measured over every face measured (``None``: none)."""
+    d = [m[sel] - x[sel] for m, x in pairs if x is not None]
+    if not d or not sel.any():
+        return None
+    a = np.concatenate(d)
+    return float(np.sqrt(np.mean(a * a)))
 
 
 def _num(v: Any) -> Any:
@@ -83,6 +94,12 @@ class Inversion:
     measured); ``evaluations`` the spectra solved (look-up table, steps and
     Jacobians) and ``seconds`` the time; ``sigma`` the residual noise used for the
     uncertainty; ``status``/``message`` of the optimiser.
+
+    Every face fitted: ``faces`` (:class:`~phyllo.measured.MeasuredFaces`),
+    ``face_reflectance``/``face_transmittance`` (side -> fitted array) and
+    ``rms_sides`` (side -> RMS of R and T); ``measured``, ``reflectance`` and
+    ``transmittance`` are the first face's (adaxial where it was fitted), and
+    ``rms``/``rms_bands`` are over every face fitted.
     """
 
     leaf: _phyllo.Leaf
@@ -99,10 +116,47 @@ class Inversion:
     sigma: float
     status: int
     message: str
+    faces: MeasuredFaces | None = None
+    face_reflectance: Mapping[str, npt.NDArray[np.float64]] = field(
+        default_factory=dict
+    )
+    face_transmittance: Mapping[str, npt.NDArray[np.float64]] = field(
+        default_factory=dict
+    )
+
+    def __post_init__(self) -> None:
+        if self.faces is None:
+            object.__setattr__(self, "faces", MeasuredFaces((self.measured,)))
+        side = self.measured.side
+        if not self.face_reflectance:
+            object.__setattr__(self, "face_reflectance", {side: self.reflectance})
+        if not self.face_transmittance:
+            object.__setattr__(self, "face_transmittance", {side: self.transmittance})
+
+    def _pairs(self, q: str) -> list[tuple[np.ndarray, np.ndarray | None]]:
+        fitted = (
+            self.face_reflectance if q == "reflectance" else self.face_transmittance
+        )
+        return [(fitted[f.side], getattr(f, q)) for f in self.faces.faces]
 
     @property
     def side(self) -> str:
-        return self.measured.side
+        """The face fitted, or ``"both"``."""
+        return self.faces.side
+
+    @property
+    def rms_sides(self) -> dict[str, dict[str, float | None]]:
+        """Each fitted face's all-band RMS of R and T (``None`` where not measured)."""
+        out = {}
+        for f in self.faces.faces:
+            sel = np.ones(len(f.wavelength_nm), dtype=bool)
+            out[f.side] = {
+                "reflectance": _rms(self.face_reflectance[f.side], f.reflectance, sel),
+                "transmittance": _rms(
+                    self.face_transmittance[f.side], f.transmittance, sel
+                ),
+            }
+        return out
 
     @property
     def name(self) -> str:
@@ -115,16 +169,15 @@ class Inversion:
         for band, (a, b) in BANDS.items():
             sel = (w >= a) & (w <= b)
             out[band] = {
-                "reflectance": _rms(self.reflectance, self.measured.reflectance, sel),
-                "transmittance": _rms(
-                    self.transmittance, self.measured.transmittance, sel
-                ),
+                "reflectance": _rms_faces(self._pairs("reflectance"), sel),
+                "transmittance": _rms_faces(self._pairs("transmittance"), sel),
             }
         return out
 
     @property
     def rms(self) -> dict[str, float | None]:
-        """All-band RMS of R and T (``None`` where not measured)."""
+        """All-band RMS of R and T over every face fitted (``None`` where not
+        measured)."""
         return self.rms_bands["all"]
 
     def __repr__(self) -> str:
@@ -135,7 +188,6 @@ class Inversion:
 
     def to_json(self) -> dict[str, Any]:
         """The command line's JSON object."""
-        m = self.measured
 
         def values(a: Any) -> Any:
             return None if a is None else [_num(v) for v in a]
@@ -149,16 +201,18 @@ class Inversion:
             "correlation": [[_num(v) for v in row] for row in self.correlation],
             "derived": {k: _num(v) for k, v in self.derived.items()},
             "rms": self.rms,
+            "rms_sides": self.rms_sides,
             "rms_bands": self.rms_bands,
             "results": [
                 {
-                    "side": self.side,
+                    "side": m.side,
                     "wavelength_nm": values(m.wavelength_nm),
                     "measured_reflectance": values(m.reflectance),
-                    "reflectance": values(self.reflectance),
+                    "reflectance": values(self.face_reflectance[m.side]),
                     "measured_transmittance": values(m.transmittance),
-                    "transmittance": values(self.transmittance),
+                    "transmittance": values(self.face_transmittance[m.side]),
                 }
+                for m in self.faces.faces
             ],
             "sigma": _num(self.sigma),
             "status": self.status,
@@ -174,25 +228,21 @@ class Inversion:
             return json.dumps(self.to_json(), allow_nan=False) + "\n"
         if fmt != "csv":
             raise ValueError(f"invalid format: {fmt!r} (allowed: csv, json)")
-        m = self.measured
-        n = len(m.wavelength_nm)
-        empty = [""] * n
-
-        def col(measured: Any, fitted: Any) -> tuple[Any, Any]:
-            return (empty, empty) if measured is None else (measured, fitted)
-
-        mr, r = col(m.reflectance, self.reflectance)
-        mt, t = col(m.transmittance, self.transmittance)
-        return csv_table(
-            {
-                "side": [self.side] * n,
-                "wavelength_nm": m.wavelength_nm,
-                "measured_reflectance": mr,
-                "reflectance": r,
-                "measured_transmittance": mt,
-                "transmittance": t,
-            }
-        )
+        cols: dict[str, list[Any]] = {c: [] for c in CSV_COLUMNS}
+        for m in self.faces.faces:
+            n = len(m.wavelength_nm)
+            cols["side"] += [m.side] * n
+            cols["wavelength_nm"] += list(m.wavelength_nm)
+            for q, fitted in (
+                ("reflectance", self.face_reflectance[m.side]),
+                ("transmittance", self.face_transmittance[m.side]),
+            ):
+                measured = getattr(m, q)
+                cols[f"measured_{q}"] += (
+                    [""] * n if measured is None else list(measured)
+                )
+                cols[q] += [""] * n if measured is None else list(fitted)
+        return csv_table(cols)
 
     def summary_row(self) -> dict[str, Any]:
         """One CSV row of a batch: the name, each free value and its standard
@@ -206,6 +256,11 @@ class Inversion:
         for q in ("reflectance", "transmittance"):
             v = self.rms[q]
             row[f"rms_{q}"] = math.nan if v is None else v
+        if len(self.faces.faces) > 1:
+            for side, rms in self.rms_sides.items():
+                for q in ("reflectance", "transmittance"):
+                    v = rms[q]
+                    row[f"rms_{side}_{q}"] = math.nan if v is None else v
         row["evaluations"] = self.evaluations
         row["seconds"] = self.seconds
         return row
@@ -223,32 +278,49 @@ class Inversion:
         fig, (ax, res) = figure(
             offscreen, 2, 1, (8.0, 6.0), sharex=True, height_ratios=(3, 1)
         )
-        m = self.measured
-        w = m.wavelength_nm
-        for q, colour, dark, fitted in (
-            ("reflectance", "tab:green", "black", self.reflectance),
-            ("transmittance", "tab:blue", "dimgrey", self.transmittance),
-        ):
-            measured = getattr(m, q)
-            if measured is None:
-                continue
-            ax.plot(
-                w,
-                measured,
-                color=dark,
-                lw=0.8,
-                ls="--",
-                label=f"measured {q[0].upper()}",
-            )
-            rms = self.rms[q]
-            ax.plot(
-                w,
-                fitted,
-                color=colour,
-                lw=1.2,
-                label=f"fitted {q[0].upper()} (RMS {rms:.4f})",
-            )
-            res.plot(w, fitted - measured, color=colour, lw=0.8)
+        two = len(self.faces.faces) > 1
+        for m in self.faces.faces:
+            w = m.wavelength_nm
+            ls = "-" if m.side == "adaxial" else ":"
+            face = f"{m.side} " if two else ""
+            for q, colour, dark in (
+                (
+                    "reflectance",
+                    "tab:green" if m.side == "adaxial" else "tab:olive",
+                    "black",
+                ),
+                (
+                    "transmittance",
+                    "tab:blue" if m.side == "adaxial" else "tab:purple",
+                    "dimgrey",
+                ),
+            ):
+                measured = getattr(m, q)
+                if measured is None:
+                    continue
+                fitted = (
+                    self.face_reflectance
+                    if q == "reflectance"
+                    else self.face_transmittance
+                )[m.side]
+                ax.plot(
+                    w,
+                    measured,
+                    color=dark,
+                    lw=0.8,
+                    ls="--" if m.side == "adaxial" else "-.",
+                    label=f"measured {face}{q[0].upper()}",
+                )
+                rms = self.rms_sides[m.side][q]
+                ax.plot(
+                    w,
+                    fitted,
+                    color=colour,
+                    lw=1.2,
+                    ls=ls,
+                    label=f"fitted {face}{q[0].upper()} (RMS {rms:.4f})",
+                )
+                res.plot(w, fitted - measured, color=colour, lw=0.8, ls=ls)
         res.axhline(0.0, color="grey", lw=0.5)
         ax.set_ylabel("fraction")
         res.set_ylabel("fitted - measured")
