@@ -78,6 +78,11 @@ enum Command {
     /// (runs `python -m phyllo.invert ARGS`; see `phyllo invert --help`).
     #[command(disable_help_flag = true)]
     Invert(Forwarded),
+    /// Measured leaves of both faces against phyllo's models and PROSPECT-D: per-face
+    /// fit RMS, each face predicted from a fit of the other, seconds per leaf (runs
+    /// `python -m phyllo.compare ARGS`; see `phyllo compare --help`).
+    #[command(disable_help_flag = true)]
+    Compare(Forwarded),
     /// A look-up table of many leaves (Sobol, Latin hypercube, random or grid
     /// samples) into a resumable Zarr store, on Dask (runs `python -m phyllo.lut
     /// ARGS`; see `phyllo lut --help`).
@@ -304,6 +309,7 @@ fn main() -> ExitCode {
         Command::Canopy(a) => return output::forward("phyllo.canopy", &a.args),
         Command::Serve(a) => return output::forward("phyllo.serve", &a.args),
         Command::Invert(a) => return output::forward("phyllo.invert", &a.args),
+        Command::Compare(a) => return output::forward("phyllo.compare", &a.args),
         Command::Lut(a) => return output::forward("phyllo.lut", &a.args),
     };
     match result {

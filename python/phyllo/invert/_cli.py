@@ -177,10 +177,11 @@ def _parser() -> argparse.ArgumentParser:
         ),
         epilog=(
             "Measured CSV: a wavelength_nm column and reflectance and/or "
-            "transmittance columns (fractions), optionally weight; # lines are "
+            "transmittance columns (fractions), optionally weight and side "
+            "(adaxial/abaxial per row: both faces of one leaf); # lines are "
             "comments. Output: JSON (one line per spectrum: leaf, free, values, "
             "uncertainty (one standard deviation), correlation, derived, rms, "
-            "rms_bands, results, evaluations, seconds) or CSV (one spectrum: a row "
+            "rms_sides, rms_bands, results (one per face), evaluations, seconds) or CSV (one spectrum: a row "
             "per wavelength, side,wavelength_nm,measured_reflectance,reflectance,"
             "measured_transmittance,transmittance, empty where not measured; several "
             "spectra: a row per spectrum), on stdout or to --out. Files are written "
@@ -189,7 +190,10 @@ def _parser() -> argparse.ArgumentParser:
         ),
     )
     p.add_argument(
-        "--model", choices=MODELS, help="the model (default the --start leaf's)"
+        "--model",
+        choices=MODELS,
+        help="the model (default the --start leaf's; dorsiventral is phyllo's "
+        "two-face extension of abmb)",
     )
     p.add_argument(
         "--measured",
@@ -202,9 +206,11 @@ def _parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--side",
-        choices=("adaxial", "abaxial"),
-        default="adaxial",
-        help="the side facing the light when measured (default adaxial)",
+        choices=("adaxial", "abaxial", "both"),
+        help="the faces fitted: adaxial, abaxial, or both (one leaf fitted to both "
+        "faces at once); default every face in the file (a file with a side column "
+        "holds both: the layout phyllo spectrum writes); for a file of one face "
+        "without a side column, the side that faced the light (default adaxial)",
     )
     p.add_argument(
         "--free",

@@ -304,6 +304,9 @@ def covariance(
     m, n = j.shape
     if sigma is None:
         sigma = float(np.sqrt((r @ r) / max(m - n, 1)))
+        # A fit that matches to the last bit (noise-free data of the start leaf) has
+        # no residual noise to scale by: the rounding of a fraction near 1 instead.
+        sigma = max(sigma, float(np.finfo(float).eps))
     info = j.T @ j / sigma**2
     for i, p in enumerate(problem.free):
         if p.key in problem.prior:
