@@ -452,11 +452,11 @@ def test_bad_input_is_400_with_the_cores_message(server, body, expected):
         ),
         (
             {"leaf": {"eta_c": 1.6}},
-            "leaf: missing key `model` (one of abm97, abm97-reduced, abmb, abmu)",
+            "leaf: missing key `model` (one of abm97, abm97-reduced, abmb, abmu, dorsiventral)",
         ),
         (
             {"leaf": {"model": 5}},
-            "unknown model: 5 (allowed: abm97, abm97-reduced, abmb, abmu)",
+            "unknown model: 5 (allowed: abm97, abm97-reduced, abmb, abmu, dorsiventral)",
         ),
         (
             {"leaf": [1, 2]},
