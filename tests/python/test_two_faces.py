@@ -73,28 +73,22 @@ def test_the_dorsiventral_preset_darkens_the_abaxial_face_of_abmb():
     assert abs(a["abaxial"].reflectance[3] - b["abaxial"].reflectance[3]) < 0.02
 
 
-def test_a_spectrum_csv_with_both_faces_reads_as_two_faces(tmp_path):
-    out = tmp_path / "both.csv"
+def _both_faces_csv(path, step):
+    """``phyllo spectrum --side both`` of the dorsiventral preset into ``path``."""
     p = subprocess.run(
-        [
-            _phyllo(),
-            "spectrum",
-            "--preset",
-            "soybean-0219-dorsiventral",
-            "--side",
-            "both",
-            "--estimator",
-            "exact",
-            "--wavelengths",
-            "400:2500:100",
-            "--out",
-            str(out),
-        ],
+        [_phyllo(), "spectrum", "--preset", "soybean-0219-dorsiventral"]
+        + ["--side", "both", "--estimator", "exact"]
+        + ["--wavelengths", f"400:2500:{step}", "--out", str(path)],
         capture_output=True,
         text=True,
         check=False,
     )
     assert p.returncode == 0, p.stderr
+    return path
+
+
+def test_a_spectrum_csv_with_both_faces_reads_as_two_faces(tmp_path):
+    out = _both_faces_csv(tmp_path / "both.csv", 100)
     faces = read_measured_faces(out)
     assert faces.sides == ("adaxial", "abaxial")
     assert len(faces.wavelength_nm) == 22
@@ -140,25 +134,7 @@ def test_one_face_alone_fits_and_predicts_the_other_from_the_same_leaf():
 
 
 def test_the_command_line_fits_the_file_phyllo_spectrum_writes(tmp_path):
-    out = tmp_path / "both.csv"
-    subprocess.run(
-        [
-            _phyllo(),
-            "spectrum",
-            "--preset",
-            "soybean-0219-dorsiventral",
-            "--side",
-            "both",
-            "--estimator",
-            "exact",
-            "--wavelengths",
-            "400:2500:50",
-            "--out",
-            str(out),
-        ],
-        check=True,
-        capture_output=True,
-    )
+    out = _both_faces_csv(tmp_path / "both.csv", 50)
     p = subprocess.run(
         [
             _phyllo(),
