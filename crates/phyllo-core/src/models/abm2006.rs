@@ -432,7 +432,7 @@ impl Abm2006 {
     }
 
     /// [`Self::table`] of parameters already validated.
-    fn table_validated(
+    pub(super) fn table_validated(
         &self,
         wavelength_nm: f64,
         kind: Kind,

@@ -37,7 +37,7 @@ use crate::data;
 use crate::error::Result;
 use crate::models::abm2006::{self, Abm2006, Kind};
 use crate::models::parameters::Parameter;
-use crate::stack::{Absorbing, Interface, Layer, Split, Stack};
+use crate::stack::{Absorbing, Interface, Layer, Stack};
 use serde::{Deserialize, Serialize};
 
 fn yes() -> bool {
@@ -260,63 +260,35 @@ impl Dorsiventral {
         self.table_validated(wavelength_nm)
     }
 
+    /// ABM-B's table (spec 2.2) with the palisade's share in its mesophyll, the
+    /// rest in the layer below interface 4, and the abaxial lobes at interfaces 5
+    /// and 6.
     fn table_validated(&self, wavelength_nm: f64) -> Result<(Vec<Interface>, Vec<Layer>)> {
-        let base = self.abmb();
-        let (eta_c, eta_m, eta_a) = base.indices(wavelength_nm)?;
+        let (mut interfaces, mut layers) =
+            self.abmb().table_validated(wavelength_nm, Kind::Bifacial)?;
         let (a_pal, a_spo) = self.absorption_per_cm(wavelength_nm)?;
-        let t_m = base.mesophyll_thickness_cm();
-        let tissue = |a| {
-            Layer::Absorbing(Absorbing {
-                thickness_cm: t_m,
-                absorption_per_cm: a,
-                split: Split::None,
-                sieve: self.sieve,
-            })
+        let Layer::Absorbing(palisade) = &mut layers[1] else {
+            unreachable!("ABM-B's mesophyll, below interface 2, absorbs")
         };
-        let cu = Some(self.cuticle_undulations);
-        let ep = Some(self.epidermis_cell_caps);
-        let pa = Some(self.palisade_cell_caps);
-        let sp = Some(self.spongy_cell_caps);
-        let cu_ab = Some(
-            self.abaxial_cuticle_undulations
-                .unwrap_or(self.cuticle_undulations),
-        );
-        let ep_ab = Some(
-            self.abaxial_epidermis_cell_caps
-                .unwrap_or(self.epidermis_cell_caps),
-        );
-        let i = |n_above, n_below, down_r, down_t, up_r, up_t| Interface {
-            n_above,
-            n_below,
-            down_r,
-            down_t,
-            up_r,
-            up_t,
-        };
-        Ok((
-            vec![
-                // k, interface: n_above, n_below, down_R, down_T, up_R, up_T
-                // 1, air / adaxial epidermis
-                i(1.0, eta_c, cu, ep, ep, None),
-                // 2, adaxial epidermis / palisade
-                i(eta_c, eta_m, ep, pa, pa, ep),
-                // 3, palisade / air (spongy air spaces)
-                i(eta_m, 1.0, pa, sp, sp, pa),
-                // 4, air / spongy tissue (ABM-B's antidermal wall)
-                i(1.0, eta_a, None, None, None, None),
-                // 5, spongy tissue / abaxial epidermis
-                i(eta_a, eta_c, None, ep_ab, ep_ab, None),
-                // 6, abaxial epidermis / air
-                i(eta_c, 1.0, ep_ab, None, cu_ab, ep_ab),
-            ],
-            vec![
-                Layer::Clear,
-                tissue(a_pal),
-                Layer::Clear,
-                tissue(a_spo),
-                Layer::Clear,
-            ],
-        ))
+        palisade.absorption_per_cm = a_pal;
+        layers[3] = Layer::Absorbing(Absorbing {
+            absorption_per_cm: a_spo,
+            ..palisade.clone()
+        });
+        let cu_ab = self
+            .abaxial_cuticle_undulations
+            .unwrap_or(self.cuticle_undulations);
+        let ep_ab = self
+            .abaxial_epidermis_cell_caps
+            .unwrap_or(self.epidermis_cell_caps);
+        // 5, spongy tissue / abaxial epidermis: down_T, up_R
+        interfaces[4].down_t = Some(ep_ab);
+        interfaces[4].up_r = Some(ep_ab);
+        // 6, abaxial epidermis / air: down_R, up_R, up_T
+        interfaces[5].down_r = Some(ep_ab);
+        interfaces[5].up_r = Some(cu_ab);
+        interfaces[5].up_t = Some(ep_ab);
+        Ok((interfaces, layers))
     }
 }
 
