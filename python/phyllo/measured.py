@@ -59,6 +59,21 @@ class MeasuredSpectrum:
     name: str = "measured"
     provenance: str = ""
 
+    def replace(self, **changes: Any) -> MeasuredSpectrum:
+        """The same spectrum with some fields changed (``side``, ``weight``, ...),
+        checked as :func:`measured_spectrum` checks a new one."""
+        fields = {
+            "wavelength_nm": self.wavelength_nm,
+            "reflectance": self.reflectance,
+            "transmittance": self.transmittance,
+            "weight": self.weight,
+            "side": self.side,
+            "name": self.name,
+            "provenance": self.provenance,
+            **changes,
+        }
+        return measured_spectrum(**fields)
+
     def select(self, wavelengths_nm: Any) -> MeasuredSpectrum:
         """The same spectrum at some of its wavelengths (each must be one of its own,
         within 1e-9 nm)."""
@@ -192,6 +207,14 @@ CSV_COLUMNS = ("side", "wavelength_nm", "reflectance", "transmittance", "weight"
 SIDES = ("adaxial", "abaxial")
 
 
+def check_faces(side: str | None) -> str | None:
+    """``side`` if it names faces to fit (``adaxial``, ``abaxial``, ``both``, or
+    ``None`` for every face measured), else a one-line ``ValueError``."""
+    if side is not None and side not in (*SIDES, "both"):
+        raise ValueError(f"invalid side: {side!r} (allowed: adaxial, abaxial, both)")
+    return side
+
+
 @dataclass(frozen=True, eq=False)
 class MeasuredFaces:
     """The measured faces of one leaf: one :class:`MeasuredSpectrum` per face
@@ -234,12 +257,8 @@ class MeasuredFaces:
     def only(self, side: str | None) -> MeasuredFaces:
         """The faces ``side`` picks: ``adaxial``, ``abaxial``, ``both`` or ``None``
         (every face measured)."""
-        if side is None:
+        if check_faces(side) is None:
             return self
-        if side not in (*SIDES, "both"):
-            raise ValueError(
-                f"invalid side: {side!r} (allowed: adaxial, abaxial, both)"
-            )
         if side == "both":
             if len(self.faces) < 2:
                 raise ValueError(
@@ -277,18 +296,14 @@ def measured_faces(faces: Any) -> MeasuredFaces:
     first = items[0]
     for f in items[1:]:
         w0, w1 = first.wavelength_nm, f.wavelength_nm
-        if len(w0) != len(w1) or np.abs(w0 - w1).max() > 1e-9:
-            differ = [
-                x
-                for x in np.union1d(w0, w1)
-                if not (
-                    np.isclose(w0, x, rtol=0, atol=1e-9).any()
-                    and np.isclose(w1, x, rtol=0, atol=1e-9).any()
-                )
-            ]
+        n = min(len(w0), len(w1))
+        bad = np.flatnonzero(np.abs(w0[:n] - w1[:n]) > 1e-9)
+        if bad.size or len(w0) != len(w1):
+            # The first row where the two faces part: the smaller wavelength there.
+            at = min(w0[bad[0]], w1[bad[0]]) if bad.size else max(w0, w1, key=len)[n]
             raise ValueError(
                 f"invalid measured {first.name}: the {f.side} face's wavelengths "
-                f"differ from the {first.side} face's (first at {differ[0]:g} nm; "
+                f"differ from the {first.side} face's (first at {at:g} nm; "
                 "allowed: both faces at the same wavelengths)"
             )
     return MeasuredFaces(tuple(items))

@@ -35,6 +35,13 @@ def _phyllo():
     return str(here) if here.exists() else (shutil.which("phyllo") or "phyllo")
 
 
+def _run(*args):
+    """``phyllo ARGS``, its output captured."""
+    return subprocess.run(
+        [_phyllo(), *args], capture_output=True, text=True, check=False
+    )
+
+
 def _truth(**values):
     base = phyllo.Leaf.preset("soybean-0219-dorsiventral")
     return LeafMaker(base).make(values)
@@ -75,13 +82,18 @@ def test_the_dorsiventral_preset_darkens_the_abaxial_face_of_abmb():
 
 def _both_faces_csv(path, step):
     """``phyllo spectrum --side both`` of the dorsiventral preset into ``path``."""
-    p = subprocess.run(
-        [_phyllo(), "spectrum", "--preset", "soybean-0219-dorsiventral"]
-        + ["--side", "both", "--estimator", "exact"]
-        + ["--wavelengths", f"400:2500:{step}", "--out", str(path)],
-        capture_output=True,
-        text=True,
-        check=False,
+    p = _run(
+        "spectrum",
+        "--preset",
+        "soybean-0219-dorsiventral",
+        "--side",
+        "both",
+        "--estimator",
+        "exact",
+        "--wavelengths",
+        f"400:2500:{step}",
+        "--out",
+        str(path),
     )
     assert p.returncode == 0, p.stderr
     return path
@@ -135,20 +147,8 @@ def test_one_face_alone_fits_and_predicts_the_other_from_the_same_leaf():
 
 def test_the_command_line_fits_the_file_phyllo_spectrum_writes(tmp_path):
     out = _both_faces_csv(tmp_path / "both.csv", 50)
-    p = subprocess.run(
-        [
-            _phyllo(),
-            "invert",
-            "--model",
-            "dorsiventral",
-            "--measured",
-            str(out),
-            "--format",
-            "json",
-        ],
-        capture_output=True,
-        text=True,
-        check=False,
+    p = _run(
+        "invert", "--model", "dorsiventral", "--measured", str(out), "--format", "json"
     )
     assert p.returncode == 0, p.stderr
     doc = json.loads(p.stdout)
@@ -197,20 +197,8 @@ def test_bad_input_from_the_command_line_exits_2_and_writes_nothing(tmp_path):
     bad = tmp_path / "bad.csv"
     bad.write_text("side,wavelength_nm,reflectance\nadaxial,400,0.1\nabaxial,405,0.1\n")
     out = tmp_path / "fit.json"
-    p = subprocess.run(
-        [
-            _phyllo(),
-            "invert",
-            "--model",
-            "dorsiventral",
-            "--measured",
-            str(bad),
-            "--out",
-            str(out),
-        ],
-        capture_output=True,
-        text=True,
-        check=False,
+    p = _run(
+        "invert", "--model", "dorsiventral", "--measured", str(bad), "--out", str(out)
     )
     assert p.returncode == 2
     assert "wavelengths differ" in p.stderr and len(p.stderr.splitlines()) == 1
@@ -221,20 +209,14 @@ def test_bad_input_from_the_command_line_exits_2_and_writes_nothing(tmp_path):
             "palisade_pigment_fraction = 0.7", "palisade_pigment_fraction = 1.5"
         )
     )
-    p = subprocess.run(
-        [
-            _phyllo(),
-            "spectrum",
-            "--leaf",
-            str(leaf),
-            "--estimator",
-            "exact",
-            "--out",
-            str(tmp_path / "s.csv"),
-        ],
-        capture_output=True,
-        text=True,
-        check=False,
+    p = _run(
+        "spectrum",
+        "--leaf",
+        str(leaf),
+        "--estimator",
+        "exact",
+        "--out",
+        str(tmp_path / "s.csv"),
     )
     assert p.returncode == 2
     assert "palisade_pigment_fraction: 1.5" in p.stderr, p.stderr
@@ -258,22 +240,16 @@ def test_faces_of_one_side_twice_are_refused():
 def test_compare_runs_a_measured_leaf_against_prospect_d(tmp_path):
     pytest.importorskip("prosail")
     out = tmp_path / "compare.json"
-    p = subprocess.run(
-        [
-            _phyllo(),
-            "compare",
-            "--measured",
-            str(JALTER),
-            "--limit",
-            "1",
-            "--model",
-            "dorsiventral",
-            "--out",
-            str(out),
-        ],
-        capture_output=True,
-        text=True,
-        check=False,
+    p = _run(
+        "compare",
+        "--measured",
+        str(JALTER),
+        "--limit",
+        "1",
+        "--model",
+        "dorsiventral",
+        "--out",
+        str(out),
     )
     assert p.returncode == 0, p.stderr
     assert "| dorsiventral |" in p.stdout and "| prospect-d |" in p.stdout

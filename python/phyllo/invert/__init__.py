@@ -88,6 +88,7 @@ from phyllo.measured import (
     SIDES,
     MeasuredFaces,
     MeasuredSpectrum,
+    check_faces,
     lopex,
     measured_faces,
     measured_spectrum,
@@ -109,18 +110,6 @@ __all__ = [
     "parameters",
     "summary_csv",
 ]
-
-
-def _relabelled(m: MeasuredSpectrum, side: str) -> MeasuredSpectrum:
-    return measured_spectrum(
-        m.wavelength_nm,
-        m.reflectance,
-        m.transmittance,
-        weight=m.weight,
-        side=side,
-        name=m.name,
-        provenance=m.provenance,
-    )
 
 
 def _one_face(measured: Any, face: str | None = None) -> MeasuredFaces:
@@ -164,7 +153,7 @@ def _one_face(measured: Any, face: str | None = None) -> MeasuredFaces:
             "mapping of faces {adaxial: ..., abaxial: ...}, or a list of them)"
         )
     if face is not None and m.side != face:
-        m = _relabelled(m, face)
+        m = m.replace(side=face)
     return MeasuredFaces((m,))
 
 
@@ -176,8 +165,7 @@ def as_measured(measured: Any, side: str | None = None) -> MeasuredFaces:
     ``abaxial``, ``both``; default every face given); for an input of one face
     without a side of its own (arrays, a CSV without a ``side`` column) it says
     which side faced the light."""
-    if side is not None and side not in (*SIDES, "both"):
-        raise ValueError(f"invalid side: {side!r} (allowed: adaxial, abaxial, both)")
+    check_faces(side)
     if isinstance(measured, Mapping) and set(measured) and set(measured) <= set(SIDES):
         faces = []
         for face, item in measured.items():
@@ -291,20 +279,7 @@ def _fit_wavelengths(
                 f"invalid weights: {w.size} values (allowed: one per measured "
                 f"wavelength, {len(m.wavelength_nm)})"
             )
-        m = MeasuredFaces(
-            tuple(
-                measured_spectrum(
-                    f.wavelength_nm,
-                    f.reflectance,
-                    f.transmittance,
-                    weight=f.weight * w,
-                    side=f.side,
-                    name=f.name,
-                    provenance=f.provenance,
-                )
-                for f in m.faces
-            )
-        )
+        m = MeasuredFaces(tuple(f.replace(weight=f.weight * w) for f in m.faces))
     if wavelengths_nm is not None:
         m = m.select(wavelengths_nm)
     lo, hi = leaf.wavelength_range_nm
@@ -462,9 +437,6 @@ def _inversion(problem: Problem, fit: Mapping[str, Any]) -> Inversion:
         uncertainty={k: float(v) for k, v in zip(keys, sd)},
         correlation=corr,
         derived=derived(leaf),
-        measured=problem.measured.faces[0],
-        reflectance=r[0],
-        transmittance=t[0],
         faces=problem.measured,
         face_reflectance={f.side: r[k] for k, f in enumerate(problem.measured.faces)},
         face_transmittance={f.side: t[k] for k, f in enumerate(problem.measured.faces)},

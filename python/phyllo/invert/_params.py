@@ -296,6 +296,12 @@ class LeafMaker:
         self._dict = base.to_dict()
         self._contents = contents(base)
         self._max = {p["key"]: p["max"] for p in _phyllo.parameters(self.model)}
+        #: The fit keys a leaf takes as they are: lobes, indices, the shares.
+        self._direct = {
+            p.key
+            for p in parameters(self.model)
+            if p.geometry or p.key in _DORSIVENTRAL_KEYS
+        }
 
     def make(self, values: Mapping[str, float]) -> _phyllo.Leaf:
         if not values:
@@ -321,8 +327,7 @@ class LeafMaker:
         else:
             for k in _DRY:
                 changes[f"{k}_g_cm3"] = c[f"{k}_g_cm2"] / t_m
-        direct = {p.key for p in parameters(self.model) if p.geometry}
-        for k in (direct | set(_DORSIVENTRAL_KEYS)) & values.keys():
+        for k in self._direct & values.keys():
             changes[k] = float(values[k])
         for k, v in changes.items():
             changes[k] = min(max(v, 0.0), self._max.get(k, v))

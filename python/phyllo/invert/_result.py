@@ -9,7 +9,7 @@ import json
 import math
 import os
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -108,36 +108,36 @@ class Inversion:
     uncertainty: Mapping[str, float]
     correlation: npt.NDArray[np.float64]
     derived: Mapping[str, float | None]
-    measured: MeasuredSpectrum
-    reflectance: npt.NDArray[np.float64]
-    transmittance: npt.NDArray[np.float64]
+    faces: MeasuredFaces
+    face_reflectance: Mapping[str, npt.NDArray[np.float64]]
+    face_transmittance: Mapping[str, npt.NDArray[np.float64]]
     evaluations: int
     seconds: float
     sigma: float
     status: int
     message: str
-    faces: MeasuredFaces | None = None
-    face_reflectance: Mapping[str, npt.NDArray[np.float64]] = field(
-        default_factory=dict
-    )
-    face_transmittance: Mapping[str, npt.NDArray[np.float64]] = field(
-        default_factory=dict
-    )
 
-    def __post_init__(self) -> None:
-        if self.faces is None:
-            object.__setattr__(self, "faces", MeasuredFaces((self.measured,)))
-        side = self.measured.side
-        if not self.face_reflectance:
-            object.__setattr__(self, "face_reflectance", {side: self.reflectance})
-        if not self.face_transmittance:
-            object.__setattr__(self, "face_transmittance", {side: self.transmittance})
+    @property
+    def measured(self) -> MeasuredSpectrum:
+        """The first face fitted."""
+        return self.faces.faces[0]
+
+    @property
+    def reflectance(self) -> npt.NDArray[np.float64]:
+        """The fitted reflectance of the first face fitted."""
+        return self.face_reflectance[self.measured.side]
+
+    @property
+    def transmittance(self) -> npt.NDArray[np.float64]:
+        """The fitted transmittance of the first face fitted."""
+        return self.face_transmittance[self.measured.side]
+
+    def _fitted(self, q: str) -> Mapping[str, npt.NDArray[np.float64]]:
+        """Each face's fitted ``q`` (``"reflectance"`` or ``"transmittance"``)."""
+        return self.face_reflectance if q == "reflectance" else self.face_transmittance
 
     def _pairs(self, q: str) -> list[tuple[np.ndarray, np.ndarray | None]]:
-        fitted = (
-            self.face_reflectance if q == "reflectance" else self.face_transmittance
-        )
-        return [(fitted[f.side], getattr(f, q)) for f in self.faces.faces]
+        return [(self._fitted(q)[f.side], getattr(f, q)) for f in self.faces.faces]
 
     @property
     def side(self) -> str:
@@ -298,11 +298,7 @@ class Inversion:
                 measured = getattr(m, q)
                 if measured is None:
                     continue
-                fitted = (
-                    self.face_reflectance
-                    if q == "reflectance"
-                    else self.face_transmittance
-                )[m.side]
+                fitted = self._fitted(q)[m.side]
                 ax.plot(
                     w,
                     measured,
