@@ -148,6 +148,14 @@ def _face_rms(face: MeasuredSpectrum, r: np.ndarray, t: np.ndarray) -> dict[str,
     }
 
 
+def _check_two_faces(faces: MeasuredFaces) -> None:
+    if len(faces.faces) != 2:
+        raise ValueError(
+            f"invalid measured {faces.name}: only the {faces.side} face (allowed: a "
+            "leaf measured on both faces, a side column with adaxial and abaxial)"
+        )
+
+
 def compare_leaf(
     faces: MeasuredFaces,
     models: Sequence[str] = DEFAULT_MODELS,
@@ -159,11 +167,7 @@ def compare_leaf(
     """Every comparison of one two-face leaf (see the module)."""
     from phyllo.invert import invert
 
-    if len(faces.faces) != 2:
-        raise ValueError(
-            f"invalid measured {faces.name}: only the {faces.side} face (allowed: a "
-            "leaf measured on both faces, a side column with adaxial and abaxial)"
-        )
+    _check_two_faces(faces)
     out = LeafComparison(faces.name)
     w = faces.wavelength_nm
     other = {"adaxial": "abaxial", "abaxial": "adaxial"}
@@ -242,12 +246,7 @@ def compare(
         files = files[:limit]
     leaves = [read_measured_faces(f) for f in files]
     for faces in leaves:
-        if len(faces.faces) != 2:
-            raise ValueError(
-                f"invalid measured {faces.name}: only the {faces.side} face (allowed: "
-                "a leaf measured on both faces, a side column with adaxial and "
-                "abaxial)"
-            )
+        _check_two_faces(faces)
     out = []
     for i, faces in enumerate(leaves):
         if progress is not None:
