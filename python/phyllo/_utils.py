@@ -13,6 +13,8 @@
   before any work, with one-line ``ValueError``;
 - figures off-screen or through pyplot, and their PNG bytes (matplotlib, an optional
   dependency, imported when drawing);
+- each model's default leaf (:func:`model_preset`: the first of its presets in the
+  core's list);
 - what the package's command lines share: the leaf of ``--preset``/``--leaf``
   (:func:`load_leaf`), one-line argument errors (:class:`ArgumentParser`), and
   SIGINT and SIGTERM stopping them with one line, exit status 130 or 143 and
@@ -470,3 +472,13 @@ def run_command(
         sys.unraisablehook = hook
         for s, h in handlers.items():
             signal.signal(s, h)
+
+
+def model_preset(model: str) -> str:
+    """The preset that stands for ``model`` where no leaf is given: the first of its
+    presets in the core's list (``phyllo.presets()``); one-line ``ValueError`` naming
+    the models for an unknown one."""
+    for p in _phyllo.presets():
+        if p["model"] == model:
+            return str(p["name"])
+    raise ValueError(f"invalid model: {model!r} (allowed: {', '.join(_phyllo.MODELS)})")

@@ -101,6 +101,26 @@ def test_mean_leaf_sides_hands_over_the_mean_of_both_faces(
     assert got.parameters["leaf_sides"] == "mean"
 
 
+def test_a_dorsiventral_leaf_hands_over_the_face_the_canopy_sees():
+    """phyllo's two-face model: its adaxial face (or the mean of its two, which
+    differ) through 4SAIL, as prosail called with them."""
+    leaf = phyllo.Leaf.preset("soybean-0219-dorsiventral")
+    both = phyllo.spectrum(
+        leaf, side="both", wavelengths_nm=SAIL_GRID_NM, estimator="exact"
+    )
+    a, b = both["adaxial"], both["abaxial"]
+    assert np.max(np.abs(a.reflectance - b.reflectance)) > 0.01
+    got = sail(leaf, **CANOPY)
+    assert np.array_equal(got.leaf_reflectance, a.reflectance)
+    assert np.array_equal(got["SDR"], _direct(a.reflectance, a.transmittance))
+    mean = sail(leaf, leaf_sides="mean", **CANOPY)
+    r, t = (
+        0.5 * (a.reflectance + b.reflectance),
+        0.5 * (a.transmittance + b.transmittance),
+    )
+    assert np.array_equal(mean["SDR"], _direct(r, t))
+
+
 def test_a_measured_spectrum_is_handed_over_as_it_is(soybean_0219_both):
     got = sail(soybean_0219_both, leaf_sides="abaxial", **CANOPY)
     s = soybean_0219_both["abaxial"]

@@ -135,6 +135,25 @@ def test_the_chunking_and_the_worker_count_change_no_bit(client, tmp_path):
         np.testing.assert_array_equal(a[name].values, b[name].values)
 
 
+def test_every_model_tabulates_from_its_first_preset_dorsiventral_too(client, tmp_path):
+    """A model named alone starts from its first preset (``phyllo.presets()``); the
+    two-face model, with two absorbing layers, is solved exactly per sample."""
+    vary = {
+        "palisade_pigment_fraction": (0.3, 1.0),
+        "chlorophyll_a_g_cm3": (0.002, 0.006),
+    }
+    ds = make(client, tmp_path / "d.zarr", model="dorsiventral", vary=vary, samples=4)
+    base = phyllo.Leaf.preset("soybean-0219-dorsiventral")
+    for i in range(4):
+        leaf = base.replace(**{k: float(ds[k][i]) for k in vary})
+        s = phyllo.spectrum(leaf, side="both", wavelengths_nm=WL, estimator="exact")
+        for j, side in enumerate(("adaxial", "abaxial")):
+            for q in ("reflectance", "transmittance"):
+                np.testing.assert_array_equal(
+                    ds[q].values[i, j], _store.as_stored(getattr(s[side], q), q)
+                )
+
+
 def test_a_rerun_computes_only_the_missing_chunks(client, tmp_path):
     path = tmp_path / "r.zarr"
     first = make(client, path)

@@ -195,7 +195,21 @@ def test_front_lit_leaf_shows_R_and_back_lit_shows_T(
 ) -> None:
     """``side``: the side of the leaf toward the camera (the shading normal is the
     adaxial side's)."""
-    leaf = phyllo.Leaf.preset(PRESET)
+    _front_and_back(PRESET, variant, strategy, side)
+
+
+def test_a_dorsiventral_leaf_seen_from_below_shows_its_abaxial_R_and_T() -> None:
+    """phyllo's two-face model through the plugin's sampler, from the face that
+    differs from ABM-B's."""
+    mi.set_variant("scalar_spectral")
+    pm.register()
+    _front_and_back("soybean-0219-dorsiventral", "scalar_spectral", "walk", "abaxial")
+
+
+def _front_and_back(preset: str, variant: str, strategy: str, side: str) -> None:
+    """The leaf of ``preset`` rendered front-lit and back-lit with ``side`` toward the
+    camera matches plates of its exact R and T."""
+    leaf = phyllo.Leaf.preset(preset)
     lo, hi = phyllo.Bsdf(leaf).wavelength_range_nm
     lo, hi = max(lo, MITSUBA_NM[0]), min(hi, MITSUBA_NM[1])
     wl = np.linspace(lo, hi, round((hi - lo) / 2.0) + 1)
@@ -208,7 +222,7 @@ def test_front_lit_leaf_shows_R_and_back_lit_shows_T(
         estimator="exact",
     )[side]
     spp = 16 if variant.startswith("llvm") else 4
-    bsdf = mi.load_dict({"type": pm.PLUGIN, "preset": PRESET, "seed": 5})
+    bsdf = mi.load_dict({"type": pm.PLUGIN, "preset": preset, "seed": 5})
     means = {}
     for lit, values in (("front", exact.reflectance), ("back", exact.transmittance)):
         plate = {"type": "diffuse", "reflectance": _clamped_spectrum(wl, values)}

@@ -1156,7 +1156,16 @@ def _core(fn):
         ),
         (
             {**SOY_FIT, "side": "both"},
-            "invalid side: 'both' (allowed: adaxial, abaxial)",
+            "invalid side: both (measured LOPEX93 soybean 0116 has only the adaxial "
+            "face; allowed: adaxial)",
+        ),
+        (
+            {**SOY_FIT, "side": "up"},
+            "invalid side: 'up' (allowed: adaxial, abaxial, both)",
+        ),
+        (
+            {**SOY_FIT, "side": 5},
+            "invalid side: 5 (allowed: adaxial, abaxial, both)",
         ),
         (
             {**SOY_FIT, "source": "laser"},

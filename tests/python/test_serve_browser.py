@@ -65,6 +65,21 @@ def _measured_csv() -> str:
     )
 
 
+#: The leaf of the two-face file the fit panel uploads, and its wavelengths.
+TWO_FACE_CHANGES = {"palisade_pigment_fraction": 0.55, "palisade_water_fraction": 0.8}
+TWO_FACE_NM = np.arange(400.0, 2401.0, 20.0)
+
+
+def _two_face_csv() -> str:
+    """Both faces of a dorsiventral leaf, exact, as ``phyllo spectrum --side both``
+    writes them (a ``side`` column): the fit panel's two-face upload."""
+    leaf = phyllo.Leaf.preset("soybean-0219-dorsiventral").replace(**TWO_FACE_CHANGES)
+    s = phyllo.spectrum(
+        leaf, side="both", wavelengths_nm=TWO_FACE_NM, estimator="exact"
+    )
+    return s.to_csv()
+
+
 def _missing() -> str | None:
     if not (os.path.isfile(CHROMIUM) and os.access(CHROMIUM, os.X_OK)):
         return f"no Chromium at {CHROMIUM} (apt-get install chromium)"
@@ -91,6 +106,7 @@ def seen(tmp_path_factory):
     (files / "bad.toml").write_text(BAD_TOML)
     shutil.copy(SAMPLE_JSON, files / "sample.json")
     (files / "measured.csv").write_text(_measured_csv())
+    (files / "two_faces.csv").write_text(_two_face_csv())
     with ServerProcess() as server:
         r = subprocess.run(
             ["node", "test/browser.mjs", server.url + "/", str(out), str(files)],
@@ -410,3 +426,24 @@ def test_the_console_has_no_errors_but_the_refusals_asked_for(seen):
         if c["type"] == "warning" and "willReadFrequently" not in c["text"]
     ]
     assert warnings == []
+
+
+def test_a_two_face_file_is_fitted_as_one_leaf_and_both_faces_drawn(seen):
+    s = seen["steps"]["fit_two_faces"]
+    assert s["error"] == "" and "side" not in s["body"]
+    assert s["body"]["filename"] == "two_faces.csv"
+    answer = _same_fit(s)
+    assert [r["side"] for r in answer["results"]] == ["adaxial", "abaxial"]
+    n = len(TWO_FACE_NM)
+    shown = [
+        f"{side}, {n} wavelengths: R {q['reflectance']:.4f}, T {q['transmittance']:.4f}"
+        for side, q in answer["rms_sides"].items()
+    ]
+    assert s["rms"] == "RMS, " + "; ".join(shown)
+    # The file's own leaf, recovered from the preset's start.
+    for key, value in TWO_FACE_CHANGES.items():
+        assert answer["leaf"][key] == pytest.approx(value, rel=0.01), key
+    # Both measured faces drawn, each with its RMS difference from the model's.
+    assert s["measuredRms"].startswith("RMS difference, adaxial, ")
+    assert "; abaxial, " in s["measuredRms"]
+    assert s["leafSource"] == "fitted to two_faces.csv"

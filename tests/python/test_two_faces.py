@@ -265,3 +265,22 @@ def test_compare_runs_a_measured_leaf_against_prospect_d(tmp_path):
     assert (
         dv["both"]["abaxial"]["reflectance"] < 2 * dv["fit"]["abaxial"]["reflectance"]
     )
+
+
+def test_the_servers_fit_takes_a_two_face_file_whole_or_one_face():
+    """``POST /api/invert`` (its request handler, as the explorer's fit panel sends
+    it): a CSV with a side column is one leaf's faces, fitted together by default."""
+    from phyllo.serve._invert import invert_request
+
+    truth = _truth(palisade_pigment_fraction=0.5)
+    text = phyllo.spectrum(
+        truth, side="both", wavelengths_nm=W, estimator="exact"
+    ).to_csv()
+    body = {"preset": "soybean-0219-dorsiventral", "csv": text, "filename": "dv.csv"}
+    both = invert_request(body)
+    assert [r["side"] for r in both["results"]] == ["adaxial", "abaxial"]
+    assert set(both["rms_sides"]) == {"adaxial", "abaxial"}
+    assert both["values"]["palisade_pigment_fraction"] == pytest.approx(0.5, rel=0.02)
+    one = invert_request({**body, "side": "abaxial"})
+    assert [r["side"] for r in one["results"]] == ["abaxial"]
+    assert set(one["rms_sides"]) == {"abaxial"}

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from phyllo import _phyllo
+from phyllo._utils import model_preset
 
 #: The models an inversion fits.
 MODELS = ("abm97", "abm97-reduced", "abmb", "abmu", "dorsiventral")
@@ -217,14 +218,8 @@ STRUCTURE_FREE = {
     for model in DEFAULT_FREE
 }
 
-#: The start leaf of each model when none is given: its preset.
-DEFAULT_START = {
-    "abmb": "soybean-0219",
-    "abmu": "corn-0141",
-    "abm97": "soybean-1997",
-    "abm97-reduced": "soybean-1997-reduced",
-    "dorsiventral": "soybean-0219-dorsiventral",
-}
+#: The start leaf of each model when none is given: its first preset.
+DEFAULT_START = {model: model_preset(model) for model in _phyllo.MODELS}
 
 _DRY = ("protein", "cellulose", "lignin")
 #: The dorsiventral model's keys that a leaf takes as they are.

@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from phyllo import _phyllo
+from phyllo._utils import model_preset
 from phyllo.lut import _sampling, _store
 from phyllo.lut._retrieve import lut_retrieve
 
@@ -85,17 +86,7 @@ def _base_leaf(model: str | None, base: Any, fixed: Mapping[str, Any]) -> _phyll
     if base is None:
         if model is None:
             raise ValueError("invalid model: None (allowed: a model or a base leaf)")
-        presets = {
-            "abm97": "soybean-1997",
-            "abm97-reduced": "soybean-1997-reduced",
-            "abmb": "soybean-0219",
-            "abmu": "corn-0141",
-        }
-        if model not in presets:
-            raise ValueError(
-                f"invalid model: {model!r} (allowed: {', '.join(presets)})"
-            )
-        leaf = _phyllo.Leaf.preset(presets[model])
+        leaf = _phyllo.Leaf.preset(model_preset(model))
     elif isinstance(base, _phyllo.Leaf):
         leaf = base
     else:

@@ -10,6 +10,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
+from phyllo import _phyllo
 from phyllo._utils import ArgumentParser, load_leaf, option_message, run_command
 
 #: The command line's names of :func:`phyllo.lut.lut`'s parameters.
@@ -119,8 +120,8 @@ def _parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--model",
-        choices=("abm97", "abm97-reduced", "abmb", "abmu"),
-        help="the model (its preset is the base leaf unless --leaf or --preset)",
+        choices=_phyllo.MODELS,
+        help="the model (its first preset is the base leaf unless --leaf or --preset)",
     )
     leaf = p.add_mutually_exclusive_group()
     leaf.add_argument("--leaf", metavar="FILE", help="the base leaf: a TOML leaf file")

@@ -8,7 +8,8 @@ Request keys (JSON object):
   ``GET /api/measured`` lists them), ``"spectrum"`` (``{"wavelength_nm": [...],
   "reflectance": [...], "transmittance": [...]}``, R and/or T, optionally
   ``"weight"``) and ``"csv"`` (the text of a measured CSV file, as ``phyllo invert
-  --measured`` reads one, with its ``"filename"`` for messages): parsed in memory,
+  --measured`` reads one, with its ``"filename"`` for messages; with a ``side``
+  column, as ``phyllo spectrum`` writes, one leaf's two faces): parsed in memory,
   never written to disk;
 - the start leaf as ``"preset"`` or ``"leaf"`` (as ``POST /api/spectrum``): it holds
   every parameter that is not free;
@@ -17,8 +18,11 @@ Request keys (JSON object):
   ``phyllo.invert``'s (:data:`phyllo.invert.DEFAULT_FREE`);
 - ``"wavelengths"``: the fit's wavelengths, each a measured one (``"400:2500:10"``,
   ``"450,550"``, a number or a list);
-- ``"side"`` (the side facing the light, ``adaxial`` or ``abaxial``), ``"source"``
-  and ``"incidence"`` (degrees), as ``POST /api/spectrum``.
+- ``"side"``: the faces to fit, ``adaxial``, ``abaxial`` or ``both`` (default every
+  face the spectrum has; for a spectrum of one face without a side of its own, the
+  side facing the light, default ``adaxial``); ``"source"`` and ``"incidence"``
+  (degrees), as ``POST /api/spectrum``. Both faces are fitted as one leaf, and
+  ``rms_sides`` and ``results`` have one entry per face.
 
 Bounds, so that one fit cannot hold the server for minutes (``phyllo invert`` has
 none of them): at most :data:`MAX_FIT_WAVELENGTHS` wavelengths (by default the
@@ -52,7 +56,14 @@ import phyllo
 from phyllo import _phyllo
 from phyllo.invert import DEFAULT_FREE, Parameter, parameters
 from phyllo.invert._params import check_free
-from phyllo.measured import MeasuredSpectrum, measured_spectrum, parse_measured
+from phyllo.measured import (
+    SIDES,
+    MeasuredFaces,
+    check_faces,
+    measured_faces,
+    measured_spectrum,
+    parse_measured_faces,
+)
 from phyllo.serve._leaf import display_name, echo, leaf_from_request
 from phyllo.serve._measured import measured
 from phyllo.serve._spectrum import check_keys, wavelength_count
@@ -133,8 +144,12 @@ def fit_parameters() -> dict[str, Any]:
     }
 
 
-def _measured(body: Mapping[str, Any], side: Any) -> MeasuredSpectrum:
-    """The request's measured spectrum, on ``side``."""
+def _measured(body: Mapping[str, Any], side: Any) -> MeasuredFaces:
+    """The request's measured faces that ``side`` picks (:func:`check_faces`)."""
+    if not (side is None or isinstance(side, str)):
+        raise TypeError(f"invalid side: {echo(side)} (allowed: adaxial, abaxial, both)")
+    check_faces(side)
+    lit = side if side in SIDES else "adaxial"
     given = [k for k in ("measured", "spectrum", "csv") if k in body]
     if len(given) != 1:
         raise ValueError(
@@ -154,21 +169,23 @@ def _measured(body: Mapping[str, Any], side: Any) -> MeasuredSpectrum:
                 "GET /api/measured)"
             )
         m = measured(sid)
-        return measured_spectrum(
+        one = measured_spectrum(
             m["wavelength_nm"],
             m["reflectance"],
             m["transmittance"],
-            side=side,
+            side=lit,
             name=m["name"],
             provenance=m["provenance"],
         )
+        return measured_faces(one).only(side)
     if given == ["csv"]:
         text = body["csv"]
         if not isinstance(text, str):
             raise TypeError(
                 f"invalid csv: {echo(text)} (allowed: the text of a measured CSV file)"
             )
-        return parse_measured(text, display_name(body.get("filename")), side)
+        name = display_name(body.get("filename"))
+        return parse_measured_faces(text, name, lit).only(side)
     spec = body["spectrum"]
     allowed = ", ".join(_SPECTRUM_KEYS)
     if not isinstance(spec, Mapping):
@@ -185,14 +202,15 @@ def _measured(body: Mapping[str, Any], side: Any) -> MeasuredSpectrum:
             "invalid spectrum: no wavelength_nm (allowed: an object of arrays "
             "wavelength_nm and reflectance and/or transmittance)"
         )
-    return measured_spectrum(
+    one = measured_spectrum(
         spec["wavelength_nm"],
         spec.get("reflectance"),
         spec.get("transmittance"),
         weight=spec.get("weight"),
-        side=side,
+        side=lit,
         name="spectrum",
     )
+    return measured_faces(one).only(side)
 
 
 def _listed(value: Any) -> np.ndarray:
@@ -236,7 +254,7 @@ def _listed(value: Any) -> np.ndarray:
     return a + s * np.arange(math.floor((b - a) / s + 1e-9) + 1)
 
 
-def fit_wavelengths(m: MeasuredSpectrum, leaf: phyllo.Leaf, value: Any) -> np.ndarray:
+def fit_wavelengths(m: MeasuredFaces, leaf: phyllo.Leaf, value: Any) -> np.ndarray:
     """The fit's wavelengths: ``value`` (each must be measured: the core checks), or
     by default the measured ones inside the span of the model's own grid, every
     k-th so that at most :data:`MAX_FIT_WAVELENGTHS` remain."""
@@ -297,8 +315,7 @@ def invert_request(body: Mapping[str, Any]) -> dict[str, Any]:
         raise RuntimeError(why)
     leaf = leaf_from_request(body)
     keys = _free(leaf, body.get("free"))
-    side = body.get("side", "adaxial")
-    m = _measured(body, side)
+    m = _measured(body, body.get("side"))
     w = fit_wavelengths(m, leaf, body.get("wavelengths"))
     incidence = _incidence(body.get("incidence"))
     fit = phyllo.invert(

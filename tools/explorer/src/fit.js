@@ -1,5 +1,6 @@
 // The fit panel: the leaf fitted to a measured spectrum (POST /api/invert, which
-// runs phyllo.invert with the exact solver), starting from the sliders' leaf. The
+// runs phyllo.invert with the exact solver), starting from the sliders' leaf; a
+// two-face file's faces fitted as one leaf. The
 // free parameters are checkboxes from the model's own fit table (GET /api/info:
 // invert.models[].parameters, phyllo.invert.parameters as it is); the result is a
 // table of fitted values with one standard deviation, the RMS, and the fitted leaf
@@ -96,7 +97,9 @@ export class FitPanel {
 
   async body() {
     const { leaf, source, incidence } = this.inputs();
-    const body = { leaf, free: this.freeKeys(), side: this.els.side.value, source, incidence };
+    const body = { leaf, free: this.freeKeys(), source, incidence };
+    // "": every face the spectrum has (a one-face spectrum: lit on its adaxial side).
+    if (this.els.side.value) body.side = this.els.side.value;
     const choice = this.els.measured.value;
     if (choice !== UPLOAD) return { body: { ...body, measured: choice }, measured: { id: choice } };
     const file = this.els.file.files[0];
@@ -202,12 +205,14 @@ export class FitPanel {
           el("td", { class: "unit", text: unit + (p.at_bound ? " (at its bound)" : "") })),
       );
     }
-    const res = a.results[0];
-    const rms = ["reflectance", "transmittance"]
-      .filter((q) => a.rms[q] !== null)
-      .map((q) => `${q[0].toUpperCase()} ${a.rms[q].toFixed(4)}`)
+    const bands = (rms) => ["reflectance", "transmittance"]
+      .filter((q) => rms[q] !== null && rms[q] !== undefined)
+      .map((q) => `${q[0].toUpperCase()} ${rms[q].toFixed(4)}`)
       .join(", ");
-    els.rms.textContent = `RMS, ${res.side}, ${res.wavelength_nm.length} wavelengths: ${rms}`;
+    const faces = a.results
+      .map((r) => `${r.side}, ${r.wavelength_nm.length} wavelengths: ${bands(a.rms_sides[r.side])}`)
+      .join("; ");
+    els.rms.textContent = `RMS, ${faces}`;
     els.note.textContent =
       (a.converged ? "converged" : `not converged: ${a.message}`) +
       `; ${a.evaluations} spectra solved in ${a.seconds.toFixed(1)} s; ${a.name}`;

@@ -181,14 +181,18 @@ function showRms() {
   const r = spectra.rms();
   probe.rms = r;
   const m = state.measured;
+  const face = (side) => {
+    const f = r[side];
+    const bands = ["reflectance", "transmittance"]
+      .filter((q) => f[q] !== null)
+      .map((q) => `${q[0].toUpperCase()} ${f[q].toFixed(4)}`)
+      .join(", ");
+    return `${side}, ${f.n} wavelengths: ${bands}`;
+  };
   $("rms").textContent = !m
     ? ""
     : r
-      ? `RMS difference, adaxial, ${r.n} wavelengths: ` +
-        ["reflectance", "transmittance"]
-          .filter((q) => r[q] !== null)
-          .map((q) => `${q[0].toUpperCase()} ${r[q].toFixed(4)}`)
-          .join(", ")
+      ? "RMS difference, " + ["adaxial", "abaxial"].filter((s) => r[s]).map(face).join("; ")
       : "no wavelength of the model's inside the measured range";
 }
 
@@ -264,11 +268,15 @@ async function applyFit(answer, measured) {
   setLeaf(answer.leaf, `fitted to ${answer.name}`);
   let id = measured.id;
   if (measured.upload !== undefined) {
-    const r = answer.results[0];
+    // Each fitted face's measured values at the fit's wavelengths (the adaxial
+    // face as the spectrum's own R and T, the abaxial one beside it).
+    const face = (r) => ({ reflectance: r?.measured_reflectance ?? null, transmittance: r?.measured_transmittance ?? null });
+    const bySide = Object.fromEntries(answer.results.map((r) => [r.side, r]));
     id = "upload:";
     state.uploaded = {
-      id, name: answer.name, wavelength_nm: r.wavelength_nm,
-      reflectance: r.measured_reflectance, transmittance: r.measured_transmittance,
+      id, name: answer.name, wavelength_nm: answer.results[0].wavelength_nm,
+      ...face(bySide.adaxial),
+      ...(bySide.abaxial ? { abaxial: face(bySide.abaxial) } : {}),
     };
     let option = [...$("measured").options].find((o) => o.value === id);
     if (!option) $("measured").append((option = new Option("", id)));

@@ -1,6 +1,7 @@
 // The spectra view: adaxial and abaxial reflectance and transmittance (the answer
 // of POST /api/spectrum, the JSON of `phyllo spectrum --format json`), and a
-// measured spectrum on top with the RMS difference of the adaxial side from it.
+// measured spectrum on top (its adaxial face, and an abaxial one where measured)
+// with the RMS difference of each measured face from the model's.
 
 import uPlot from "uplot";
 
@@ -8,6 +9,7 @@ export const COLOURS = {
   reflectance: "#1a7f37",
   transmittance: "#1f5fbf",
   measured: "#222222",
+  measuredAbaxial: "#8a8a8a",
 };
 
 const SERIES = [
@@ -17,7 +19,11 @@ const SERIES = [
   { label: "T abaxial", stroke: COLOURS.transmittance, width: 2, dash: [8, 5] },
   { label: "R measured", stroke: COLOURS.measured, width: 1.75, dash: [2, 3] },
   { label: "T measured", stroke: COLOURS.measured, width: 1.75, dash: [9, 3, 2, 3] },
+  { label: "R measured abaxial", stroke: COLOURS.measuredAbaxial, width: 1.75, dash: [2, 3] },
+  { label: "T measured abaxial", stroke: COLOURS.measuredAbaxial, width: 1.75, dash: [9, 3, 2, 3] },
 ];
+// The model's columns and the measured ones in the plot's data.
+const MEASURED_COLUMNS = 4;
 
 // `measured` linearly interpolated at `w` (nm), null outside its range.
 export function interpolate(mw, mv, w) {
@@ -33,8 +39,9 @@ export function interpolate(mw, mv, w) {
   return mv[lo] * (1 - f) + mv[hi] * f;
 }
 
-// RMS difference of the model's adaxial R and T from the measured ones over the
-// model's wavelengths inside the measured range (null for a quantity not measured).
+// RMS difference of the model's R and T on one side from one measured face
+// ({wavelength_nm, reflectance, transmittance}) over the model's wavelengths inside
+// the measured range (null for a quantity not measured).
 export function rmsDifference(side, m) {
   let n = 0, sr = 0, st = 0;
   const w = side.wavelength_nm;
@@ -54,6 +61,9 @@ export function rmsDifference(side, m) {
     transmittance: m.transmittance ? Math.sqrt(st / n) : null,
   };
 }
+
+// Empty measured columns on the model's wavelengths `w`.
+const empty = (w) => Array.from({ length: MEASURED_COLUMNS }, () => w.map(() => null));
 
 export class SpectraView {
   constructor(container, { onDraw } = {}) {
@@ -77,7 +87,7 @@ export class SpectraView {
       cursor: { drag: { x: false, y: false } },
       hooks: { draw: [() => this.onDraw?.()] },
     };
-    this.plot = new uPlot(opts, [[], [], [], [], [], [], []], container);
+    this.plot = new uPlot(opts, [[], ...SERIES.map(() => [])], container);
     new ResizeObserver(() => {
       this.plot.setSize({ width: Math.max(320, container.clientWidth), height: 360 });
     }).observe(container);
@@ -95,9 +105,28 @@ export class SpectraView {
     this.redraw();
   }
 
+  // The measured faces: {adaxial, abaxial} (each {wavelength_nm, reflectance,
+  // transmittance} or absent). A spectrum's own R and T are its adaxial face; its
+  // `abaxial` ({reflectance, transmittance}, same wavelengths) the other.
+  faces() {
+    const m = this.measured;
+    if (!m) return {};
+    const out = {};
+    if (m.reflectance || m.transmittance) out.adaxial = m;
+    if (m.abaxial) out.abaxial = { wavelength_nm: m.wavelength_nm, ...m.abaxial };
+    return out;
+  }
+
+  // The RMS difference of the adaxial face (rms().adaxial the same, rms().abaxial
+  // the abaxial face's where measured), null without a measured adaxial face.
   rms() {
-    const ad = this.sides.adaxial;
-    return ad && this.measured ? rmsDifference(ad, this.measured) : null;
+    const faces = this.faces();
+    const out = {};
+    for (const side of ["adaxial", "abaxial"]) {
+      if (faces[side] && this.sides[side]) out[side] = rmsDifference(this.sides[side], faces[side]);
+    }
+    const ad = out.adaxial ?? null;
+    return ad || out.abaxial ? { ...(ad ?? {}), ...out } : null;
   }
 
   redraw() {
@@ -115,10 +144,11 @@ export class SpectraView {
       const keep = m.wavelength_nm.map((x, i) => (x >= lo && x <= hi ? i : -1)).filter((i) => i >= 0);
       const mw = keep.map((i) => m.wavelength_nm[i]);
       const values = (v) => keep.map((i) => (v ? v[i] : null));
-      const measured = [mw, values(m.reflectance), values(m.transmittance)];
-      data = mw.length ? uPlot.join([model, measured]) : [...model, w.map(() => null), w.map(() => null)];
+      const measured = [mw, values(m.reflectance), values(m.transmittance),
+        values(m.abaxial?.reflectance), values(m.abaxial?.transmittance)];
+      data = mw.length ? uPlot.join([model, measured]) : [...model, ...empty(w)];
     } else {
-      data = [...model, w.map(() => null), w.map(() => null)];
+      data = [...model, ...empty(w)];
     }
     this.plot.setData(data, true);
   }

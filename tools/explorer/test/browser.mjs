@@ -390,6 +390,16 @@ await step("fit_upload", async () => {
   };
 });
 
+await step("fit_two_faces", async () => {
+  await page.selectOption("#model", "dorsiventral");
+  await idle();
+  await page.selectOption("#fit-measured", "upload");
+  await page.selectOption("#fit-side", "");
+  await page.setInputFiles("#fit-file", join(filesDir, "two_faces.csv"));
+  const out = await runFit();
+  return { ...out, measuredRms: await text("#rms"), source: await text("#measured-source") };
+});
+
 report.probe = await probe();
 await browser.close();
 console.log(JSON.stringify(report));

@@ -44,7 +44,7 @@ fn mean_se(x: &[f64]) -> (f64, f64) {
 
 /// The mean weights of `n` samples split into reflection and transmission agree with
 /// the exact solver's R and T at that angle, per wavelength, for both sides.
-fn furnace(leaf: &Leaf, incidence_deg: f64, wavelengths_nm: &[f64], n: usize) {
+pub(crate) fn furnace(leaf: &Leaf, incidence_deg: f64, wavelengths_nm: &[f64], n: usize) {
     let bsdf = LeafBsdf::new(leaf).unwrap();
     let ex = exact(leaf, incidence_deg, wavelengths_nm);
     let k = wavelengths_nm.len();

@@ -1,10 +1,13 @@
 //! The dorsiventral model (phyllo's extension of ABM-B, `models::dorsiventral`): its
-//! reduction to `abmb`, every estimator against the exact solver, the physics of its
-//! abaxial face, and the refusal of bad input.
+//! reduction to `abmb`, every estimator against the exact solver (the one-ray walk,
+//! the lanes, the BSDF's sampler, the goniophotometer), the physics of its abaxial
+//! face, and the refusal of bad input.
 //!
 //! Statistical tests are seeded and pass within 4 standard errors.
 
-use crate::common::z;
+use crate::bsdf::furnace;
+use crate::common::{within, z};
+use phyllo_core::goniophotometer::{Goniophotometer, Patches};
 use phyllo_core::measurement::Estimator;
 use phyllo_core::models::abm2006::Abm2006;
 use phyllo_core::models::dorsiventral::Dorsiventral;
@@ -142,6 +145,48 @@ fn a_fraction_outside_0_1_is_refused_in_one_line_naming_it() {
         assert!(
             !e.contains('\n') && e.contains(key) && e.contains(bad) && e.contains(">= 0 and <= 1"),
             "{e}"
+        );
+    }
+}
+
+#[test]
+fn bsdf_sample_weights_average_to_the_exact_r_and_t_of_both_faces() {
+    // The hero-wavelength sampler: the model reports ABM-B's 5-nm grid.
+    furnace(&two_faced(), 20.0, &[450.0, 550.0, 670.0, 1450.0], 200_000);
+}
+
+#[test]
+fn goniophotometer_patches_add_up_to_the_exact_r_and_t_of_both_faces() {
+    let leaf = two_faced();
+    let (incidence, w) = (30.0, [550.0, 670.0]);
+    let g =
+        Goniophotometer::new(Source::Collimated, vec![incidence], 0.0, Patches::default()).unwrap();
+    let req = Request::new(BOTH.to_vec(), w.to_vec(), 200_000, 5);
+    let bdfs = g.measure(&leaf, &req, &Control::default()).unwrap();
+    let sp = Spectrophotometer::new(Source::Collimated, incidence).unwrap();
+    let ex = sp
+        .measure(
+            &leaf,
+            &req.clone().with_estimator(Estimator::Exact),
+            &Control::default(),
+        )
+        .unwrap();
+    assert_eq!(bdfs.len(), 4);
+    for b in &bdfs {
+        let s = ex.sides.iter().find(|s| s.side == b.side).unwrap();
+        let j = w.iter().position(|&x| x == b.wavelength_nm).unwrap();
+        let what = format!("{:?} {} nm", b.side, b.wavelength_nm);
+        within(
+            b.integrate(&b.brdf),
+            s.reflectance[j],
+            b.reflectance.se.hypot(s.reflectance_se[j]),
+            &format!("R, {what}"),
+        );
+        within(
+            b.integrate(&b.btdf),
+            s.transmittance[j],
+            b.transmittance.se.hypot(s.transmittance_se[j]),
+            &format!("T, {what}"),
         );
     }
 }
