@@ -284,3 +284,29 @@ def test_the_servers_fit_takes_a_two_face_file_whole_or_one_face():
     one = invert_request({**body, "side": "abaxial"})
     assert [r["side"] for r in one["results"]] == ["abaxial"]
     assert set(one["rms_sides"]) == {"abaxial"}
+
+
+def test_compare_fits_a_one_face_leaf_on_that_face_only(tmp_path):
+    """A leaf measured on one face (LOPEX93's layout, no side column): its per-face
+    fit, and ``-`` / null where a two-face leaf would have more."""
+    from phyllo.compare import compare, markdown, summary
+
+    s = phyllo.spectrum(_truth(), side="adaxial", wavelengths_nm=W, estimator="exact")
+    a = s["adaxial"]
+    rows = "\n".join(
+        f"{w:g},{float(r)!r},{float(t)!r}"
+        for w, r, t in zip(W, a.reflectance, a.transmittance)
+    )
+    (tmp_path / "one.csv").write_text(
+        "wavelength_nm,reflectance,transmittance\n" + rows + "\n"
+    )
+    results = compare(tmp_path, ["dorsiventral"], prospect=False)
+    v = summary(results)["dorsiventral"]
+    assert v["fit"]["adaxial"]["reflectance"] < 1e-3
+    assert v["fit"]["abaxial"]["reflectance"] is None
+    assert v["both"]["adaxial"]["reflectance"] is None
+    assert v["predicted"]["abaxial"]["transmittance"] is None
+    assert v["seconds"]["both"] is None and v["seconds"]["adaxial"] > 0
+    line = markdown(results).splitlines()[2]
+    assert line.startswith("| dorsiventral | 0.0") and "| - / - |" in line
+    json.dumps(summary(results), allow_nan=False)

@@ -14,6 +14,10 @@ reads them) three ways with each phyllo model, and with PROSPECT-D (Feret et al.
   abaxial face toward the light, against the measured abaxial face (and the other way
   round). PROSPECT-D predicts the same spectrum for both faces.
 
+A leaf measured on one face (LOPEX93's adaxial faces, a CSV without a ``side``
+column) gets the per-face fits of that face only; its other columns are ``-`` (JSON
+``null``) where no leaf of the folder had them.
+
 Each is reported as the RMS of model minus measured reflectance and transmittance over
 the measured wavelengths, per face, with the seconds each fit took; the summary gives
 the median over leaves. From the shell: ``phyllo compare --measured DIR`` (``python -m
@@ -148,14 +152,6 @@ def _face_rms(face: MeasuredSpectrum, r: np.ndarray, t: np.ndarray) -> dict[str,
     }
 
 
-def _check_two_faces(faces: MeasuredFaces) -> None:
-    if len(faces.faces) != 2:
-        raise ValueError(
-            f"invalid measured {faces.name}: only the {faces.side} face (allowed: a "
-            "leaf measured on both faces, a side column with adaxial and abaxial)"
-        )
-
-
 def compare_leaf(
     faces: MeasuredFaces,
     models: Sequence[str] = DEFAULT_MODELS,
@@ -164,42 +160,47 @@ def compare_leaf(
     free: str | None = None,
     threads: int | None = None,
 ) -> LeafComparison:
-    """Every comparison of one two-face leaf (see the module)."""
+    """Every comparison of one leaf (see the module). A leaf measured on one face
+    gets that face's per-face fits only (no two-face fit, nothing to predict)."""
     from phyllo.invert import invert
 
-    _check_two_faces(faces)
     out = LeafComparison(faces.name)
     w = faces.wavelength_nm
+    two = len(faces.faces) == 2
     other = {"adaxial": "abaxial", "abaxial": "adaxial"}
     for model in models:
-        row: dict[str, Any] = {"fit": {}, "predicted": {}, "seconds": {}}
-        for side in SIDES:
+        row: dict[str, Any] = {"fit": {}, "both": {}, "predicted": {}, "seconds": {}}
+        for side in faces.sides:
             fit = invert(faces, model=model, side=side, free=free, threads=threads)
             row["fit"][side] = fit.rms_sides[side]
             row["seconds"][side] = fit.seconds
-            target = faces.face(other[side])
-            r, t = _predict(fit.leaf, other[side], w)
-            row["predicted"][other[side]] = _face_rms(target, r, t)
             out.fits[f"{model}:{side}"] = fit
-        both = invert(faces, model=model, side="both", free=free, threads=threads)
-        row["both"] = both.rms_sides
-        row["seconds"]["both"] = both.seconds
-        out.fits[f"{model}:both"] = both
+            if two:
+                target = faces.face(other[side])
+                r, t = _predict(fit.leaf, other[side], w)
+                row["predicted"][other[side]] = _face_rms(target, r, t)
+        if two:
+            both = invert(faces, model=model, side="both", free=free, threads=threads)
+            row["both"] = both.rms_sides
+            row["seconds"]["both"] = both.seconds
+            out.fits[f"{model}:both"] = both
         out.rows[model] = row
     if prospect:
         row = {"fit": {}, "predicted": {}, "seconds": {}}
-        for side in SIDES:
+        for side in faces.sides:
             face = faces.face(side)
             p = prospect_fit(face)
             row["fit"][side] = _face_rms(face, p["reflectance"], p["transmittance"])
             row["seconds"][side] = p["seconds"]
-            target = faces.face(other[side])
-            row["predicted"][other[side]] = _face_rms(
-                target, p["reflectance"], p["transmittance"]
-            )
+            if two:
+                target = faces.face(other[side])
+                row["predicted"][other[side]] = _face_rms(
+                    target, p["reflectance"], p["transmittance"]
+                )
             out.fits[f"{PROSPECT}:{side}"] = p
-        row["both"] = row["fit"]
-        row["seconds"]["both"] = sum(row["seconds"].values())
+        row["both"] = row["fit"] if two else {}
+        if two:
+            row["seconds"]["both"] = sum(row["seconds"].values())
         out.rows[PROSPECT] = row
     return out
 
@@ -211,14 +212,14 @@ def _leaf_files(measured: str | os.PathLike[str]) -> list[Path]:
         if not files:
             raise ValueError(
                 f"invalid measured: {p} (a directory without *.csv files; allowed: "
-                "a directory of two-face CSV files, or such a file)"
+                "a directory of measured CSV files, one or both faces each, or such a file)"
             )
         return files
     if p.is_file():
         return [p]
     raise ValueError(
         f"invalid measured: {p} (no such file or directory; allowed: a directory of "
-        "two-face CSV files, or such a file)"
+        "measured CSV files, one or both faces each, or such a file)"
     )
 
 
@@ -232,8 +233,8 @@ def compare(
     threads: int | None = None,
     progress: Any = None,
 ) -> list[LeafComparison]:
-    """:func:`compare_leaf` for every leaf of ``measured`` (a folder of two-face
-    CSV files, or one file); every file is read and checked before any fit.
+    """:func:`compare_leaf` for every leaf of ``measured`` (a folder of measured
+    CSV files, each one leaf's faces, or one file); every file is read and checked before any fit.
     ``limit``: the first ``limit`` leaves only. ``progress(i, n, name)`` is called
     before each leaf."""
     from phyllo.invert import MODELS
@@ -245,8 +246,6 @@ def compare(
     if limit is not None:
         files = files[:limit]
     leaves = [read_measured_faces(f) for f in files]
-    for faces in leaves:
-        _check_two_faces(faces)
     out = []
     for i, faces in enumerate(leaves):
         if progress is not None:
@@ -257,10 +256,18 @@ def compare(
     return out
 
 
+def _median(values: Sequence[float]) -> float | None:
+    """The median of the finite values, ``None`` where there are none (JSON's
+    null: a comparison no leaf had)."""
+    v = [x for x in values if x is not None and np.isfinite(x)]
+    return float(np.median(v)) if v else None
+
+
 def summary(results: Sequence[LeafComparison]) -> dict[str, dict[str, Any]]:
     """The median over leaves of every RMS and of the seconds, per model: ``{model:
     {"fit": {side: {reflectance, transmittance}}, "both": ..., "predicted": ...,
-    "seconds": {adaxial, abaxial, both}}}``."""
+    "seconds": {adaxial, abaxial, both}, "leaves": n}}``; ``None`` where no leaf
+    had it (one-face leaves: no two-face fit, no prediction, no abaxial face)."""
     out: dict[str, dict[str, Any]] = {}
     models = list(dict.fromkeys(m for r in results for m in r.rows))
     for model in models:
@@ -269,18 +276,24 @@ def summary(results: Sequence[LeafComparison]) -> dict[str, dict[str, Any]]:
         for what in ("fit", "both", "predicted"):
             s[what] = {
                 side: {
-                    q: float(np.nanmedian([row[what][side][q] for row in rows]))
+                    q: _median(
+                        [row[what][side][q] for row in rows if side in row[what]]
+                    )
                     for q in ("reflectance", "transmittance")
                 }
                 for side in SIDES
             }
         s["seconds"] = {
-            k: float(np.median([row["seconds"][k] for row in rows]))
+            k: _median([row["seconds"][k] for row in rows if k in row["seconds"]])
             for k in ("adaxial", "abaxial", "both")
         }
         s["leaves"] = len(rows)
         out[model] = s
     return out
+
+
+def _cell(value: float | None, digits: int) -> str:
+    return "-" if value is None else f"{value:.{digits}f}"
 
 
 def markdown(results: Sequence[LeafComparison]) -> str:
@@ -297,15 +310,13 @@ def markdown(results: Sequence[LeafComparison]) -> str:
     for model, v in s.items():
 
         def pair(what: str, q: str, v: dict[str, Any] = v) -> str:
-            return f"{v[what]['adaxial'][q]:.4f} / {v[what]['abaxial'][q]:.4f}"
+            return " / ".join(_cell(v[what][side][q], 4) for side in SIDES)
 
         both = "-" if model == PROSPECT else pair("both", "reflectance")
         both_t = "-" if model == PROSPECT else pair("both", "transmittance")
-        secs = (
-            f"{v['seconds']['both']:.2f}"
-            if model != PROSPECT
-            else f"{v['seconds']['both']:.2f} (two faces)"
-        )
+        secs = _cell(v["seconds"]["both"], 2)
+        if model == PROSPECT and v["seconds"]["both"] is not None:
+            secs += " (two faces)"
         lines.append(
             f"| {model} | {pair('fit', 'reflectance')} | "
             f"{pair('fit', 'transmittance')} | {both} | {both_t} | "

@@ -16,8 +16,8 @@ def _parser() -> ArgumentParser:
     p = ArgumentParser(
         prog="phyllo compare",
         description=(
-            "Fit every leaf of a folder of measured leaves (both faces: CSV files "
-            "with a side column) with phyllo's models and with PROSPECT-D "
+            "Fit every leaf of a folder of measured leaves (CSV files; both faces "
+            "where the file has a side column) with phyllo's models and with PROSPECT-D "
             "(prosail.run_prospect), and print per-face fit RMS, the RMS of each "
             "face predicted from a fit of the other, and seconds per leaf: the "
             "median over leaves as a Markdown table."
@@ -26,7 +26,8 @@ def _parser() -> ArgumentParser:
             "Per face: each face fitted on its own. Two-face: one leaf fitted to "
             "both faces (phyllo's models; PROSPECT-D has one spectrum for both). "
             "Predicted: the leaf fitted to one face, solved with the other toward "
-            "the light. --out FILE.json writes every leaf's figures and the "
+            "the light. A leaf measured on one face gets its per-face fits only "
+            "(- in the other columns). --out FILE.json writes every leaf's figures and the "
             "medians. Bad input: one line on stderr, exit code 2, nothing written."
         ),
     )
@@ -34,8 +35,8 @@ def _parser() -> ArgumentParser:
         "--measured",
         required=True,
         metavar="DIR|FILE",
-        help="a folder of two-face CSV files (side,wavelength_nm,reflectance,"
-        "transmittance), or one such file",
+        help="a folder of measured CSV files (side,wavelength_nm,reflectance,"
+        "transmittance for both faces; without side, one face), or one such file",
     )
     p.add_argument(
         "--model",
