@@ -80,6 +80,27 @@ def _vectors(values: npt.ArrayLike, name: str) -> np.ndarray:
     return a
 
 
+def _exits(wo: npt.ArrayLike, wi: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """:meth:`Bsdf.eval`'s and :meth:`Bsdf.pdf`'s exit directions checked as
+    :func:`_vectors` checks them, except that a row of zeros (an absorbed sample's
+    ``wo``, as :meth:`Bsdf.sample` gives it) is taken, with value 0: returns the
+    directions with those rows replaced by ``wi``'s (so that the core solves a valid
+    query) and the mask of those rows (``None`` where there are none)."""
+    a = np.ascontiguousarray(wo, dtype=np.float64)
+    if a.ndim == 1 and a.shape == (3,):
+        a = a.reshape(1, 3)
+    if a.shape != wi.shape:
+        raise ValueError(
+            f"invalid wo: shape {a.shape} (allowed: the shape of wi, {wi.shape})"
+        )
+    dead = ~np.any(a != 0.0, axis=1)
+    if not dead.any():
+        return _vectors(a, "wo"), None
+    a = a.copy()
+    a[dead] = wi[dead]
+    return _vectors(a, "wo"), dead
+
+
 def _keys(values: npt.ArrayLike) -> np.ndarray:
     """Walk keys, integers from 0 to 2^64 - 1; one-line ``ValueError`` otherwise."""
     a = np.asarray(values)
@@ -438,27 +459,29 @@ class Bsdf:
         self, wi: npt.ArrayLike, wo: npt.ArrayLike, wavelengths_nm: npt.ArrayLike
     ) -> np.ndarray:
         """The BSDF ``f(wi, wo)``, 1/sr, without the cosine factor, ``(n, k)``
-        (from the table; 0 for grazing directions). The wavelengths must lie in
-        :attr:`wavelength_range_nm`, as for :meth:`sample`."""
-        a, b = _vectors(wi, "wi"), _vectors(wo, "wo")
-        if a.shape != b.shape:
-            raise ValueError(
-                f"invalid wo: shape {b.shape} (allowed: the shape of wi, {a.shape})"
-            )
+        (from the table; 0 for grazing directions, and for a ``wo`` of zeros, an
+        absorbed sample's). The wavelengths must lie in :attr:`wavelength_range_nm`,
+        as for :meth:`sample`."""
+        a = _vectors(wi, "wi")
+        b, dead = _exits(wo, a)
         lam, k = _wavelengths(wavelengths_nm, a.shape[0])
         # The sampler's own check of the wavelengths, on an empty batch.
         distinct = np.unique(lam)
         self._sampler.sample(np.zeros(0), distinct, distinct.size)
-        return self._raw().eval(a.reshape(-1), b.reshape(-1), lam, k).reshape(-1, k)
+        f = self._raw().eval(a.reshape(-1), b.reshape(-1), lam, k).reshape(-1, k)
+        if dead is not None:
+            f[dead] = 0.0
+        return f
 
     def pdf(self, wi: npt.ArrayLike, wo: npt.ArrayLike) -> np.ndarray:
-        """The density of :meth:`sample`'s ``wo``, 1/sr, ``(n,)`` (from the table)."""
-        a, b = _vectors(wi, "wi"), _vectors(wo, "wo")
-        if a.shape != b.shape:
-            raise ValueError(
-                f"invalid wo: shape {b.shape} (allowed: the shape of wi, {a.shape})"
-            )
-        return self._raw().pdf(a.reshape(-1), b.reshape(-1))
+        """The density of :meth:`sample`'s ``wo``, 1/sr, ``(n,)`` (from the table;
+        0 for a ``wo`` of zeros, an absorbed sample's)."""
+        a = _vectors(wi, "wi")
+        b, dead = _exits(wo, a)
+        p = self._raw().pdf(a.reshape(-1), b.reshape(-1))
+        if dead is not None:
+            p[dead] = 0.0
+        return p
 
     def __repr__(self) -> str:
         built = "built" if self._raw_table is not None else "not built"

@@ -172,3 +172,24 @@ def test_bad_input_is_one_line_value_error(soybean_bsdf):
     # Grazing light is an absorbed sample, not an error.
     s = soybean_bsdf.sample(np.array([[1.0, 0.0, 0.0]]), [500.0])
     assert s.absorbed[0] and s.weight[0, 0] == 0.0
+
+
+def test_eval_and_pdf_take_samples_as_they_come_absorbed_ones_at_zero(soybean_bsdf):
+    """``eval(wi, s.wo)`` on a batch of samples (the README's snippet): an absorbed
+    sample's ``wo`` of zeros gives f = pdf = 0, the others their table values."""
+    wi = np.array([[0.0, 0.5, 0.866]] * 2000)
+    s = soybean_bsdf.sample(wi, [550.0], seed=1)
+    assert s.absorbed.any() and not s.absorbed.all()
+    assert np.all(s.wo[s.absorbed] == 0.0)
+    f = soybean_bsdf.eval(wi, s.wo, [550.0])
+    p = soybean_bsdf.pdf(wi, s.wo)
+    assert np.all(f[s.absorbed] == 0.0) and np.all(p[s.absorbed] == 0.0)
+    live = ~s.absorbed
+    np.testing.assert_array_equal(
+        f[live], soybean_bsdf.eval(wi[live], s.wo[live], [550.0])
+    )
+    np.testing.assert_array_equal(p[live], soybean_bsdf.pdf(wi[live], s.wo[live]))
+    assert np.all(p[live] > 0.0)
+    # A zero incoming direction stays an error.
+    with pytest.raises(ValueError, match="invalid wi: row 0 is"):
+        soybean_bsdf.eval(np.zeros((1, 3)), np.array([[0.0, 0.0, 1.0]]), [550.0])
