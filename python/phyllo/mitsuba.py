@@ -41,9 +41,9 @@ context that disables one component gets weight 0 for that component's samples
 (unbiased for the other) and no value from ``eval()``.
 
 Wavelengths. Mitsuba samples wavelengths in 360-830 nm; phyllo's models have data in
-:attr:`phyllo.Bsdf.wavelength_range_nm` only (400-2500 nm for ``abm97``). Wavelengths
-outside are clamped into that range (for ``abm97`` the leaf at 360-400 nm looks as at
-400 nm). RGB, monochrome and polarised variants are refused.
+:attr:`phyllo.Bsdf.wavelength_range_nm` only (400-700 nm for ``abm97``, the paper's
+range). Wavelengths outside are clamped into that range (for ``abm97`` the leaf at
+360-400 nm looks as at 400 nm, and at 700-830 nm as at 700 nm). RGB, monochrome and polarised variants are refused.
 
 JIT variants (``llvm_ad_spectral``, ``cuda_ad_spectral``) call the plugin on whole
 wavefronts, converted to numpy and back; :func:`register` therefore turns off

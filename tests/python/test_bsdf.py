@@ -32,7 +32,7 @@ def direction(incidence_deg: float, azimuth_deg: float = 0.0, side: int = 1):
 def test_sample_shapes_and_conventions(soybean_bsdf):
     n = 20_000
     wi = np.tile(direction(30.0), (n, 1))
-    s = soybean_bsdf.sample(wi, [450.0, 550.0, 650.0, 800.0], seed=1)
+    s = soybean_bsdf.sample(wi, [450.0, 550.0, 650.0, 700.0], seed=1)
     assert s.wo.shape == (n, 3) and s.weight.shape == (n, 4)
     assert s.is_transmission.dtype == np.bool_ and s.absorbed.shape == (n,)
     alive = ~s.absorbed

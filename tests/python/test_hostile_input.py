@@ -110,6 +110,11 @@ def test_a_direction_that_is_not_finite_or_has_no_length_is_refused(bsdf, row):
     assert "row 2" in msg
     msg = _one_line_naming(lambda: bsdf.eval(wi, np.array([good] * 3), [550.0]), "wi")
     assert "row 2" in msg
+    if row == [0, 0, 0]:
+        # A wo of zeros is an absorbed sample's (Bsdf.sample gives it): density 0.
+        p = bsdf.pdf(np.array([good] * 3), wi)
+        assert p[2] == 0.0 and np.all(p[:2] > 0.0)
+        return
     msg = _one_line_naming(lambda: bsdf.pdf(np.array([good] * 3), wi), "wo")
     assert "row 2" in msg
 

@@ -57,10 +57,9 @@ The grid and leaves that do not cover it
 4SAIL's equations are wavelength by wavelength, so a canopy spectrum can be had on
 any part of its grid. A phyllo leaf is measured on the 1-nm wavelengths inside its
 model's own span (``leaf.default_wavelengths_nm()``): 400-2500 nm for ``abmb`` and
-``abmu`` (the presets ``soybean-0219`` and ``corn-0141``); 400-700 nm for the 1997
-model ``abm97`` (``soybean-1997``), whose leaf absorbs by chlorophyll and carotenoids
-only and so is lossless (R + T = 1) beyond about 750 nm, which 4SAIL cannot take
-(its four-stream solution divides by zero). Band values of such a canopy exist only
+``abmu`` (the presets ``soybean-0219`` and ``corn-0141``); 400-700 nm, its range, for
+the 1997 model ``abm97`` (``soybean-1997``), whose leaf absorbs by chlorophyll and
+carotenoids only. Band values of such a canopy exist only
 for bands inside 400-700 nm (:mod:`phyllo.bands` refuses the others). A precomputed
 ``leaf_spectrum`` is interpolated linearly onto the 1-nm wavelengths it covers
 (used as it is when it already lies on them); the soil spectrum must cover them.

@@ -69,8 +69,8 @@ pub const DEFAULT_TABLE_RAYS_WHITE: u64 = 200_000;
 /// The default rays per (side, incidence, wavelength) for models whose indices vary.
 pub const DEFAULT_TABLE_RAYS_ANALOG: u64 = 20_000;
 
-/// The default table wavelengths of `leaf`: 400-800 nm every 10 nm for `abm97`
-/// (the visible range a renderer samples, within the data), the data's range every
+/// The default table wavelengths of `leaf`: its range (400-700 nm) every 10 nm for `abm97`
+/// (the visible range a renderer samples, within the model's), the data's range every
 /// 50 nm for `abmb` and `abmu`.
 pub fn default_table_wavelengths_nm(leaf: &Leaf) -> Vec<f64> {
     let (lo, hi) = leaf.wavelength_range_nm();

@@ -11,6 +11,11 @@ use crate::models::parameters::Parameter;
 use crate::stack::{Absorbing, Interface, Layer, Split, Stack};
 use serde::{Deserialize, Serialize};
 
+/// The model's wavelengths, nm: the paper's range (its Figs. 3-7 and Table 1's
+/// pigments; the model has no water, dry matter or near-infrared data of its own).
+/// Spectra, BDFs, fits and tables of an `abm97` leaf outside it are refused.
+pub const RANGE_NM: (f64, f64) = (400.0, 700.0);
+
 /// Which chlorophyll specific absorption curve to use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -153,10 +158,28 @@ impl Abm97 {
         Ok(())
     }
 
-    /// The wavelength range its data covers, nm.
+    /// The wavelength range of the model, nm: the paper's visible range
+    /// ([`RANGE_NM`]) within its chlorophyll curve's.
     pub fn wavelength_range_nm(&self) -> (f64, f64) {
         let c = self.chlorophyll_curve();
-        (c.start_nm, c.end_nm())
+        (c.start_nm.max(RANGE_NM.0), c.end_nm().min(RANGE_NM.1))
+    }
+
+    /// `Ok` for a wavelength in [`Self::wavelength_range_nm`], else the one-line
+    /// error naming the model's range.
+    pub fn check_wavelength(&self, wavelength_nm: f64) -> Result<()> {
+        let (lo, hi) = self.wavelength_range_nm();
+        if wavelength_nm.is_finite() && (lo..=hi).contains(&wavelength_nm) {
+            return Ok(());
+        }
+        Err(Error::invalid(
+            "wavelength_nm",
+            wavelength_nm,
+            &format!(
+                "{lo} to {hi} nm, the abm97 model's range; abmb and abmu cover 400 to \
+                 2500 nm"
+            ),
+        ))
     }
 
     fn chlorophyll_curve(&self) -> &'static data::Curve {
@@ -194,6 +217,7 @@ impl Abm97 {
     /// [`Self::stack`] of parameters already validated (a leaf's stacks at many
     /// wavelengths check its parameters once).
     pub(super) fn stack_validated(&self, wavelength_nm: f64, reduced: bool) -> Result<Stack> {
+        self.check_wavelength(wavelength_nm)?;
         let ob = Some(self.ob);
         let diffuse = Some(1.0);
         let mesophyll = Layer::Absorbing(Absorbing {

@@ -88,8 +88,8 @@ pub(crate) fn furnace(leaf: &Leaf, incidence_deg: f64, wavelengths_nm: &[f64], n
 #[test]
 fn abm97_sample_weights_average_to_the_spectrophotometer_r_and_t() {
     let leaf = presets::preset("soybean-1997").unwrap();
-    furnace(&leaf, 30.0, &[450.0, 550.0, 652.5, 800.0], 400_000);
-    furnace(&leaf, 75.0, &[430.0, 560.0, 690.0, 710.0], 200_000);
+    furnace(&leaf, 30.0, &[450.0, 550.0, 652.5, 700.0], 400_000);
+    furnace(&leaf, 75.0, &[430.0, 560.0, 690.0, 700.0], 200_000);
 }
 
 #[test]
@@ -311,7 +311,8 @@ fn batches_are_identical_for_any_thread_count_and_keys_select_streams() {
             [w.x, w.y, w.z]
         })
         .collect();
-    let lam: Vec<f64> = (0..n * 4).map(|i| 400.0 + (i % 400) as f64).collect();
+    // abm97's wavelengths: 400-700 nm.
+    let lam: Vec<f64> = (0..n * 4).map(|i| 400.0 + (i % 301) as f64).collect();
     let run = |threads: usize, keys: Option<&[u64]>| {
         let c = Control {
             threads: Some(threads),
@@ -562,7 +563,8 @@ fn a_query_samples_the_same_in_any_batch() {
                 [w.x, w.y, w.z]
             })
             .collect();
-        let lam: Vec<f64> = (0..n * 2).map(|i| 450.0 + (i % 300) as f64).collect();
+        // Within both models' wavelengths (abm97: 400-700 nm).
+        let lam: Vec<f64> = (0..n * 2).map(|i| 450.0 + (i % 250) as f64).collect();
         let keys: Vec<u64> = (0..n as u64).map(|i| i * 7 + 1).collect();
         let c = Control::default();
         let all = bsdf
@@ -600,7 +602,10 @@ fn a_batch_into_a_used_one_equals_a_fresh_batch() {
     // samples) among them, on both samplers, with shared and per-query wavelengths,
     // in one task and in several.
     for preset in ["soybean-1997", "soybean-0219"] {
-        let bsdf = LeafBsdf::new(&presets::preset(preset).unwrap()).unwrap();
+        let leaf = presets::preset(preset).unwrap();
+        let bsdf = LeafBsdf::new(&leaf).unwrap();
+        let (lo, hi) = leaf.wavelength_range_nm();
+        let span = ((hi - lo) as usize - 20).min(600);
         let c = Control::default();
         let queries = |n: usize, turn: f64| -> Vec<[f64; 3]> {
             (0..n)
@@ -633,7 +638,7 @@ fn a_batch_into_a_used_one_equals_a_fresh_batch() {
             let dirs = queries(n, seed as f64);
             let rows = if shared { 1 } else { n };
             let lam: Vec<f64> = (0..rows * k)
-                .map(|i| 420.0 + ((i * 37) % 600) as f64)
+                .map(|i| lo + 20.0 + ((i * 37) % span) as f64)
                 .collect();
             let fresh = bsdf
                 .sample_batch(&dirs, &lam, k, seed, None, true, &c)

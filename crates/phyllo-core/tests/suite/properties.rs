@@ -147,7 +147,7 @@ fn check_model(model: &'static str, wl: &[f64], cases: u32) {
 
 #[test]
 fn abm97_is_sane_and_consistent_over_its_whole_box() {
-    check_model("abm97", &[450.0, 680.0, 900.0], 40);
+    check_model("abm97", &[450.0, 680.0, 700.0], 40);
 }
 
 #[test]
