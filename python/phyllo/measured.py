@@ -4,7 +4,11 @@ LOPEX93 spectra that phyllo ships.
 A measured spectrum is a table with a ``wavelength_nm`` column and a
 ``reflectance`` and/or ``transmittance`` column (fractions), optionally a ``weight``
 column (relative weights per wavelength, >= 0); ``#`` lines are comments, as in the
-shipped files. :func:`read_measured` reads such a CSV file, :func:`measured_spectrum`
+shipped files. The reader forgives the usual exports: names in any case, quoted,
+with aliases (``wavelength``, ``wl``, ``lambda``, ``R``, ``T``, ...), comma,
+semicolon, tab or whitespace delimiters, other names mapped with ``columns=``, and
+percent with ``percent=True`` (:func:`parse_measured`).
+:func:`read_measured` reads such a CSV file, :func:`measured_spectrum`
 builds one from arrays, and :func:`lopex` returns a shipped LOPEX93 spectrum
 (JRC Ispra, Hosgood et al. 1995: adaxial side toward the light at 8 degrees in an
 integrating sphere, 400-2500 nm at 1 nm; provenance in
@@ -21,7 +25,6 @@ from __future__ import annotations
 
 import functools
 import importlib.resources
-import math
 import os
 import re
 from dataclasses import dataclass
@@ -31,7 +34,42 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from phyllo import _measured_table as _table
+from phyllo._measured_table import (
+    COLUMN_ALIASES,
+    COLUMN_KEYS,
+    CSV_COLUMNS,
+    PERCENT_THRESHOLD,
+    SIDES,
+    check_faces,
+    cli_message,
+    column_mapping,
+)
 from phyllo._utils import frozen
+
+__all__ = [
+    "COLUMN_ALIASES",
+    "COLUMN_KEYS",
+    "CSV_COLUMNS",
+    "LOPEX_IDS",
+    "PERCENT_THRESHOLD",
+    "RT_SUM_TOLERANCE",
+    "SIDES",
+    "MeasuredFaces",
+    "MeasuredSpectrum",
+    "check_faces",
+    "cli_message",
+    "column_mapping",
+    "data_dir",
+    "lopex",
+    "lopex_sample",
+    "measured_faces",
+    "measured_spectrum",
+    "parse_measured",
+    "parse_measured_faces",
+    "read_measured",
+    "read_measured_faces",
+]
 
 #: The shipped LOPEX93 spectra by id: the file stems without ``lopex93_``/``_RT``.
 LOPEX_IDS = ("0141-0142", "lettuce", "soybean", "tomato", "walnut")
@@ -199,22 +237,6 @@ def measured_spectrum(
     )
 
 
-#: The columns a measured CSV may have (``side``: the face each row was measured
-#: on, ``adaxial`` or ``abaxial``, as ``phyllo spectrum`` writes it).
-CSV_COLUMNS = ("side", "wavelength_nm", "reflectance", "transmittance", "weight")
-
-#: The faces of a leaf, in the order a two-face result lists them.
-SIDES = ("adaxial", "abaxial")
-
-
-def check_faces(side: str | None) -> str | None:
-    """``side`` if it names faces to fit (``adaxial``, ``abaxial``, ``both``, or
-    ``None`` for every face measured), else a one-line ``ValueError``."""
-    if side is not None and side not in (*SIDES, "both"):
-        raise ValueError(f"invalid side: {side!r} (allowed: adaxial, abaxial, both)")
-    return side
-
-
 @dataclass(frozen=True, eq=False)
 class MeasuredFaces:
     """The measured faces of one leaf: one :class:`MeasuredSpectrum` per face
@@ -310,117 +332,187 @@ def measured_faces(faces: Any) -> MeasuredFaces:
 
 
 def parse_measured(
-    text: str, name: str = "measured", side: str = "adaxial"
+    text: str,
+    name: str = "measured",
+    side: str = "adaxial",
+    *,
+    columns: Any = None,
+    percent: bool = False,
 ) -> MeasuredSpectrum:
-    """A measured spectrum from CSV text: a header naming ``wavelength_nm`` and
-    ``reflectance`` and/or ``transmittance`` (optionally ``weight``; other columns,
-    such as standard errors, are ignored), one row per wavelength, ``#`` comment
-    lines (the first is the provenance; a later one naming ``wavelength_nm`` before
-    the rows is the header if there is no other) and blank lines skipped. A file
-    with a ``side`` column (both faces, :func:`parse_measured_faces`) gives its
-    ``side`` face."""
-    return parse_measured_faces(text, name, side).face(side)
+    """A measured spectrum from CSV text: a header line, one row per wavelength,
+    ``#`` comment lines (the first is the provenance; a later one naming the
+    wavelength column before the rows is the header if there is no other) and
+    blank lines skipped.
+
+    The header names a wavelength column and a reflectance and/or transmittance
+    column (fractions), optionally ``weight`` (relative weights, >= 0) and
+    ``side``; other columns (standard errors, absorptance) are ignored. Names are
+    matched case-insensitively, surrounding spaces and quotes stripped, with the
+    aliases of :data:`COLUMN_ALIASES`: ``wavelength_nm``, ``wavelength``, ``wl``,
+    ``lambda``, ``wavelength (nm)``; ``reflectance``, ``r``, ``refl``;
+    ``transmittance``, ``t``, ``trans``. Two columns meaning one quantity are
+    refused. The delimiter is the header's: comma, semicolon, tab, or (none of
+    them) runs of whitespace, the same on every line; a point is the decimal
+    separator; cells may be double-quoted.
+
+    ``columns`` maps quantities to the file's own names, ``{"wavelength_nm":
+    "Lambda", "reflectance": "Refl"}`` (keys also ``wl``, ``R``, ``T``; or a text
+    ``"wl=Lambda,R=Refl"``): a mapped name must be in the header; quantities not
+    mapped are found by their aliases. A reflectance or transmittance above
+    :data:`PERCENT_THRESHOLD` is refused as percent; ``percent=True`` divides both
+    by 100 (then each must be in [0, 1]). A file with a ``side`` column (both
+    faces, :func:`parse_measured_faces`) gives its ``side`` face. Every refusal is
+    one ``ValueError`` line naming the field, the value and what is allowed.
+
+    >>> m = parse_measured("Wavelength;R\\n500;41.5\\n600;42\\n", percent=True)
+    >>> m.reflectance.tolist()
+    [0.415, 0.42]
+    """
+    return parse_measured_faces(
+        text, name, side, columns=columns, percent=percent
+    ).face(side)
 
 
 def parse_measured_faces(
-    text: str, name: str = "measured", side: str = "adaxial"
+    text: str,
+    name: str = "measured",
+    side: str = "adaxial",
+    *,
+    columns: Any = None,
+    percent: bool = False,
 ) -> MeasuredFaces:
-    """Every face of a measured CSV text (:func:`parse_measured`'s layout): with a
-    ``side`` column (``adaxial`` or ``abaxial`` per row, the layout ``phyllo
-    spectrum`` writes), one face per side in it, each at the same wavelengths;
-    without one, the file's one face, measured on ``side``."""
+    """Every face of a measured CSV text (:func:`parse_measured`'s layout,
+    ``columns`` and ``percent``): with a ``side`` column (``adaxial`` or
+    ``abaxial`` per row, the layout ``phyllo spectrum`` writes), one face per side
+    in it, each at the same wavelengths; without one, the file's one face,
+    measured on ``side``. The text is read once, in time linear in its size."""
+    mapping = column_mapping(columns)
+    if not isinstance(percent, (bool, np.bool_)):
+        raise ValueError(  # noqa: TRY004 (bad input is ValueError throughout)
+            f"invalid percent: {percent!r} (allowed: True or False)"
+        )
+    text = text.removeprefix("\ufeff")  # a byte-order mark, as spreadsheets write
     provenance = ""
-    header: list[str] | None = None
-    rows: list[list[str]] = []
-    lines = []
+    lines: list[tuple[int, str, str]] = []
     commented_header = None
     for number, raw in enumerate(text.splitlines(), 1):
         line = raw.strip()
-        if line.startswith("#"):
-            if not provenance:
-                provenance = line[1:].strip()
-            elif not lines and "wavelength_nm" in line:
-                commented_header = (number, line[1:].strip())
+        if not line:
             continue
-        if line:
-            lines.append((number, line))
+        if line.startswith("#"):
+            body = line[1:].strip()
+            if not lines and _table._is_header(body, mapping):
+                commented_header = (number, body, not provenance)
+            if not provenance:
+                provenance = body
+            continue
+        lines.append((number, line, raw))
     if not lines:
         raise ValueError(f"invalid measured file {name}: no header and no rows")
-    if commented_header is not None and "wavelength_nm" not in lines[0][1]:
+    number, first, raw = lines[0]
+    delimiter = _table._delimiter(first)
+    cells = _table._cells(first, raw, delimiter)
+    body_lines = lines[1:]
+    if commented_header is not None and "wavelength_nm" not in _table._resolve(
+        cells, mapping, name, delimiter, strict=False
+    ):
         # A header written as a comment (``# wavelength_nm,...``), as in LOPEX files.
-        lines.insert(0, commented_header)
-    number, first = lines[0]
-    header = [c.strip() for c in first.split(",")]
-    if "wavelength_nm" not in header:
+        number, first, was_provenance = commented_header
+        if was_provenance:
+            provenance = ""
+        delimiter = _table._delimiter(first)
+        cells = _table._cells(first, first, delimiter)
+        body_lines = lines
+    while len(cells) > 1 and not cells[-1].strip():
+        cells.pop()  # a trailing delimiter after the last name
+    found = _table._resolve(cells, mapping, name, delimiter)
+    layout = f"{len(cells)} {_table._layout(delimiter)}-separated columns"
+    if "wavelength_nm" not in found:
+        if all(_table._is_number(c) for c in cells):
+            raise ValueError(
+                f"invalid measured file {name}: no wavelength_nm column: line "
+                f"{number} {_table._short(first)} is numbers, not a header (allowed: a "
+                "header line naming the columns, such as "
+                "wavelength_nm,reflectance,transmittance)"
+            )
         raise ValueError(
             f"invalid measured file {name}: no wavelength_nm column in the header "
-            f"{_short(first)} (allowed: columns {', '.join(CSV_COLUMNS)})"
+            f"{_table._short(first)} (read as {layout}: {_table._listing([_table._clean(c) for c in cells])}"
+            "; allowed: a column named wavelength_nm, wavelength, wl, lambda or "
+            f"wavelength (nm), in any case, or one mapped with "
+            f"{_table._map_hint('wavelength_nm')})"
         )
-    if "reflectance" not in header and "transmittance" not in header:
+    if "reflectance" not in found and "transmittance" not in found:
         raise ValueError(
             f"invalid measured file {name}: no reflectance or transmittance column "
-            f"in the header {_short(first)} (allowed: either or both)"
+            f"in the header {_table._short(first)} (read as {layout}: "
+            f"{_table._listing([_table._clean(c) for c in cells])}; allowed: either or "
+            "both, named reflectance, r or refl and transmittance, t or trans, in "
+            f"any case, or mapped with {_table._map_hint('reflectance')})"
         )
-    for number, line in lines[1:]:
-        cells = [c.strip() for c in line.split(",")]
-        if len(cells) != len(header):
+    rows: list[list[str]] = []
+    numbers: list[int] = []
+    n = len(cells)
+    for row_number, line, raw in body_lines:
+        row = _table._cells(line, raw, delimiter)
+        if len(row) > n and not any(c.strip() for c in row[n:]):
+            del row[n:]  # empty cells after the last column (a trailing delimiter)
+        if len(row) != n:
+            how = "" if delimiter == "," else f", {_table._layout(delimiter)}-separated"
             raise ValueError(
-                f"invalid measured file {name}: line {number} has {len(cells)} "
-                f"cells (allowed: {len(header)}, as the header)"
+                f"invalid measured file {name}: line {row_number} has {len(row)} "
+                f"cells (allowed: {n}, as the header{how})"
             )
-        rows.append(cells)
+        rows.append(row)
+        numbers.append(row_number)
     if not rows:
         raise ValueError(f"invalid measured file {name}: no rows under the header")
-    numbered = list(zip([n for n, _ in lines[1:]], rows))
-    if "side" not in header:
-        return MeasuredFaces((_columns(numbered, header, name, side, provenance),))
-    j = header.index("side")
-    groups: dict[str, list[tuple[int, list[str]]]] = {}
-    for number, cells in numbered:
-        face = cells[j].strip().lower()
-        if face not in SIDES:
-            raise ValueError(
-                f"invalid side: {_short(cells[j])} on line {number} of {name} "
-                "(allowed: adaxial, abaxial)"
-            )
-        groups.setdefault(face, []).append((number, cells))
+    faces: dict[str, npt.NDArray[np.intp]] = {}
+    if "side" in found:
+        j = found["side"]
+        labels = []
+        for row_number, row in zip(numbers, rows):
+            face = _table._clean(row[j]).lower()
+            if face not in SIDES:
+                raise ValueError(
+                    f"invalid side: {_table._short(row[j])} on line {row_number} of {name} "
+                    "(allowed: adaxial, abaxial)"
+                )
+            labels.append(face)
+        where = np.array(labels)
+        for face in dict.fromkeys(labels):
+            faces[face] = np.flatnonzero(where == face)
+    values = {
+        key: _table._numbers(key, [row[j] for row in rows], numbers, name)
+        for key, j in found.items()
+        if key != "side"
+    }
+    _table._percent(values, numbers, name, percent)
+    if not faces:
+        return MeasuredFaces((_columns(values, None, name, side, provenance),))
     return measured_faces(
-        [
-            _columns(rows_of, header, name, face, provenance)
-            for face, rows_of in groups.items()
-        ]
+        [_columns(values, idx, name, face, provenance) for face, idx in faces.items()]
     )
 
 
 def _columns(
-    numbered: list[tuple[int, list[str]]],
-    header: list[str],
+    values: dict[str, npt.NDArray[np.float64]],
+    rows: npt.NDArray[np.intp] | None,
     name: str,
     side: str,
     provenance: str,
 ) -> MeasuredSpectrum:
-    """One face's spectrum from its numbered rows of cells."""
-    columns: dict[str, list[float]] = {}
-    for key in CSV_COLUMNS[1:]:
-        if key not in header:
-            continue
-        j = header.index(key)
-        values = []
-        for number, cells in numbered:
-            try:
-                v = float(cells[j]) if cells[j] else math.nan
-            except ValueError:
-                raise ValueError(
-                    f"invalid {key}: {_short(cells[j])} on line {number} of {name} "
-                    "(allowed: a number)"
-                ) from None
-            values.append(v)
-        columns[key] = values
+    """One face's spectrum from the file's columns (its ``rows`` of them, or all)."""
+
+    def get(key: str) -> npt.NDArray[np.float64] | None:
+        a = values.get(key)
+        return a if a is None or rows is None else a[rows]
+
     return measured_spectrum(
-        columns["wavelength_nm"],
-        columns.get("reflectance"),
-        columns.get("transmittance"),
-        weight=columns.get("weight"),
+        get("wavelength_nm"),
+        get("reflectance"),
+        get("transmittance"),
+        weight=get("weight"),
         side=side,
         name=name,
         provenance=provenance,
@@ -428,18 +520,32 @@ def _columns(
 
 
 def read_measured(
-    path: str | os.PathLike[str], side: str = "adaxial", name: str | None = None
+    path: str | os.PathLike[str],
+    side: str = "adaxial",
+    name: str | None = None,
+    *,
+    columns: Any = None,
+    percent: bool = False,
 ) -> MeasuredSpectrum:
-    """A measured spectrum from a CSV file (:func:`parse_measured`); its name
-    defaults to the file's stem. ``ValueError`` (one line) if it cannot be read."""
-    return read_measured_faces(path, side, name).face(side)
+    """A measured spectrum from a CSV file (:func:`parse_measured`, its
+    ``columns`` and ``percent``); its name defaults to the file's stem.
+    ``ValueError`` (one line) if it cannot be read."""
+    return read_measured_faces(path, side, name, columns=columns, percent=percent).face(
+        side
+    )
 
 
 def read_measured_faces(
-    path: str | os.PathLike[str], side: str = "adaxial", name: str | None = None
+    path: str | os.PathLike[str],
+    side: str = "adaxial",
+    name: str | None = None,
+    *,
+    columns: Any = None,
+    percent: bool = False,
 ) -> MeasuredFaces:
-    """Every face of a measured CSV file (:func:`parse_measured_faces`); a file
-    without a ``side`` column is one face, measured on ``side``."""
+    """Every face of a measured CSV file (:func:`parse_measured_faces`, its
+    ``columns`` and ``percent``); a file without a ``side`` column is one face,
+    measured on ``side``."""
     shown = os.fspath(path)
     try:
         text = Path(shown).read_text(encoding="utf-8")
@@ -450,7 +556,7 @@ def read_measured_faces(
     except UnicodeDecodeError:
         raise ValueError(f"invalid measured file {shown}: not UTF-8 text") from None
     stem = Path(shown).stem if name is None else name
-    return parse_measured_faces(text, stem, side)
+    return parse_measured_faces(text, stem, side, columns=columns, percent=percent)
 
 
 def data_dir() -> Path | None:
@@ -470,14 +576,14 @@ def lopex(spectrum_id: str) -> MeasuredSpectrum:
     :data:`LOPEX_IDS`; named ``lopex:ID``."""
     if spectrum_id not in LOPEX_IDS:
         raise ValueError(
-            f"unknown measured spectrum: {_short(spectrum_id)} (allowed: "
+            f"unknown measured spectrum: {_table._short(spectrum_id)} (allowed: "
             f"{', '.join(LOPEX_IDS)})"
         )
     d = data_dir()
     path = None if d is None else d / f"lopex93_{spectrum_id.replace('-', '_')}_RT.csv"
     if path is None or not path.is_file():
         raise ValueError(
-            f"unknown measured spectrum: {_short(spectrum_id)} (not shipped with "
+            f"unknown measured spectrum: {_table._short(spectrum_id)} (not shipped with "
             "this installation)"
         )
     return parse_measured(path.read_text(encoding="utf-8"), f"lopex:{spectrum_id}")
@@ -487,9 +593,3 @@ def lopex_sample(spectrum: MeasuredSpectrum) -> str | None:
     """The LOPEX93 sample number a shipped spectrum's provenance names, if any."""
     m = re.search(r"(?:LOPEX )?sample (\d{4})", spectrum.provenance)
     return None if m is None else m[1]
-
-
-def _short(text: str) -> str:
-    """A text quoted in one line, at most 80 characters (as the core echoes)."""
-    t = " ".join(str(text).split())
-    return '"' + (t if len(t) <= 80 else t[:77] + "...") + '"'

@@ -378,7 +378,7 @@ def test_bad_input_raises_one_line_value_error(kw, message):
 
 def test_bad_input_from_the_command_line_exits_2_and_writes_nothing(tmp_path):
     no_w = tmp_path / "no_w.csv"
-    no_w.write_text("nm,reflectance\n500,0.1\n")
+    no_w.write_text("band,reflectance\n500,0.1\n")
     no_rt = tmp_path / "no_rt.csv"
     no_rt.write_text("wavelength_nm,absorptance\n500,0.1\n")
     over = tmp_path / "over.csv"

@@ -1156,8 +1156,10 @@ def _core(fn):
         ),
         (
             {**SOY_FIT, "side": "both"},
-            "invalid side: both (measured LOPEX93 soybean 0116 has only the adaxial "
-            "face; allowed: adaxial)",
+            (
+                "invalid side: both (measured LOPEX93 soybean 0116 has only the "
+                "adaxial face; allowed: adaxial)"
+            ),
         ),
         (
             {**SOY_FIT, "side": "up"},

@@ -41,7 +41,13 @@ from typing import Any
 
 import numpy as np
 
-from phyllo.measured import SIDES, MeasuredFaces, MeasuredSpectrum, read_measured_faces
+from phyllo.measured import (
+    SIDES,
+    MeasuredFaces,
+    MeasuredSpectrum,
+    column_mapping,
+    read_measured_faces,
+)
 
 __all__ = ["LeafComparison", "compare", "compare_leaf", "prospect_fit", "summary"]
 
@@ -232,11 +238,14 @@ def compare(
     limit: int | None = None,
     threads: int | None = None,
     progress: Any = None,
+    columns: Any = None,
+    percent: bool = False,
 ) -> list[LeafComparison]:
     """:func:`compare_leaf` for every leaf of ``measured`` (a folder of measured
     CSV files, each one leaf's faces, or one file); every file is read and checked before any fit.
     ``limit``: the first ``limit`` leaves only. ``progress(i, n, name)`` is called
-    before each leaf."""
+    before each leaf. ``columns`` and ``percent``: how the files are read
+    (:func:`phyllo.measured.parse_measured`: their own column names, percent)."""
     from phyllo.invert import MODELS
 
     for m in models:
@@ -245,7 +254,8 @@ def compare(
     files = _leaf_files(measured)
     if limit is not None:
         files = files[:limit]
-    leaves = [read_measured_faces(f) for f in files]
+    columns = column_mapping(columns)
+    leaves = [read_measured_faces(f, columns=columns, percent=percent) for f in files]
     out = []
     for i, faces in enumerate(leaves):
         if progress is not None:

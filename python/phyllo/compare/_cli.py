@@ -7,7 +7,14 @@ import json
 import sys
 from collections.abc import Sequence
 
-from phyllo._utils import ArgumentParser, OutputFile, run_command, write_files
+from phyllo._utils import (
+    ArgumentParser,
+    OutputFile,
+    option_message,
+    run_command,
+    write_files,
+)
+from phyllo.measured import cli_message
 
 
 def _parser() -> ArgumentParser:
@@ -37,6 +44,17 @@ def _parser() -> ArgumentParser:
         metavar="DIR|FILE",
         help="a folder of measured CSV files (side,wavelength_nm,reflectance,"
         "transmittance for both faces; without side, one face), or one such file",
+    )
+    p.add_argument(
+        "--columns",
+        metavar="KEY=COLUMN,...",
+        help="the files' own column names where the aliases do not find them: keys "
+        "wl, R, T, weight, side (e.g. wl=Lambda,R=Refl), as phyllo invert --columns",
+    )
+    p.add_argument(
+        "--percent",
+        action="store_true",
+        help="the files' reflectance and transmittance are percent: divided by 100",
     )
     p.add_argument(
         "--model",
@@ -83,6 +101,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             free=args.free,
             limit=args.limit,
             progress=progress,
+            columns=args.columns,
+            percent=args.percent,
         )
         text = markdown(results)
         if out is not None:
@@ -94,4 +114,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         sys.stdout.write(text)
         return 0
 
-    return run_command("phyllo compare", run)
+    options = {"columns": "--columns", "percent": "--percent"}
+    return run_command(
+        "phyllo compare", run, lambda m: option_message(cli_message(m), options)
+    )

@@ -45,9 +45,13 @@ How a fit is made (coarse look-up table, bounded least squares, the covariance):
 Measured input: a :class:`~phyllo.measured.MeasuredSpectrum`, a CSV path
 (``wavelength_nm`` and ``reflectance`` and/or ``transmittance`` columns, optionally
 ``weight``; with a ``side`` column, ``adaxial``/``abaxial`` per row as ``phyllo
-spectrum`` writes it, every face in the file), ``"lopex:ID"`` for a shipped LOPEX93
-spectrum, a mapping of arrays (``{"wavelength_nm": ..., "reflectance": ...}``), a
-tuple ``(wavelength_nm, reflectance[, transmittance])``, a mapping of faces
+spectrum`` writes it, every face in the file; names in any case and common
+aliases such as ``wavelength``, ``wl``, ``R``, ``T``, comma, semicolon, tab or
+whitespace-separated, other names mapped with ``columns=``, percent read with
+``percent=True``: :func:`~phyllo.measured.parse_measured`), ``"lopex:ID"`` for a
+shipped LOPEX93 spectrum, a mapping of arrays (``{"wavelength_nm": ...,
+"reflectance": ...}``), a tuple ``(wavelength_nm, reflectance[, transmittance])``,
+a mapping of faces
 (``{"adaxial": ..., "abaxial": ...}``, each any of the above), or a list of them
 (fitted in parallel; a list of results). Both faces of one leaf are fitted together
 as one leaf (``side="both"``, the default where both are measured): the result's
@@ -89,6 +93,7 @@ from phyllo.measured import (
     MeasuredFaces,
     MeasuredSpectrum,
     check_faces,
+    column_mapping,
     lopex,
     measured_faces,
     measured_spectrum,
@@ -112,8 +117,14 @@ __all__ = [
 ]
 
 
-def _one_face(measured: Any, face: str | None = None) -> MeasuredFaces:
-    """The faces of one measured input that is not a mapping of faces."""
+def _one_face(
+    measured: Any,
+    face: str | None = None,
+    columns: dict[str, str] | None = None,
+    percent: bool = False,
+) -> MeasuredFaces:
+    """The faces of one measured input that is not a mapping of faces (``columns``
+    and ``percent``: how a CSV file is read)."""
     if isinstance(measured, MeasuredFaces):
         return measured
     if isinstance(measured, MeasuredSpectrum):
@@ -121,7 +132,9 @@ def _one_face(measured: Any, face: str | None = None) -> MeasuredFaces:
     elif isinstance(measured, str) and measured.startswith("lopex:"):
         m = lopex(measured[len("lopex:") :])
     elif isinstance(measured, (str, os.PathLike)):
-        return read_measured_faces(measured, side=face or "adaxial")
+        return read_measured_faces(
+            measured, side=face or "adaxial", columns=columns, percent=percent
+        )
     elif isinstance(measured, tuple) and len(measured) in (2, 3):
         # (wavelength_nm, reflectance) or (wavelength_nm, reflectance, transmittance)
         m = measured_spectrum(*measured)
@@ -157,24 +170,59 @@ def _one_face(measured: Any, face: str | None = None) -> MeasuredFaces:
     return MeasuredFaces((m,))
 
 
-def as_measured(measured: Any, side: str | None = None) -> MeasuredFaces:
+def _reads_file(measured: Any) -> bool:
+    """Whether a measured input (or a list or mapping of them) names a CSV file."""
+    if isinstance(measured, str):
+        return not measured.startswith("lopex:")
+    if isinstance(measured, os.PathLike):
+        return True
+    if isinstance(measured, Mapping):
+        return set(measured) <= set(SIDES) and any(map(_reads_file, measured.values()))
+    if isinstance(measured, list) or (
+        isinstance(measured, tuple) and not _is_arrays(measured)
+    ):
+        return any(map(_reads_file, measured))
+    return False
+
+
+def _is_arrays(measured: tuple[Any, ...]) -> bool:
+    """Whether a tuple is ``(wavelength_nm, reflectance[, transmittance])``."""
+    return len(measured) in (2, 3) and not any(
+        isinstance(x, (str, os.PathLike, Mapping, MeasuredSpectrum, MeasuredFaces))
+        for x in measured
+    )
+
+
+def as_measured(
+    measured: Any,
+    side: str | None = None,
+    *,
+    columns: Any = None,
+    percent: bool = False,
+) -> MeasuredFaces:
     """The :class:`~phyllo.measured.MeasuredFaces` of any measured input that
     :func:`invert` takes (one leaf): a spectrum of one face, a CSV file (with a
     ``side`` column, every face in it), or a mapping ``{"adaxial": ...,
     "abaxial": ...}`` of one input per face. ``side`` picks faces (``adaxial``,
     ``abaxial``, ``both``; default every face given); for an input of one face
     without a side of its own (arrays, a CSV without a ``side`` column) it says
-    which side faced the light."""
+    which side faced the light. ``columns`` and ``percent``: how CSV files are read
+    (:func:`~phyllo.measured.parse_measured`: a mapping of the file's column names,
+    reflectance and transmittance in percent); other inputs are taken as they
+    are."""
     check_faces(side)
+    columns = column_mapping(columns)
     if isinstance(measured, Mapping) and set(measured) and set(measured) <= set(SIDES):
         faces = []
         for face, item in measured.items():
-            got = _one_face(item, face)
+            got = _one_face(item, face, columns, percent)
             faces.append(
                 got.only(face).faces[0] if len(got.faces) > 1 else got.faces[0]
             )
         return measured_faces(faces).only(side)
-    return _one_face(measured, side if side in SIDES else None).only(side)
+    return _one_face(measured, side if side in SIDES else None, columns, percent).only(
+        side
+    )
 
 
 def _start_leaf(model: str | None, start: Any) -> _phyllo.Leaf:
@@ -340,6 +388,8 @@ def invert(
     seed: int = 0,
     threads: int | None = None,
     table: bool = True,
+    columns: Mapping[str, str] | str | None = None,
+    percent: bool = False,
 ) -> Any:
     """Fit a leaf to a measured spectrum (or to each of a list of them, in
     parallel); returns an :class:`Inversion` (a list of them for a list).
@@ -364,7 +414,13 @@ def invert(
     the residuals). ``seed``: the look-up table's Sobol scrambling. ``table``:
     solve by :func:`phyllo.prepare`'s table in the absorbing layer's optical depth
     where the model has one (``abm97``, ``abmb``: within 3e-8 of the exact values,
-    several times faster); ``False`` solves every leaf afresh.
+    several times faster); ``False`` solves every leaf afresh. ``columns``: the
+    measured CSV files' own column names, ``{"wavelength_nm": "Lambda",
+    "reflectance": "Refl"}`` (keys also ``wl``, ``R``, ``T``; or ``"wl=Lambda,R=Refl"``)
+    where the reader's aliases do not find them; ``percent``: the files' reflectance
+    and transmittance are percent, divided by 100 (without it a value above 1.5 is
+    refused as percent). Both apply to CSV files only
+    (:func:`~phyllo.measured.parse_measured`); given without one, they are refused.
     """
     t0 = time.perf_counter()
     fixed = dict(fixed or {})
@@ -385,7 +441,18 @@ def invert(
         raise ValueError(
             "invalid measured: an empty list (allowed: one or more spectra)"
         )
-    spectra = [as_measured(x, side) for x in items]
+    columns = column_mapping(columns)
+    if not isinstance(percent, (bool, np.bool_)):
+        raise ValueError(  # noqa: TRY004 (bad input is ValueError throughout)
+            f"invalid percent: {percent!r} (allowed: True or False)"
+        )
+    if (columns or percent) and not _reads_file(items):
+        what = "columns" if columns else "percent"
+        raise ValueError(
+            f"invalid {what}: no measured CSV file to read with it (allowed: with "
+            "measured CSV files; other inputs are taken as they are)"
+        )
+    spectra = [as_measured(x, side, columns=columns, percent=percent) for x in items]
     spectra = [_fit_wavelengths(m, leaf, wavelengths_nm, weights) for m in spectra]
     problems = []
     for m in spectra:

@@ -23,6 +23,7 @@ from phyllo._utils import (
 )
 from phyllo.invert._params import MODELS
 from phyllo.invert._result import summary_csv
+from phyllo.measured import cli_message
 
 #: The command line's names of :func:`invert`'s parameters, for its messages.
 _OPTIONS = {
@@ -43,12 +44,16 @@ _OPTIONS = {
     "incidence": "--incidence",
     "source": "--source",
     "weights": "--measured",
+    "columns": "--columns",
+    "percent": "--percent",
 }
 
 
 def _cli_message(message: str) -> str:
-    """``message`` in one line, with the parameter it names as the option."""
-    return option_message(message, _OPTIONS)
+    """``message`` in one line, with the parameter it names as the option (and
+    the measured reader's ``columns=``/``percent=True`` as ``--columns``/
+    ``--percent``)."""
+    return option_message(cli_message(message), _OPTIONS)
 
 
 def _number(option: str, key: str, text: str) -> float:
@@ -179,7 +184,11 @@ def _parser() -> argparse.ArgumentParser:
             "Measured CSV: a wavelength_nm column and reflectance and/or "
             "transmittance columns (fractions), optionally weight and side "
             "(adaxial/abaxial per row: both faces of one leaf); # lines are "
-            "comments. Output: JSON (one line per spectrum: leaf, free, values, "
+            "comments. Header names are matched in any case, spaces and quotes "
+            "stripped, with aliases wavelength, wl, lambda, wavelength (nm); r, "
+            "refl; t, trans (other columns are ignored; two columns meaning one "
+            "quantity are refused); the delimiter is the header's: comma, "
+            "semicolon, tab or runs of whitespace; a decimal point. Output: JSON (one line per spectrum: leaf, free, values, "
             "uncertainty (one standard deviation), correlation, derived, rms, "
             "rms_sides, rms_bands, results (one per face), evaluations, seconds) or CSV (one spectrum: a row "
             "per wavelength, side,wavelength_nm,measured_reflectance,reflectance,"
@@ -203,6 +212,19 @@ def _parser() -> argparse.ArgumentParser:
         help="measured spectra: CSV files, directories of them (every *.csv), or "
         "shipped LOPEX93 spectra lopex:0141-0142, lopex:lettuce, lopex:soybean, "
         "lopex:tomato, lopex:walnut; several are fitted in parallel",
+    )
+    p.add_argument(
+        "--columns",
+        metavar="KEY=COLUMN,...",
+        help="the measured CSV files' own column names where the aliases do not "
+        "find them: keys wl (wavelength_nm), R (reflectance), T (transmittance), "
+        "weight, side, e.g. wl=Lambda,R=Refl; a name missing from a file is refused",
+    )
+    p.add_argument(
+        "--percent",
+        action="store_true",
+        help="the measured CSV files' reflectance and transmittance are percent: "
+        "divided by 100 (without it a value above 1.5 is refused as percent)",
     )
     p.add_argument(
         "--side",
@@ -359,6 +381,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             seed=_int("--seed", args.seed, 0),
             threads=_int("--threads", args.threads, 1),
             table=not args.no_table,
+            columns=args.columns,
+            percent=args.percent,
         )
         fits = fits if many else [fits]
         if args.format == "json":
