@@ -14,6 +14,9 @@ package and command-line tool, so that they cannot drift from the code:
   stubs (``phyllo/_phyllo.pyi``) are used instead.
 
 The gallery (``gallery/``, sphinx-gallery) runs every example when the docs build.
+
+Equations are typeset by MathJax, shipped with the site by ``sphinx-mathjax-offline``
+(no network needed to read it).
 """
 
 from __future__ import annotations
@@ -44,6 +47,9 @@ extensions = [
     "sphinx.ext.autodoc",
     "sphinx.ext.napoleon",
     "sphinx.ext.mathjax",
+    # MathJax 3 served from the site itself (_static/mathjax/), not from a CDN, so
+    # that the equations render offline; it sets mathjax_path to its copy.
+    "sphinx-mathjax-offline",
     "sphinx.ext.viewcode",
     "sphinx_gallery.gen_gallery",
 ]
@@ -53,6 +59,9 @@ templates_path: list[str] = []
 html_theme = "furo"
 html_title = f"phyllo {release}"
 html_static_path: list[str] = []
+# The copy of MathJax that sphinx-mathjax-offline puts in _static/ (a path relative to
+# _static/, so no page loads it from elsewhere).
+mathjax_path = "mathjax/tex-chtml.js"
 # The images under img/ are the README's too; the docs reference them in place.
 html_extra_path: list[str] = []
 

@@ -4,7 +4,7 @@
 //!
 //! Data flow: leaf parameters -> model ([`models`]) -> [`stack::Stack`] -> [`walk`] ->
 //! [`estimator`] -> instrument ([`spectrophotometer`]) -> numbers with standard errors.
-//! The physics is defined in `shared/docs/abm-spec.md`; equation numbers in the doc
+//! The physics is defined in `docs/spec.rst`; equation numbers in the doc
 //! comments refer to it or to the paper.
 
 pub mod beer;
