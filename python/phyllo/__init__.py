@@ -38,11 +38,15 @@ spectra at once; ``phyllo.lut`` is the function too.
 >>> spec["adaxial"].reflectance.shape
 (1,)
 
-Every bad value raises :class:`ValueError` with one line naming the field, the value
-and what is allowed; Ctrl-C stops a run with :class:`KeyboardInterrupt`.
+Every bad value raises :class:`PhylloError` (a :class:`ValueError`) with one line
+naming the field, the value and what is allowed: :class:`InvalidParameter` (with
+``field``, ``value`` and ``allowed``) for a value its field does not allow,
+:class:`LeafFileError` for a leaf file that cannot be read. Ctrl-C stops a run with
+:class:`KeyboardInterrupt`.
 """
 
 from phyllo import plot as plot
+from phyllo._errors import InvalidParameter, LeafFileError, PhylloError
 from phyllo._phyllo import MODELS, Leaf, __version__, presets, rays_for_tolerance
 from phyllo.bands import BandValues, SensorResponse, bands
 from phyllo.bsdf import Bsdf, BsdfSample, BsdfTable
@@ -72,9 +76,12 @@ __all__ = [
     "BsdfTable",
     "CanopySpectrum",
     "Interactions",
+    "InvalidParameter",
     "Inversion",
     "Leaf",
+    "LeafFileError",
     "PathSet",
+    "PhylloError",
     "Prepared",
     "SensorResponse",
     "SideSpectrum",

@@ -15,6 +15,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from phyllo._errors import bad_input
+
 #: The columns a measured CSV may have (``side``: the face each row was measured
 #: on, ``adaxial`` or ``abaxial``, as ``phyllo spectrum`` writes it).
 CSV_COLUMNS = ("side", "wavelength_nm", "reflectance", "transmittance", "weight")
@@ -109,7 +111,7 @@ def column_mapping(columns: Any) -> dict[str, str]:
                 continue
             k, sep, v = item.partition("=")
             if not sep or not k.strip() or not v.strip():
-                raise ValueError(
+                raise bad_input(
                     f"invalid columns: {item.strip()!r} (allowed: KEY=COLUMN,... with "
                     f"keys {_KEYS_ALLOWED})"
                 )
@@ -117,7 +119,7 @@ def column_mapping(columns: Any) -> dict[str, str]:
     elif isinstance(columns, Mapping):
         items = list(columns.items())
     else:
-        raise ValueError(  # noqa: TRY004 (bad input is ValueError throughout)
+        raise bad_input(
             f"invalid columns: {type(columns).__name__} (allowed: a mapping "
             "{column: header name} or a text KEY=COLUMN,...)"
         )
@@ -126,15 +128,15 @@ def column_mapping(columns: Any) -> dict[str, str]:
     for k, v in items:
         key = COLUMN_KEYS.get(k.strip().lower()) if isinstance(k, str) else None
         if key is None:
-            raise ValueError(
+            raise bad_input(
                 f"invalid columns: unknown key {k!r} (allowed: {_KEYS_ALLOWED})"
             )
         if not isinstance(v, str) or not _clean(v):
-            raise ValueError(
+            raise bad_input(
                 f"invalid columns: {k}={v!r} (allowed: a header name of the file)"
             )
         if key in out:
-            raise ValueError(
+            raise bad_input(
                 f"invalid columns: {given[key]} and {k} both map {key} (allowed: one "
                 "name per column)"
             )
@@ -143,7 +145,7 @@ def column_mapping(columns: Any) -> dict[str, str]:
     seen: dict[str, str] = {}
     for key, v in out.items():
         if _key(v) in seen:
-            raise ValueError(
+            raise bad_input(
                 f"invalid columns: {seen[_key(v)]} and {key} both name {_short(v)} "
                 "(allowed: one file column each)"
             )
@@ -208,7 +210,7 @@ def _resolve(
             found[key] = hits[0]
         elif strict:
             what = "is not a column" if not hits else f"names {len(hits)} columns"
-            raise ValueError(
+            raise bad_input(
                 f"invalid columns: {key}={_short(want)} {what} of {name} (its "
                 f"{len(cells)} {_layout(delimiter)}-separated columns: "
                 f"{_listing(stripped)}; allowed: one of them)"
@@ -221,7 +223,7 @@ def _resolve(
         if key in found:
             if not strict:
                 continue
-            raise ValueError(
+            raise bad_input(
                 f"invalid measured file {name}: columns {_short(stripped[found[key]])} "
                 f"and {_short(stripped[j])} both mean {key} (allowed: one {key} "
                 f"column; pick one with {_map_hint(key)})"
@@ -258,7 +260,7 @@ def _numbers(
             out[i] = float(c) if c else math.nan
         except ValueError:
             hint = ", with a decimal point" if "," in c else ""
-            raise ValueError(
+            raise bad_input(
                 f"invalid {key}: {_short(cell)} on line {numbers[i]} of {name} "
                 f"(allowed: a number{hint})"
             ) from None
@@ -286,7 +288,7 @@ def _percent(
             first = (k, int(bad[0]))
     if first is not None:
         k, i = first
-        raise ValueError(
+        raise bad_input(
             f"invalid {k}: {values[k][i]:g} on line {numbers[i]} of {name} looks like "
             "percent (allowed: fractions 0-1; pass percent=True or divide by 100)"
         )
@@ -302,5 +304,5 @@ def check_faces(side: str | None) -> str | None:
     """``side`` if it names faces to fit (``adaxial``, ``abaxial``, ``both``, or
     ``None`` for every face measured), else a one-line ``ValueError``."""
     if side is not None and side not in (*SIDES, "both"):
-        raise ValueError(f"invalid side: {side!r} (allowed: adaxial, abaxial, both)")
+        raise bad_input(f"invalid side: {side!r} (allowed: adaxial, abaxial, both)")
     return side

@@ -16,6 +16,7 @@ from collections.abc import Mapping
 from typing import Any, ClassVar
 
 from phyllo import _phyllo
+from phyllo._errors import bad_input
 from phyllo._utils import OutputFile, checked, json_object, key
 
 
@@ -67,7 +68,7 @@ class Result:
         )
         results = checked(key(obj, "results", cls.WHAT), list, "results", "a list")
         if nonempty and not results:
-            raise ValueError("invalid results: empty (allowed: at least one)")
+            raise bad_input("invalid results: empty (allowed: at least one)")
         return leaf, instrument, results
 
     def to_json(self) -> dict[str, Any]:

@@ -41,6 +41,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from phyllo import _phyllo
+from phyllo._errors import bad_input
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -59,7 +60,7 @@ def frozen(
     ``ValueError`` naming ``name`` for another number of dimensions."""
     a = np.array(values, dtype=dtype)
     if ndim is not None and a.ndim != ndim:
-        raise ValueError(
+        raise bad_input(
             f"invalid {name}: an array of shape {a.shape} (allowed: {ndim}-D)"
         )
     a.flags.writeable = False
@@ -69,14 +70,14 @@ def frozen(
 def checked(value: Any, kind: type | tuple[type, ...], what: str, allowed: str) -> Any:
     """``value`` if it is a ``kind``, else a ``ValueError`` (bad data, not a bad call)."""
     if not isinstance(value, kind):
-        raise ValueError(f"invalid {what}: {type(value).__name__} (allowed: {allowed})")  # noqa: TRY004
+        raise bad_input(f"invalid {what}: {type(value).__name__} (allowed: {allowed})")
     return value
 
 
 def key(obj: Mapping[str, Any], name: str, where: str) -> Any:
     """``obj[name]``, or a ``ValueError`` saying that ``where`` lacks it."""
     if name not in obj:
-        raise ValueError(f"invalid {where}: missing key {name!r}")
+        raise bad_input(f"invalid {where}: missing key {name!r}")
     return obj[name]
 
 
@@ -86,7 +87,7 @@ def numbers(values: Any, what: str) -> list[float]:
     try:
         return [math.nan if v is None else float(v) for v in values]
     except (TypeError, ValueError):
-        raise ValueError(f"invalid {what}: not a list of numbers") from None
+        raise bad_input(f"invalid {what}: not a list of numbers") from None
 
 
 def json_object(obj: Mapping[str, Any] | str, what: str) -> Mapping[str, Any]:
@@ -95,7 +96,7 @@ def json_object(obj: Mapping[str, Any] | str, what: str) -> Mapping[str, Any]:
         try:
             obj = json.loads(obj)
         except json.JSONDecodeError as e:
-            raise ValueError(f"not JSON: {e}") from None
+            raise bad_input(f"not JSON: {e}") from None
     return checked(obj, Mapping, what, "a JSON object")
 
 
@@ -266,19 +267,19 @@ def check_output_dir(field: str, path: str | os.PathLike[str]) -> str:
     naming ``field`` otherwise."""
     d = os.fspath(path)
     if os.path.exists(d) and not os.path.isdir(d):
-        raise ValueError(
+        raise bad_input(
             f"invalid {field}: {d} (not a directory; allowed: a directory, created "
             "if missing)"
         )
     parent = _parent(os.path.abspath(d))
     if not os.path.isdir(d) and not os.path.isdir(parent):
-        raise ValueError(f"invalid {field}: {d} (directory {parent} does not exist)")
+        raise bad_input(f"invalid {field}: {d} (directory {parent} does not exist)")
     probe = d if os.path.isdir(d) else parent
     try:
         with tempfile.NamedTemporaryFile(prefix=".phyllo-check-", dir=probe):
             pass
     except OSError as e:
-        raise ValueError(
+        raise bad_input(
             f"invalid {field}: {d} (cannot create files there: {_reason(e)})"
         ) from None
     return d
@@ -341,7 +342,7 @@ def load_leaf(
     ``ValueError`` naming the option or the file."""
     if preset is not None:
         if model is not None:
-            raise ValueError(
+            raise bad_input(
                 "invalid --model: it applies only to a reference JSON sample file "
                 "given with --leaf (a preset has its model)"
             )
@@ -350,12 +351,12 @@ def load_leaf(
     try:
         leaf = _phyllo.Leaf.from_file(shown, model=model)
     except OSError as e:
-        raise ValueError(f"cannot read leaf file {shown}: {_reason(e)}") from None
+        raise bad_input(f"cannot read leaf file {shown}: {_reason(e)}") from None
     except ValueError as e:
         message = str(e)
         if message.startswith("invalid model:"):
             message = "invalid --model:" + message[len("invalid model:") :]
-        raise ValueError(message) from None
+        raise bad_input(message) from None
     return leaf, os.path.splitext(os.path.basename(shown))[0]
 
 
@@ -481,4 +482,4 @@ def model_preset(model: str) -> str:
     for p in _phyllo.presets():
         if p["model"] == model:
             return str(p["name"])
-    raise ValueError(f"invalid model: {model!r} (allowed: {', '.join(_phyllo.MODELS)})")
+    raise bad_input(f"invalid model: {model!r} (allowed: {', '.join(_phyllo.MODELS)})")

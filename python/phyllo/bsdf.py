@@ -46,6 +46,7 @@ import numpy as np
 import numpy.typing as npt
 
 from phyllo import _phyllo
+from phyllo._errors import bad_input
 from phyllo._phyllo import Leaf
 
 __all__ = ["Bsdf", "BsdfSample", "BsdfTable"]
@@ -61,7 +62,7 @@ def _vectors(values: npt.ArrayLike, name: str) -> np.ndarray:
     if a.ndim == 1 and a.shape == (3,):
         a = a.reshape(1, 3)
     if a.ndim != 2 or a.shape[1] != 3:
-        raise ValueError(
+        raise bad_input(
             f"invalid {name}: shape {a.shape} (allowed: unit vectors, shape (n, 3))"
         )
     # One pass for the usual batch: every squared length finite and positive (a
@@ -73,7 +74,7 @@ def _vectors(values: npt.ArrayLike, name: str) -> np.ndarray:
     if len(bad):
         i = int(bad[0])
         row = ", ".join(f"{x:g}" for x in a[i])
-        raise ValueError(
+        raise bad_input(
             f"invalid {name}: row {i} is ({row}) (allowed: finite directions of "
             "nonzero length)"
         )
@@ -90,7 +91,7 @@ def _exits(wo: npt.ArrayLike, wi: np.ndarray) -> tuple[np.ndarray, np.ndarray | 
     if a.ndim == 1 and a.shape == (3,):
         a = a.reshape(1, 3)
     if a.shape != wi.shape:
-        raise ValueError(
+        raise bad_input(
             f"invalid wo: shape {a.shape} (allowed: the shape of wi, {wi.shape})"
         )
     dead = ~np.any(a != 0.0, axis=1)
@@ -114,7 +115,7 @@ def _keys(values: npt.ArrayLike) -> np.ndarray:
     if not ok:
         shown = repr(values)
         shown = shown if len(shown) <= 80 else shown[:77] + "..."
-        raise ValueError(
+        raise bad_input(
             f"invalid keys: {shown} (allowed: integers from 0 to 2^64 - 1, one per "
             "query)"
         )
@@ -127,13 +128,13 @@ def _wavelengths(values: npt.ArrayLike, n: int) -> tuple[np.ndarray, int]:
         a = a.reshape(1)
     if a.ndim == 1:
         if a.size == 0:
-            raise ValueError(
+            raise bad_input(
                 "invalid wavelengths_nm: (none) (allowed: at least one wavelength, nm)"
             )
         return a, a.size
     if a.ndim == 2 and a.shape[0] == n and a.shape[1] > 0:
         return a.reshape(-1), a.shape[1]
-    raise ValueError(
+    raise bad_input(
         f"invalid wavelengths_nm: shape {a.shape} (allowed: (k,) shared by every query "
         f"or ({n}, k), nm)"
     )
@@ -276,12 +277,12 @@ class BsdfTable:
         dphi = 360.0 / p
         want_p = (np.arange(p + 1) - 0.5) * dphi
         if b < 1 or not np.allclose(self.theta_edges_deg, want_t, rtol=0, atol=1e-9):
-            raise ValueError(
+            raise bad_input(
                 f"invalid theta_edges_deg: {self.theta_edges_deg.tolist()} (allowed: "
                 "equal bands from 0 to 90 degrees)"
             )
         if p < 1 or not np.allclose(self.phi_edges_deg, want_p, rtol=0, atol=1e-9):
-            raise ValueError(
+            raise bad_input(
                 f"invalid phi_edges_deg: {self.phi_edges_deg.tolist()} (allowed: equal "
                 "bins centred on multiples of 360/P degrees, from -180/P)"
             )
@@ -384,7 +385,7 @@ class Bsdf:
                 k for k in {**mine, **table.leaf} if table.leaf.get(k) != mine.get(k)
             ]
             k = names[0]
-            raise ValueError(
+            raise bad_input(
                 f"invalid table: built for another leaf ({k} {table.leaf.get(k)!r}, "
                 f"not {mine.get(k)!r}; allowed: a table of this leaf)"
             )

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from phyllo._errors import bad_input
 from phyllo._utils import wavelength_span
 
 if TYPE_CHECKING:
@@ -129,17 +130,17 @@ def srgb_colour(wavelengths_nm: npt.ArrayLike, values: npt.ArrayLike) -> dict[st
     w = np.asarray(wavelengths_nm, dtype=np.float64)
     v = np.asarray(values, dtype=np.float64)
     if w.ndim != 1 or len(w) < 2:
-        raise ValueError(
+        raise bad_input(
             f"invalid wavelengths_nm: shape {w.shape} (allowed: 1-D, at least two)"
         )
     if v.ndim == 0:
         v = np.full(w.shape, float(v))
     if v.shape != w.shape:
-        raise ValueError(
+        raise bad_input(
             f"invalid values: shape {v.shape} (allowed: {w.shape}, one per wavelength)"
         )
     if not (np.all(np.isfinite(w)) and np.all(np.isfinite(v))):
-        raise ValueError("invalid spectrum: not finite (allowed: finite numbers)")
+        raise bad_input("invalid spectrum: not finite (allowed: finite numbers)")
     order = np.argsort(w)
     w, v = w[order], v[order]
     lo, hi = COLOUR_COVERAGE_NM
@@ -148,7 +149,7 @@ def srgb_colour(wavelengths_nm: npt.ArrayLike, values: npt.ArrayLike) -> dict[st
     last = w[w >= hi].min(initial=np.inf)
     gaps = np.diff(np.concatenate([[first], w[(w > lo) & (w < hi)], [last]]))
     if np.any(np.diff(w) <= 0) or not np.all(gaps <= COLOUR_MAX_GAP_NM):
-        raise ValueError(
+        raise bad_input(
             f"invalid wavelengths for colours: {wavelength_span(w)} (allowed: distinct "
             f"wavelengths covering {lo:g}-{hi:g} nm with gaps of at most "
             f"{COLOUR_MAX_GAP_NM:g} nm)"
@@ -215,7 +216,7 @@ def srgb_colours(spectrum: Spectrum) -> dict[str, Any]:
     """
     missing = [s for s in ("adaxial", "abaxial") if s not in spectrum]
     if missing:
-        raise ValueError(
+        raise bad_input(
             f"invalid spectrum: no {' or '.join(missing)} side (allowed: a spectrum "
             'of both sides, side="both")'
         )

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from phyllo._errors import bad_input
 from phyllo._utils import (
     BAND_SE,
     checked,
@@ -63,7 +64,7 @@ def plot_figure5(
     data = checked(data, Mapping, "figure 5 data", "a JSON object")
     spectrum = Spectrum.from_json(data)
     if "adaxial" not in spectrum:
-        raise ValueError(
+        raise bad_input(
             "invalid results: no adaxial side (allowed: one adaxial result)"
         )
     face = spectrum["adaxial"]

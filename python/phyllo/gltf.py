@@ -71,6 +71,7 @@ from typing import Any
 
 import numpy as np
 
+from phyllo._errors import bad_input
 from phyllo._phyllo import Leaf, __version__
 from phyllo._utils import (
     ArgumentParser,
@@ -107,14 +108,14 @@ def srgb_linear(wavelength_nm: Any, values: Any) -> np.ndarray:
     w = np.asarray(wavelength_nm, dtype=np.float64)
     v = np.asarray(values, dtype=np.float64)
     if w.ndim != 1 or v.shape != w.shape or len(w) < 2:
-        raise ValueError(
+        raise bad_input(
             f"invalid spectrum for colours: shapes {w.shape}, {v.shape} (allowed: "
             "1-D, one value per wavelength, at least two)"
         )
     if not (np.all(np.isfinite(w)) and np.all(np.isfinite(v))):
-        raise ValueError("invalid spectrum for colours: not finite")
+        raise bad_input("invalid spectrum for colours: not finite")
     if w.min() > 400.0 or w.max() < 700.0:
-        raise ValueError(
+        raise bad_input(
             f"invalid spectrum for colours: {w.min():g}-{w.max():g} nm (allowed: a "
             "spectrum covering 400-700 nm)"
         )
@@ -169,12 +170,12 @@ def materials(
     ``roughness`` is the glTF roughness of the cuticle's specular reflection, in
     [0, 1] (default 0.5: a moderately glossy leaf)."""
     if not (isinstance(roughness, (int, float)) and 0.0 <= roughness <= 1.0):
-        raise ValueError(
+        raise bad_input(
             f"invalid roughness: {roughness!r} (allowed: a number in [0, 1])"
         )
     missing = [s for s in ("adaxial", "abaxial") if s not in spectrum.sides]
     if missing:
-        raise ValueError(
+        raise bad_input(
             f"invalid spectrum: no {' or '.join(missing)} side (allowed: a spectrum of "
             'both sides, side="both")'
         )
@@ -392,7 +393,7 @@ def export_gltf(
     if name is None:
         name = p.stem if single else "leaf"
     if not _NAME.fullmatch(name):
-        raise ValueError(
+        raise bad_input(
             f"invalid name: {name!r} (allowed: letters, digits, '.', '_' and '-', not "
             "starting with '.' or '-')"
         )
@@ -462,7 +463,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         out = Path(args.out)
         name = args.name or (out.stem if out.suffix.lower() == ".glb" else default)
         if not math.isfinite(args.roughness):
-            raise ValueError(f"invalid roughness: {args.roughness} (allowed: [0, 1])")
+            raise bad_input(f"invalid roughness: {args.roughness} (allowed: [0, 1])")
         written = export_gltf(leaf, out, name=name, roughness=args.roughness)
         print(f"wrote {', '.join(written)}", file=sys.stderr)
         return 0

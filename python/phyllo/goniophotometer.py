@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from phyllo import _phyllo
+from phyllo._errors import bad_input
 from phyllo._result import Result
 from phyllo._utils import checked, frozen, key, numbers
 
@@ -102,14 +103,12 @@ class BDF(Result):
         for name in _PATCH_ARRAYS:
             a = frozen(arrays[name])
             if a.shape != shape:
-                raise ValueError(f"invalid {name}: shape {a.shape} (allowed: {shape})")
+                raise bad_input(f"invalid {name}: shape {a.shape} (allowed: {shape})")
             setattr(self, name, a)
         for name in _ROW_FLOATS:
             a = frozen(arrays[name])
             if a.shape != (rows,):
-                raise ValueError(
-                    f"invalid {name}: shape {a.shape} (allowed: ({rows},))"
-                )
+                raise bad_input(f"invalid {name}: shape {a.shape} (allowed: ({rows},))")
             setattr(self, name, a)
         for name in _ROW_INTS:
             setattr(self, name, frozen(arrays[name], np.int64))
@@ -171,7 +170,7 @@ class BDF(Result):
         ``which`` is ``"brdf"`` or ``"btdf"``.
         """
         if which not in ("brdf", "btdf"):
-            raise ValueError(f"invalid which: {which!r} (allowed: 'brdf' or 'btdf')")
+            raise bad_input(f"invalid which: {which!r} (allowed: 'brdf' or 'btdf')")
         f = getattr(self, which)
         se = getattr(self, f"{which}_se")
         centres = 0.5 * (self.theta_edges_deg[:-1] + self.theta_edges_deg[1:])

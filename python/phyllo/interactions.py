@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from phyllo import _phyllo
+from phyllo._errors import bad_input
 from phyllo._result import Result
 from phyllo._utils import checked, frozen, key
 
@@ -64,15 +65,13 @@ class Interactions(Result):
         rows = len(self.side)
         self.counts = frozen(arrays["counts"], np.int64)
         if self.counts.ndim != 2 or self.counts.shape[0] != rows:
-            raise ValueError(
+            raise bad_input(
                 f"invalid counts: shape {self.counts.shape} (allowed: ({rows}, bins))"
             )
         for name in _FLOATS:
             a = frozen(arrays[name])
             if a.shape != (rows,):
-                raise ValueError(
-                    f"invalid {name}: shape {a.shape} (allowed: ({rows},))"
-                )
+                raise bad_input(f"invalid {name}: shape {a.shape} (allowed: ({rows},))")
             setattr(self, name, a)
         for name in _INTS:
             setattr(self, name, frozen(arrays[name], np.int64))
@@ -156,7 +155,7 @@ class Interactions(Result):
     def _from_object(cls, obj: Mapping[str, Any]) -> Interactions:
         leaf, instrument, results = cls._parts(obj, nonempty=True)
         if "rays" not in instrument:
-            raise ValueError("invalid instrument: missing key 'rays'")
+            raise bad_input("invalid instrument: missing key 'rays'")
         arrays: dict[str, list[Any]] = {
             n: [] for n in ("side", "counts", *_FLOATS, *_INTS)
         }
@@ -172,7 +171,7 @@ class Interactions(Result):
             for n in _INTS:
                 arrays[n].append(int(key(r, n, where)))
         if len({len(c) for c in arrays["counts"]}) != 1:
-            raise ValueError("invalid counts: rows of different lengths")
+            raise bad_input("invalid counts: rows of different lengths")
         return cls(leaf, instrument, **arrays)
 
     def to_csv(self, path: str | os.PathLike[str] | None = None) -> str:

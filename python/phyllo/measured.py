@@ -35,6 +35,7 @@ import numpy as np
 import numpy.typing as npt
 
 from phyllo import _measured_table as _table
+from phyllo._errors import bad_input
 from phyllo._measured_table import (
     COLUMN_ALIASES,
     COLUMN_KEYS,
@@ -127,7 +128,7 @@ class MeasuredSpectrum:
         )
         missing = np.abs(self.wavelength_nm[near] - want) > 1e-9
         if missing.any():
-            raise ValueError(
+            raise bad_input(
                 f"invalid wavelengths_nm: {want[missing][0]:g} (allowed: wavelengths "
                 f"of the measured spectrum {self.name}, "
                 f"{self.wavelength_nm[0]:g}-{self.wavelength_nm[-1]:g} nm)"
@@ -151,11 +152,11 @@ def _values(name: str, values: Any, n: int | None) -> npt.NDArray[np.float64]:
     try:
         a = np.asarray(values, dtype=np.float64)
     except (TypeError, ValueError):
-        raise ValueError(f"invalid {name}: not numbers (allowed: numbers)") from None
+        raise bad_input(f"invalid {name}: not numbers (allowed: numbers)") from None
     if a.ndim != 1 or (n is not None and len(a) != n):
         shape = "x".join(map(str, a.shape)) or "a scalar"
         want = "a 1-D array" if n is None else f"{n} values, one per wavelength"
-        raise ValueError(f"invalid {name}: {shape} values (allowed: {want})")
+        raise bad_input(f"invalid {name}: {shape} values (allowed: {want})")
     return a
 
 
@@ -173,21 +174,21 @@ def measured_spectrum(
     increasing), reflectance and/or transmittance in [0, 1] with
     ``R + T <= 1 + RT_SUM_TOLERANCE``, weights >= 0 (not all zero)."""
     if side not in ("adaxial", "abaxial"):
-        raise ValueError(f"invalid side: {side!r} (allowed: adaxial, abaxial)")
+        raise bad_input(f"invalid side: {side!r} (allowed: adaxial, abaxial)")
     w = _values("wavelength_nm", wavelength_nm, None)
     if len(w) == 0:
-        raise ValueError("invalid wavelength_nm: no wavelengths (allowed: at least 1)")
+        raise bad_input("invalid wavelength_nm: no wavelengths (allowed: at least 1)")
     if not np.isfinite(w).all() or (w <= 0).any():
         bad = w[~(np.isfinite(w) & (w > 0))][0]
-        raise ValueError(f"invalid wavelength_nm: {bad:g} (allowed: positive numbers)")
+        raise bad_input(f"invalid wavelength_nm: {bad:g} (allowed: positive numbers)")
     if (np.diff(w) <= 0).any():
         i = int(np.argmax(np.diff(w) <= 0))
-        raise ValueError(
+        raise bad_input(
             f"invalid wavelength_nm: {w[i + 1]:g} after {w[i]:g} (allowed: "
             "increasing wavelengths)"
         )
     if reflectance is None and transmittance is None:
-        raise ValueError(
+        raise bad_input(
             f"invalid measured spectrum {name}: no reflectance or transmittance "
             "(allowed: either or both)"
         )
@@ -200,7 +201,7 @@ def measured_spectrum(
         bad = ~(np.isfinite(a) & (a >= 0) & (a <= 1))
         if bad.any():
             i = int(np.argmax(bad))
-            raise ValueError(
+            raise bad_input(
                 f"invalid {key}: {a[i]:g} at {w[i]:g} nm (allowed: a fraction in "
                 "[0, 1])"
             )
@@ -209,7 +210,7 @@ def measured_spectrum(
         total = out["reflectance"] + out["transmittance"]
         if (total > 1 + RT_SUM_TOLERANCE).any():
             i = int(np.argmax(total))
-            raise ValueError(
+            raise bad_input(
                 f"invalid reflectance + transmittance: {total[i]:g} at {w[i]:g} nm "
                 f"(allowed: at most 1 + {RT_SUM_TOLERANCE:g}, the noise of a "
                 "measurement)"
@@ -221,11 +222,11 @@ def measured_spectrum(
         bad = ~(np.isfinite(wt) & (wt >= 0))
         if bad.any():
             i = int(np.argmax(bad))
-            raise ValueError(
+            raise bad_input(
                 f"invalid weight: {wt[i]:g} at {w[i]:g} nm (allowed: a number >= 0)"
             )
         if not (wt > 0).any():
-            raise ValueError("invalid weight: all zero (allowed: some weight > 0)")
+            raise bad_input("invalid weight: all zero (allowed: some weight > 0)")
     return MeasuredSpectrum(
         frozen(w),
         out["reflectance"],
@@ -271,7 +272,7 @@ class MeasuredFaces:
         for f in self.faces:
             if f.side == side:
                 return f
-        raise ValueError(
+        raise bad_input(
             f"invalid side: {side} (measured {self.name} has "
             f"{', '.join(self.sides)}; allowed: a face it has)"
         )
@@ -283,7 +284,7 @@ class MeasuredFaces:
             return self
         if side == "both":
             if len(self.faces) < 2:
-                raise ValueError(
+                raise bad_input(
                     f"invalid side: both (measured {self.name} has only the "
                     f"{self.faces[0].side} face; allowed: {self.faces[0].side})"
                 )
@@ -304,13 +305,13 @@ def measured_faces(faces: Any) -> MeasuredFaces:
         faces = [faces]
     items = list(faces.values()) if isinstance(faces, dict) else list(faces)
     if not items:
-        raise ValueError(
+        raise bad_input(
             "invalid measured: no faces (allowed: adaxial, abaxial or both)"
         )
     seen = [f.side for f in items]
     for side in SIDES:
         if seen.count(side) > 1:
-            raise ValueError(
+            raise bad_input(
                 f"invalid side: {side} given twice for {items[0].name} (allowed: "
                 "each face once)"
             )
@@ -323,7 +324,7 @@ def measured_faces(faces: Any) -> MeasuredFaces:
         if bad.size or len(w0) != len(w1):
             # The first row where the two faces part: the smaller wavelength there.
             at = min(w0[bad[0]], w1[bad[0]]) if bad.size else max(w0, w1, key=len)[n]
-            raise ValueError(
+            raise bad_input(
                 f"invalid measured {first.name}: the {f.side} face's wavelengths "
                 f"differ from the {first.side} face's (first at {at:g} nm; "
                 "allowed: both faces at the same wavelengths)"
@@ -388,9 +389,7 @@ def parse_measured_faces(
     measured on ``side``. The text is read once, in time linear in its size."""
     mapping = column_mapping(columns)
     if not isinstance(percent, (bool, np.bool_)):
-        raise ValueError(  # noqa: TRY004 (bad input is ValueError throughout)
-            f"invalid percent: {percent!r} (allowed: True or False)"
-        )
+        raise bad_input(f"invalid percent: {percent!r} (allowed: True or False)")
     text = text.removeprefix("\ufeff")  # a byte-order mark, as spreadsheets write
     provenance = ""
     lines: list[tuple[int, str, str]] = []
@@ -408,7 +407,7 @@ def parse_measured_faces(
             continue
         lines.append((number, line, raw))
     if not lines:
-        raise ValueError(f"invalid measured file {name}: no header and no rows")
+        raise bad_input(f"invalid measured file {name}: no header and no rows")
     number, first, raw = lines[0]
     delimiter = _table._delimiter(first)
     cells = _table._cells(first, raw, delimiter)
@@ -429,13 +428,13 @@ def parse_measured_faces(
     layout = f"{len(cells)} {_table._layout(delimiter)}-separated columns"
     if "wavelength_nm" not in found:
         if all(_table._is_number(c) for c in cells):
-            raise ValueError(
+            raise bad_input(
                 f"invalid measured file {name}: no wavelength_nm column: line "
                 f"{number} {_table._short(first)} is numbers, not a header (allowed: a "
                 "header line naming the columns, such as "
                 "wavelength_nm,reflectance,transmittance)"
             )
-        raise ValueError(
+        raise bad_input(
             f"invalid measured file {name}: no wavelength_nm column in the header "
             f"{_table._short(first)} (read as {layout}: {_table._listing([_table._clean(c) for c in cells])}"
             "; allowed: a column named wavelength_nm, wavelength, wl, lambda or "
@@ -443,7 +442,7 @@ def parse_measured_faces(
             f"{_table._map_hint('wavelength_nm')})"
         )
     if "reflectance" not in found and "transmittance" not in found:
-        raise ValueError(
+        raise bad_input(
             f"invalid measured file {name}: no reflectance or transmittance column "
             f"in the header {_table._short(first)} (read as {layout}: "
             f"{_table._listing([_table._clean(c) for c in cells])}; allowed: either or "
@@ -459,14 +458,14 @@ def parse_measured_faces(
             del row[n:]  # empty cells after the last column (a trailing delimiter)
         if len(row) != n:
             how = "" if delimiter == "," else f", {_table._layout(delimiter)}-separated"
-            raise ValueError(
+            raise bad_input(
                 f"invalid measured file {name}: line {row_number} has {len(row)} "
                 f"cells (allowed: {n}, as the header{how})"
             )
         rows.append(row)
         numbers.append(row_number)
     if not rows:
-        raise ValueError(f"invalid measured file {name}: no rows under the header")
+        raise bad_input(f"invalid measured file {name}: no rows under the header")
     faces: dict[str, npt.NDArray[np.intp]] = {}
     if "side" in found:
         j = found["side"]
@@ -474,7 +473,7 @@ def parse_measured_faces(
         for row_number, row in zip(numbers, rows):
             face = _table._clean(row[j]).lower()
             if face not in SIDES:
-                raise ValueError(
+                raise bad_input(
                     f"invalid side: {_table._short(row[j])} on line {row_number} of {name} "
                     "(allowed: adaxial, abaxial)"
                 )
@@ -550,11 +549,11 @@ def read_measured_faces(
     try:
         text = Path(shown).read_text(encoding="utf-8")
     except OSError as e:
-        raise ValueError(
+        raise bad_input(
             f"cannot read measured file {shown}: {e.strerror or e}"
         ) from None
     except UnicodeDecodeError:
-        raise ValueError(f"invalid measured file {shown}: not UTF-8 text") from None
+        raise bad_input(f"invalid measured file {shown}: not UTF-8 text") from None
     stem = Path(shown).stem if name is None else name
     return parse_measured_faces(text, stem, side, columns=columns, percent=percent)
 
@@ -575,14 +574,14 @@ def lopex(spectrum_id: str) -> MeasuredSpectrum:
     """A shipped LOPEX93 spectrum (adaxial, R and T) by id, one of
     :data:`LOPEX_IDS`; named ``lopex:ID``."""
     if spectrum_id not in LOPEX_IDS:
-        raise ValueError(
+        raise bad_input(
             f"unknown measured spectrum: {_table._short(spectrum_id)} (allowed: "
             f"{', '.join(LOPEX_IDS)})"
         )
     d = data_dir()
     path = None if d is None else d / f"lopex93_{spectrum_id.replace('-', '_')}_RT.csv"
     if path is None or not path.is_file():
-        raise ValueError(
+        raise bad_input(
             f"unknown measured spectrum: {_table._short(spectrum_id)} (not shipped with "
             "this installation)"
         )

@@ -78,6 +78,7 @@ except ImportError:
     ) from None
 
 import phyllo
+from phyllo._errors import bad_input
 
 __all__ = ["PLUGIN", "SPECTRAL_VARIANTS", "llvm_available", "register"]
 
@@ -118,7 +119,7 @@ def register() -> None:
     """
     variant = mi.variant()
     if variant is None or not mi.is_spectral or mi.is_polarized:
-        raise ValueError(
+        raise bad_input(
             f"invalid Mitsuba variant for {PLUGIN}: {variant!r} (allowed: an "
             f"unpolarised spectral variant, {', '.join(SPECTRAL_VARIANTS)}, set by "
             "mi.set_variant)"
@@ -144,20 +145,20 @@ def _bsdf_for(leaf: phyllo.Leaf, seed: int) -> phyllo.Bsdf:
 def _leaf_from(props: Any) -> phyllo.Leaf:
     has_preset, has_leaf = "preset" in props, "leaf" in props
     if has_preset == has_leaf:
-        raise ValueError(
+        raise bad_input(
             f"invalid {PLUGIN} parameters: {sorted(props.keys())} (allowed: exactly one "
             "of 'preset', a phyllo preset name, or 'leaf', the path of a leaf file)"
         )
     model = props.get("model") if "model" in props else None
     if has_preset:
         if model is not None:
-            raise ValueError(
+            raise bad_input(
                 f"invalid {PLUGIN} model: {model!r} (allowed: only with 'leaf')"
             )
         return phyllo.Leaf.preset(str(props.get("preset")))
     path = str(props.get("leaf"))
     if not os.path.isfile(path):
-        raise ValueError(f"invalid {PLUGIN} leaf: {path!r} (allowed: a readable file)")
+        raise bad_input(f"invalid {PLUGIN} leaf: {path!r} (allowed: a readable file)")
     return phyllo.Leaf.from_file(path, model=model)
 
 
@@ -225,12 +226,12 @@ def _leaf_class() -> type:
                 or isinstance(seed, bool)
                 or not (0 <= seed < 2**64)
             ):
-                raise ValueError(
+                raise bad_input(
                     f"invalid {PLUGIN} seed: {seed!r} (allowed: an integer in [0, 2^64))"
                 )
             roulette = props.get("roulette", True)
             if not isinstance(roulette, bool):
-                raise ValueError(  # noqa: TRY004
+                raise bad_input(
                     f"invalid {PLUGIN} roulette: {roulette!r} (allowed: true or false)"
                 )
             self.leaf = _leaf_from(props)

@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from phyllo import _llvm
+from phyllo._errors import bad_input
 from phyllo._phyllo import Leaf, presets
 from phyllo._utils import ArgumentParser, OutputFile, run_command
 
@@ -86,7 +87,7 @@ def _variant(variant: str | None) -> tuple[str, str | None]:
     unknown variant, or an LLVM one that cannot render here (Dr.Jit would abort the
     process)."""
     if variant is not None and variant not in VARIANTS:
-        raise ValueError(
+        raise bad_input(
             f"invalid variant: {variant!r} (allowed: {', '.join(VARIANTS)})"
         )
     if variant is not None and not variant.startswith("llvm"):
@@ -95,7 +96,7 @@ def _variant(variant: str | None) -> tuple[str, str | None]:
     if verdict.usable:
         return variant or VARIANTS[0], None
     if variant is not None:
-        raise ValueError(
+        raise bad_input(
             f"invalid variant: {variant!r} (it cannot render here: {verdict.reason}; "
             f"{_llvm.REMEDY}; allowed here: scalar_spectral)"
         )
@@ -174,14 +175,14 @@ def _leaf_props(leaf: str | os.PathLike[str], model: str | None) -> dict[str, An
     so that a bad one gets phyllo's one-line error, not Mitsuba's wrapped one)."""
     if not isinstance(leaf, os.PathLike) and leaf in {p["name"] for p in presets()}:
         if model is not None:
-            raise ValueError(
+            raise bad_input(
                 f"invalid model: {model!r} (allowed: only with a leaf file)"
             )
         return {"preset": str(leaf)}
     path = os.fspath(leaf)
     if not os.path.isfile(path):
         names = ", ".join(p["name"] for p in presets())
-        raise ValueError(
+        raise bad_input(
             f"invalid leaf: {path!r} (allowed: a preset, {names}, or a readable file)"
         )
     Leaf.from_file(path, model=model)
@@ -334,7 +335,7 @@ def _checked(
     """:func:`render`'s arguments checked before anything starts; the PNG file."""
     _check_int("spp", spp, 1, 1 << 16)
     if len(resolution_px) != 2:
-        raise ValueError(
+        raise bad_input(
             f"invalid resolution_px: {resolution_px!r} (allowed: (width, height))"
         )
     for name, value in zip(("width_px", "height_px"), resolution_px):
@@ -351,7 +352,7 @@ def _check_int(name: str, value: Any, lo: int, hi: int) -> None:
         or isinstance(value, bool)
         or not (lo <= value <= hi)
     ):
-        raise ValueError(
+        raise bad_input(
             f"invalid {name}: {value!r} (allowed: an integer in [{lo}, {hi}])"
         )
 

@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from phyllo import _phyllo
+from phyllo._errors import bad_input
 from phyllo._result import Result
 from phyllo._utils import checked, frozen, key, numbers
 
@@ -81,7 +82,7 @@ class SideSpectrum:
 
     def __post_init__(self) -> None:
         if self.side not in SIDES:
-            raise ValueError(
+            raise bad_input(
                 f"invalid side: {self.side!r} (allowed: adaxial or abaxial)"
             )
         n = None
@@ -91,13 +92,13 @@ class SideSpectrum:
             if n is None:
                 n = len(a)
             elif len(a) != n:
-                raise ValueError(
+                raise bad_input(
                     f"invalid {name}: {len(a)} values (allowed: {n}, one per wavelength)"
                 )
         if self.rays is not None:
             r = frozen(self.rays, np.int64)
             if r.shape != (n,):
-                raise ValueError(
+                raise bad_input(
                     f"invalid rays: shape {r.shape} (allowed: ({n},), one per wavelength)"
                 )
             object.__setattr__(self, "rays", r)
@@ -132,7 +133,7 @@ class Spectrum(Result):
         super().__init__(leaf, instrument)
         self._sides = {s.side: s for s in sides}
         if len(self._sides) != len(sides):
-            raise ValueError(
+            raise bad_input(
                 "invalid results: a side appears twice (allowed: each once)"
             )
 

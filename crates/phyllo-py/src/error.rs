@@ -1,7 +1,11 @@
-//! Core errors as Python exceptions, variant by variant (as polars' `error.rs` does). Every message is the core's one line, unchanged.
+//! Core errors as Python exceptions, variant by variant (as polars' `error.rs` does):
+//! bad input as the classes of `phyllo._errors` (`InvalidParameter`, `LeafFileError`,
+//! both `phyllo.PhylloError`, a `ValueError`), cancellation as `KeyboardInterrupt`, a
+//! defect as `RuntimeError`. Every message is the core's one line, unchanged.
 
 use phyllo_core::Error;
 use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
 use pyo3::PyErr;
 
 /// A core error on its way to Python; `?` converts it.
@@ -13,6 +17,21 @@ impl From<Error> for PyPhylloError {
     }
 }
 
+/// An instance of `phyllo._errors.<class>` with `message` (a plain `ValueError` with
+/// it where that module cannot be imported).
+fn phyllo_error(class: &str, message: String) -> PyErr {
+    Python::attach(|py| {
+        let made = py
+            .import("phyllo._errors")
+            .and_then(|m| m.getattr(class))
+            .and_then(|c| c.call1((message.as_str(),)));
+        match made {
+            Ok(instance) => PyErr::from_value(instance),
+            Err(_) => PyValueError::new_err(message),
+        }
+    })
+}
+
 impl From<PyPhylloError> for PyErr {
     fn from(e: PyPhylloError) -> PyErr {
         match e.0 {
@@ -20,8 +39,8 @@ impl From<PyPhylloError> for PyErr {
             Error::Internal(_) => PyRuntimeError::new_err(e.0.to_string()),
             Error::InvalidParameter { .. }
             | Error::UnknownPreset { .. }
-            | Error::UnknownModel { .. }
-            | Error::Parse(_) => PyValueError::new_err(e.0.to_string()),
+            | Error::UnknownModel { .. } => phyllo_error("InvalidParameter", e.0.to_string()),
+            Error::Parse(_) => phyllo_error("LeafFileError", e.0.to_string()),
         }
     }
 }

@@ -1,6 +1,7 @@
 //! `phyllo._phyllo`: the Python bindings of phyllo-core, a thin layer over the core's
 //! calls. Every long call goes through `detach::run_detached`; every
-//! core error becomes `ValueError` with the core's one-line text (`error`).
+//! core error becomes a `phyllo.PhylloError` (a `ValueError`) with the core's one-line
+//! text (`error`).
 
 mod bsdf;
 mod convert;

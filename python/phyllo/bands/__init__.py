@@ -65,6 +65,7 @@ from typing import Any
 
 import numpy as np
 
+from phyllo._errors import bad_input
 from phyllo._utils import csv_table
 from phyllo.bands._response import (
     MAX_UNCOVERED,
@@ -100,19 +101,19 @@ def weights(
     r = response(sensor)
     wl = np.asarray(wavelength_nm, dtype=np.float64)
     if wl.ndim != 1 or len(wl) < 2:
-        raise ValueError(
+        raise bad_input(
             f"invalid wavelength_nm: shape {wl.shape} (allowed: 1-D, at least two)"
         )
     if not np.all(np.isfinite(wl)):
-        raise ValueError("invalid wavelength_nm: not finite (allowed: finite nm)")
+        raise bad_input("invalid wavelength_nm: not finite (allowed: finite nm)")
     if not (0.0 <= max_uncovered < 1.0):
-        raise ValueError(
+        raise bad_input(
             f"invalid max_uncovered: {max_uncovered} (allowed: a fraction in [0, 1))"
         )
     order = np.argsort(wl, kind="stable")
     w = wl[order]
     if np.any(np.diff(w) <= 0):
-        raise ValueError(
+        raise bad_input(
             "invalid wavelength_nm: a wavelength appears twice (allowed: distinct)"
         )
     lo_w, hi_w = w[0], w[-1]
@@ -131,7 +132,7 @@ def weights(
         uncovered = max(0.0, 1.0 - covered / total)
         if uncovered > max_uncovered or covered <= 0.0:
             a, b = band.support_nm
-            raise ValueError(
+            raise bad_input(
                 f"invalid spectrum for {r.sensor} band {band.name}: it covers "
                 f"{_span(w)}, the band's response spans {a:g}-{b:g} nm and "
                 f"{100 * uncovered:.3g}% of its weight lies outside (allowed: at most "
@@ -212,7 +213,7 @@ class BandValues:
         (1-D values only; numbers as the command line's CSVs write them)."""
         for q, v in self.values.items():
             if v.ndim != 1:
-                raise ValueError(
+                raise bad_input(
                     f"invalid values for CSV: {q} has shape {v.shape} (allowed: one "
                     "value per band)"
                 )
@@ -254,12 +255,12 @@ def _quantities(obj: Any) -> tuple[np.ndarray, dict[str, np.ndarray]] | None:
     if hasattr(obj, "sides") and hasattr(obj, "instrument"):
         sides = [obj[s] for s in obj.sides]
         if not sides:
-            raise ValueError("invalid spectrum: no sides")
+            raise bad_input("invalid spectrum: no sides")
         w = sides[0].wavelength_nm
         out = {}
         for s in sides:
             if not np.array_equal(s.wavelength_nm, w):
-                raise ValueError(
+                raise bad_input(
                     "invalid spectrum: its sides have different wavelengths "
                     "(allowed: one grid)"
                 )
@@ -331,7 +332,7 @@ def bands(
     found = _quantities(spectrum)
     if found is None:
         if not (isinstance(spectrum, (tuple, list)) and len(spectrum) == 2):
-            raise ValueError(
+            raise bad_input(
                 f"invalid spectrum: {type(spectrum).__name__} (allowed: a phyllo "
                 "Spectrum, SideSpectrum or CanopySpectrum, a (wavelength_nm, values) "
                 "pair, or an xarray object with a wavelength_nm dimension)"
@@ -339,7 +340,7 @@ def bands(
         wl = np.asarray(spectrum[0], dtype=np.float64)
         values = np.asarray(spectrum[1], dtype=np.float64)
         if wl.ndim != 1 or values.ndim == 0 or values.shape[axis] != len(wl):
-            raise ValueError(
+            raise bad_input(
                 f"invalid spectrum: {wl.shape} wavelengths and values of shape "
                 f"{values.shape} (allowed: values with one entry per wavelength "
                 f"along axis {axis})"
@@ -364,7 +365,7 @@ def _bands_xarray(obj: Any, r: SensorResponse, max_uncovered: float) -> Any:
     import xarray as xr
 
     if WAVELENGTH_DIM not in obj.dims or WAVELENGTH_DIM not in obj.coords:
-        raise ValueError(
+        raise bad_input(
             f"invalid spectrum: an xarray object with dimensions {tuple(obj.dims)} "
             f"(allowed: a {WAVELENGTH_DIM!r} dimension with its coordinate, nm)"
         )

@@ -9,6 +9,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
+from phyllo._errors import bad_input
 from phyllo._utils import (
     ArgumentParser,
     OutputFile,
@@ -181,12 +182,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         out = None if args.out is None else OutputFile("--out", args.out)
         png = None if args.plot is None else OutputFile("--plot", args.plot, ".png")
         if out is not None and png is not None and out.target == png.target:
-            raise ValueError(
+            raise bad_input(
                 f"invalid --plot: {png.shown} (the same file as --out; allowed: "
                 "another file)"
             )
         if args.band_names is not None and args.bands is None:
-            raise ValueError("invalid --band-names: it needs --bands SENSOR")
+            raise bad_input("invalid --band-names: it needs --bands SENSOR")
         leaf, name = load_leaf(args.preset, args.leaf, args.model)
         canopy = sail(
             leaf,

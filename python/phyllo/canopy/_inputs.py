@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from phyllo._errors import bad_input
 from phyllo._phyllo import Leaf
 from phyllo.spectrophotometer import spectrum as measure_spectrum
 
@@ -58,7 +59,7 @@ def _number(field: str, value: Any, allowed: str) -> float:
     except (TypeError, ValueError):
         x = math.nan
     if not math.isfinite(x):
-        raise ValueError(f"invalid {field}: {_shown(value)} (allowed: {allowed})")
+        raise bad_input(f"invalid {field}: {_shown(value)} (allowed: {allowed})")
     return x
 
 
@@ -78,7 +79,7 @@ def _in_range(
         allowed = f"{unit.strip() or 'a number'} in [{lo:g}, {hi:g}{close}"
     x = _number(field, value, allowed)
     if x < lo or x > hi or (hi_open and x == hi):
-        raise ValueError(f"invalid {field}: {_shown(value)} (allowed: {allowed})")
+        raise bad_input(f"invalid {field}: {_shown(value)} (allowed: {allowed})")
     return x
 
 
@@ -90,7 +91,7 @@ def check_factors(factor: str | Sequence[str]) -> tuple[str, ...]:
         names = []
     bad = [f for f in names if f not in FACTORS]
     if bad or not names:
-        raise ValueError(
+        raise bad_input(
             f"invalid factor: {factor!r} (allowed: one or more of {', '.join(FACTORS)})"
         )
     return tuple(dict.fromkeys(names))
@@ -113,7 +114,7 @@ def canopy_parameters(
         "lai": _in_range("lai (leaf area index)", lai, 0.0, math.inf),
     }
     if typelidf not in (1, 2) or isinstance(typelidf, bool):
-        raise ValueError(
+        raise bad_input(
             f"invalid typelidf: {typelidf!r} (allowed: 1, Verhoef's bimodal, or 2, "
             "Campbell's ellipsoidal)"
         )
@@ -127,7 +128,7 @@ def canopy_parameters(
         a = _number("lidfa", lidfa, "a number in [-1, 1]")
         b = _number("lidfb", lidfb, "a number in [-1, 1]")
         if abs(a) + abs(b) > 1.0:
-            raise ValueError(
+            raise bad_input(
                 f"invalid lidfa, lidfb: {_shown(lidfa)}, {_shown(lidfb)} (allowed for "
                 "typelidf 1: "
                 "|lidfa| + |lidfb| <= 1)"
@@ -157,7 +158,7 @@ def _on_grid(
     if len(wl) == len(grid) and np.array_equal(wl, grid):
         return np.array(values, dtype=np.float64)
     if grid[0] < wl[0] - 1e-9 or grid[-1] > wl[-1] + 1e-9:
-        raise ValueError(
+        raise bad_input(
             f"invalid {field}: it covers {wl[0]:g}-{wl[-1]:g} nm (allowed: a spectrum "
             f"covering {grid[0]:g}-{grid[-1]:g} nm)"
         )
@@ -168,17 +169,17 @@ def _spectrum_arrays(field: str, wl: Any, *columns: Any) -> list[np.ndarray]:
     try:
         arrays = [np.asarray(a, dtype=np.float64) for a in (wl, *columns)]
     except (TypeError, ValueError):
-        raise ValueError(f"invalid {field}: not numbers (allowed: arrays of numbers)")
+        raise bad_input(f"invalid {field}: not numbers (allowed: arrays of numbers)")
     w = arrays[0]
     if w.ndim != 1 or len(w) < 1 or any(a.shape != w.shape for a in arrays):
         shapes = ", ".join(str(a.shape) for a in arrays)
-        raise ValueError(
+        raise bad_input(
             f"invalid {field}: shapes {shapes} (allowed: 1-D arrays of one length)"
         )
     if not all(np.all(np.isfinite(a)) for a in arrays):
-        raise ValueError(f"invalid {field}: not finite (allowed: finite numbers)")
+        raise bad_input(f"invalid {field}: not finite (allowed: finite numbers)")
     if np.any(np.diff(w) <= 0):
-        raise ValueError(
+        raise bad_input(
             f"invalid {field}: wavelengths not strictly increasing (allowed: "
             "increasing nm)"
         )
@@ -189,7 +190,7 @@ def check_leaf_values(field: str, wl: np.ndarray, r: np.ndarray, t: np.ndarray) 
     bad = np.flatnonzero((r < 0) | (t < 0) | (r + t >= 1.0))
     if len(bad):
         i = bad[0]
-        raise ValueError(
+        raise bad_input(
             f"invalid {field}: R = {r[i]:g}, T = {t[i]:g} at {wl[i]:g} nm (allowed: "
             "R, T >= 0 and R + T < 1: 4SAIL cannot take a lossless leaf)"
         )
@@ -207,7 +208,7 @@ def read_soil_csv(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]
         text = p.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as e:
         why = e.strerror if isinstance(e, OSError) and e.strerror else str(e)
-        raise ValueError(f"invalid soil file {p}: cannot read it ({why})") from None
+        raise bad_input(f"invalid soil file {p}: cannot read it ({why})") from None
     rows = []
     for n, line in enumerate(text.splitlines(), start=1):
         line = line.split("#", 1)[0].strip()
@@ -219,25 +220,25 @@ def read_soil_csv(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]
         except ValueError:
             if not rows and n == _first_line(text):
                 continue  # a header
-            raise ValueError(
+            raise bad_input(
                 f"invalid soil file {p}: line {n}: {line[:40]!r} (allowed: "
                 "wavelength_nm,reflectance rows of numbers)"
             ) from None
         if len(numbers) != 2:
-            raise ValueError(
+            raise bad_input(
                 f"invalid soil file {p}: line {n} has {len(numbers)} values (allowed: "
                 "two, wavelength_nm,reflectance)"
             )
         rows.append(numbers)
     if len(rows) < 2:
-        raise ValueError(
+        raise bad_input(
             f"invalid soil file {p}: {len(rows)} rows of numbers (allowed: a spectrum "
             "of wavelength_nm,reflectance rows, at least two)"
         )
     a = np.array(rows)
     w, s = _spectrum_arrays(f"soil file {p}", a[:, 0], a[:, 1])
     if np.any((s < 0) | (s > 1)):
-        raise ValueError(
+        raise bad_input(
             f"invalid soil file {p}: reflectance {s[(s < 0) | (s > 1)][0]:g} (allowed: "
             "fractions in [0, 1])"
         )
@@ -277,7 +278,7 @@ def soil_spectrum(
     try:
         a = np.asarray(soil, dtype=np.float64)
     except (TypeError, ValueError):
-        raise ValueError(
+        raise bad_input(
             f"invalid soil: {type(soil).__name__} (allowed: 'dry', 'wet', a CSV file, "
             "or an array)"
         ) from None
@@ -288,13 +289,13 @@ def soil_spectrum(
         w, s = _spectrum_arrays("soil", pair[0], pair[1])
         s = _on_grid("soil", w, s, grid)
     else:
-        raise ValueError(
+        raise bad_input(
             f"invalid soil: an array of shape {a.shape} (allowed: {len(grid)} values, "
             f"one per nm of {grid[0]:g}-{grid[-1]:g} nm, or a (wavelength_nm, "
             "reflectance) pair)"
         )
     if np.any((s < 0) | (s > 1)):
-        raise ValueError(
+        raise bad_input(
             f"invalid soil: reflectance {s[(s < 0) | (s > 1)][0]:g} (allowed: "
             "fractions in [0, 1])"
         )
@@ -310,27 +311,27 @@ def leaf_on_grid(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, Any], dict[str, Any] | None]:
     """(grid, R, T, leaf description, instrument) of the leaf handed to 4SAIL."""
     if (leaf is None) == (leaf_spectrum is None):
-        raise ValueError(
+        raise bad_input(
             "invalid leaf: give exactly one of leaf (a phyllo.Leaf or Spectrum) and "
             "leaf_spectrum (wavelength_nm, reflectance, transmittance)"
         )
     if leaf_spectrum is not None:
         if leaf_sides is not None:
-            raise ValueError(
+            raise bad_input(
                 f"invalid leaf_sides: {leaf_sides!r} (allowed: only with a phyllo "
                 "leaf or Spectrum; leaf_spectrum is one R and T)"
             )
         try:
             wl, r, t = leaf_spectrum
         except (TypeError, ValueError):
-            raise ValueError(
+            raise bad_input(
                 "invalid leaf_spectrum: not three arrays (allowed: (wavelength_nm, "
                 "reflectance, transmittance))"
             ) from None
         wl, r, t = _spectrum_arrays("leaf_spectrum", wl, r, t)
         grid = _grid_within(wl[0], wl[-1])
         if len(grid) == 0:
-            raise ValueError(
+            raise bad_input(
                 f"invalid leaf_spectrum: it covers {wl[0]:g}-{wl[-1]:g} nm (allowed: "
                 "a spectrum covering at least one nm of 4SAIL's 400-2500 nm)"
             )
@@ -339,7 +340,7 @@ def leaf_on_grid(
         return grid, r, t, {"source": "leaf_spectrum given by the caller"}, None
     sides_choice = "adaxial" if leaf_sides is None else leaf_sides
     if sides_choice not in LEAF_SIDES:
-        raise ValueError(
+        raise bad_input(
             f"invalid leaf_sides: {leaf_sides!r} (allowed: {', '.join(LEAF_SIDES)})"
         )
     sides = ("adaxial", "abaxial") if sides_choice == "mean" else (sides_choice,)
@@ -357,24 +358,24 @@ def leaf_on_grid(
         spec = leaf
         missing = [s for s in sides if s not in spec.sides]
         if missing:
-            raise ValueError(
+            raise bad_input(
                 f"invalid leaf: the spectrum has no {' or '.join(missing)} side "
                 f"(allowed for leaf_sides={sides_choice!r}: a spectrum with "
                 f"{' and '.join(sides)})"
             )
         wl = spec[sides[0]].wavelength_nm
         if len(wl) < 1 or not np.all(np.diff(wl) > 0):
-            raise ValueError(
+            raise bad_input(
                 "invalid leaf: the spectrum's wavelengths are not increasing"
             )
         grid = _grid_within(wl[0], wl[-1])
         if len(grid) == 0:
-            raise ValueError(
+            raise bad_input(
                 f"invalid leaf: the spectrum covers {wl[0]:g}-{wl[-1]:g} nm (allowed: "
                 "at least one nm of 4SAIL's 400-2500 nm)"
             )
     else:
-        raise ValueError(
+        raise bad_input(
             f"invalid leaf: {type(leaf).__name__} (allowed: a phyllo.Leaf or a "
             "phyllo.Spectrum)"
         )

@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from phyllo._errors import bad_input
 from phyllo._result import Result
 from phyllo._utils import (
     checked,
@@ -158,7 +159,7 @@ class CanopySpectrum(Result):
         if format == "json":
             return json.dumps(self.to_json(bands), indent=2) + "\n"
         if format != "csv":
-            raise ValueError(f'invalid format: {format!r} (allowed: "csv" or "json")')
+            raise bad_input(f'invalid format: {format!r} (allowed: "csv" or "json")')
         return csv_table(
             {
                 "wavelength_nm": self.wavelength_nm,

@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from phyllo._errors import bad_input
 from phyllo.canopy._inputs import (
     ALL_ORDER,
     FACTORS,
@@ -112,7 +113,7 @@ def sail(
         v = np.broadcast_to(np.asarray(by_name[name], dtype=np.float64), grid.shape)
         if not np.all(np.isfinite(v)):
             bad = grid[~np.isfinite(v)][0]
-            raise ValueError(
+            raise bad_input(
                 f"invalid canopy: 4SAIL gave a non-finite {name} at {bad:g} nm for "
                 "these parameters"
             )

@@ -41,6 +41,7 @@ from typing import Any
 
 import numpy as np
 
+from phyllo._errors import bad_input
 from phyllo.measured import (
     SIDES,
     MeasuredFaces,
@@ -216,14 +217,14 @@ def _leaf_files(measured: str | os.PathLike[str]) -> list[Path]:
     if p.is_dir():
         files = sorted(x for x in p.glob("*.csv") if x.is_file())
         if not files:
-            raise ValueError(
+            raise bad_input(
                 f"invalid measured: {p} (a directory without *.csv files; allowed: "
                 "a directory of measured CSV files, one or both faces each, or such a file)"
             )
         return files
     if p.is_file():
         return [p]
-    raise ValueError(
+    raise bad_input(
         f"invalid measured: {p} (no such file or directory; allowed: a directory of "
         "measured CSV files, one or both faces each, or such a file)"
     )
@@ -250,7 +251,7 @@ def compare(
 
     for m in models:
         if m not in MODELS:
-            raise ValueError(f"invalid model: {m!r} (allowed: {', '.join(MODELS)})")
+            raise bad_input(f"invalid model: {m!r} (allowed: {', '.join(MODELS)})")
     files = _leaf_files(measured)
     if limit is not None:
         files = files[:limit]

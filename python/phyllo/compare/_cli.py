@@ -7,6 +7,7 @@ import json
 import sys
 from collections.abc import Sequence
 
+from phyllo._errors import bad_input
 from phyllo._utils import (
     ArgumentParser,
     OutputFile,
@@ -86,9 +87,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         from phyllo.compare import compare, markdown, summary
 
         if args.limit is not None and args.limit < 1:
-            raise ValueError(
-                f"invalid --limit: {args.limit} (allowed: an integer >= 1)"
-            )
+            raise bad_input(f"invalid --limit: {args.limit} (allowed: an integer >= 1)")
         out = None if args.out is None else OutputFile("--out", args.out, ".json")
 
         def progress(i: int, n: int, name: str) -> None:

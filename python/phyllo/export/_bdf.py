@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from phyllo._errors import bad_input
 from phyllo._phyllo import __version__
 from phyllo._utils import OutputFile
 from phyllo.bsdf import BsdfTable
@@ -54,7 +55,7 @@ def _table_fields(
     """A table's array fields and its other (JSON) fields."""
     if not isinstance(table, BsdfTable):
         kind = type(table).__name__
-        raise ValueError(f"invalid table: a {kind} (allowed: a phyllo.BsdfTable)")  # noqa: TRY004
+        raise bad_input(f"invalid table: a {kind} (allowed: a phyllo.BsdfTable)")
     names = [f.name for f in dataclasses.fields(table)]
     arrays: dict[str, np.ndarray] = {}
     other: dict[str, Any] = {}
@@ -66,7 +67,7 @@ def _table_fields(
             other[n] = value
     missing = [n for n in BDF_AXES if n not in arrays]
     if missing:
-        raise ValueError(
+        raise bad_input(
             f"invalid table: no array {missing[0]!r} (allowed: a phyllo.BsdfTable)"
         )
     sizes: dict[str, int] = {"side": 2}
@@ -78,7 +79,7 @@ def _table_fields(
     for n, (axes, _) in BDF_AXES.items():
         want = tuple(sizes[a] for a in axes)
         if arrays[n].shape != want:
-            raise ValueError(
+            raise bad_input(
                 f"invalid table.{n}: shape {arrays[n].shape} (allowed: {want}, "
                 f"axes {', '.join(axes)})"
             )
@@ -104,7 +105,7 @@ def npz_bytes(table: BsdfTable) -> bytes:
     try:
         text = json.dumps(metadata, allow_nan=False)
     except (TypeError, ValueError) as e:
-        raise ValueError(f"invalid table: a field is not plain JSON ({e})") from None
+        raise bad_input(f"invalid table: a field is not plain JSON ({e})") from None
     buf = io.BytesIO()
     np.savez_compressed(
         buf,
@@ -139,21 +140,21 @@ def read_bdf_npz(path: str | os.PathLike[str]) -> BsdfTable:
         with np.load(path, allow_pickle=False) as z:
             entries = {n: z[n] for n in z.files}
     except (ValueError, EOFError) as e:
-        raise ValueError(f"invalid bdf file {where}: not an npz ({e})") from None
+        raise bad_input(f"invalid bdf file {where}: not an npz ({e})") from None
     try:
         metadata = json.loads(str(entries.pop("metadata")))
     except (KeyError, json.JSONDecodeError):
-        raise ValueError(
+        raise bad_input(
             f"invalid bdf file {where}: no metadata (allowed: a file of "
             "phyllo.export.write_bdf_npz)"
         ) from None
     if not isinstance(metadata, dict) or metadata.get("format") != BDF_FORMAT:
-        raise ValueError(
+        raise bad_input(
             f"invalid bdf file {where}: format {metadata.get('format')!r} "
             f"(allowed: {BDF_FORMAT!r})"
         )
     if metadata.get("version") != BDF_FORMAT_VERSION:
-        raise ValueError(
+        raise bad_input(
             f"invalid bdf file {where}: version {metadata.get('version')!r} "
             f"(allowed: {BDF_FORMAT_VERSION})"
         )
@@ -163,4 +164,4 @@ def read_bdf_npz(path: str | os.PathLike[str]) -> BsdfTable:
     try:
         return BsdfTable(**entries, **metadata.get("fields", {}))
     except TypeError as e:
-        raise ValueError(f"invalid bdf file {where}: {e}") from None
+        raise bad_input(f"invalid bdf file {where}: {e}") from None

@@ -9,6 +9,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
+from phyllo._errors import bad_input
 from phyllo._utils import ArgumentParser, load_leaf, run_command
 from phyllo.export._directory import WHAT, export
 
@@ -21,25 +22,25 @@ def parse_grid(field: str, text: str) -> list[float]:
         try:
             return float(s.strip())
         except ValueError:
-            raise ValueError(f"invalid {what}: {s!r} (allowed: a number)") from None
+            raise bad_input(f"invalid {what}: {s!r} (allowed: a number)") from None
 
     if ":" in text:
         parts = text.split(":")
         bad = f"invalid {field}: {text!r}"
         if len(parts) != 3:
-            raise ValueError(f"{bad} (allowed: START:END:STEP, END included)")
+            raise bad_input(f"{bad} (allowed: START:END:STEP, END included)")
         start, end, step = (
             number(f"{field} {k}", p) for k, p in zip(("START", "END", "STEP"), parts)
         )
         if not all(math.isfinite(x) for x in (start, end, step)):
-            raise ValueError(f"{bad} (allowed: finite numbers)")
+            raise bad_input(f"{bad} (allowed: finite numbers)")
         if step <= 0:
-            raise ValueError(f"{bad} (allowed: STEP > 0)")
+            raise bad_input(f"{bad} (allowed: STEP > 0)")
         if end < start:
-            raise ValueError(f"{bad} (allowed: END >= START)")
+            raise bad_input(f"{bad} (allowed: END >= START)")
         n = math.floor((end - start) / step + 1e-9) + 1
         if n > 1_000_000:
-            raise ValueError(f"{bad} (allowed: at most 1,000,000 values)")
+            raise bad_input(f"{bad} (allowed: at most 1,000,000 values)")
         return [start + step * i for i in range(n)]
     return [number(field, p) for p in text.split(",")]
 

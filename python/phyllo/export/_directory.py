@@ -10,6 +10,7 @@ import re
 from collections.abc import Iterable, Sequence
 from typing import TYPE_CHECKING, Any
 
+from phyllo._errors import bad_input
 from phyllo._phyllo import Leaf, __version__
 from phyllo._utils import OutputFile, check_output_dir, wavelength_span, write_files
 from phyllo.bsdf import Bsdf
@@ -44,7 +45,7 @@ def check_what(what: Iterable[str] | str) -> tuple[str, ...]:
     items = [w.strip() for i in items for w in i.split(",")]
     bad = [w for w in items if w not in WHAT]
     if bad or not items:
-        raise ValueError(
+        raise bad_input(
             f"invalid what: {','.join(items)!r} (allowed: one or more of "
             f"{', '.join(WHAT)}, comma-separated)"
         )
@@ -53,7 +54,7 @@ def check_what(what: Iterable[str] | str) -> tuple[str, ...]:
 
 def check_name(name: str) -> str:
     if not isinstance(name, str) or not _NAME.fullmatch(name):
-        raise ValueError(
+        raise bad_input(
             f"invalid name: {name!r} (allowed: letters, digits, '.', '_' and '-', "
             "not starting with '.' or '-')"
         )

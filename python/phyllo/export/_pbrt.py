@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from phyllo._errors import bad_input
 from phyllo._phyllo import __version__
 from phyllo._utils import OutputFile
 
@@ -25,7 +26,7 @@ def check_increasing(field: str, w: np.ndarray, allowed: str) -> None:
     step = np.flatnonzero(np.diff(w) <= 0)
     if len(step):
         i = step[0]
-        raise ValueError(
+        raise bad_input(
             f"invalid {field}: {w[i + 1]:g} nm after {w[i]:g} nm (allowed: {allowed})"
         )
 
@@ -44,20 +45,20 @@ def pbrt_spectrum_text(
     w = np.asarray(wavelengths_nm, dtype=np.float64)
     v = np.asarray(values, dtype=np.float64)
     if w.ndim != 1 or len(w) == 0:
-        raise ValueError(
+        raise bad_input(
             f"invalid wavelengths_nm: shape {w.shape} (allowed: 1-D, at least one)"
         )
     if v.shape != w.shape:
-        raise ValueError(
+        raise bad_input(
             f"invalid values: shape {v.shape} (allowed: {w.shape}, one per wavelength)"
         )
     if not (np.all(np.isfinite(w)) and np.all(w > 0)):
         bad = float(w[~(np.isfinite(w) & (w > 0))][0])
-        raise ValueError(f"invalid wavelengths_nm: {bad} (allowed: finite numbers > 0)")
+        raise bad_input(f"invalid wavelengths_nm: {bad} (allowed: finite numbers > 0)")
     check_increasing("wavelengths_nm", w, "strictly increasing, as pbrt-v4 requires")
     if not np.all(np.isfinite(v)):
         bad = float(v[~np.isfinite(v)][0])
-        raise ValueError(f"invalid values: {bad} (allowed: finite numbers)")
+        raise bad_input(f"invalid values: {bad} (allowed: finite numbers)")
     if extend_to_nm is not None:
         lo, hi = (float(x) for x in extend_to_nm)
         if w[0] > lo:
@@ -118,19 +119,19 @@ def read_pbrt_spectrum(
             except ValueError:
                 x = math.nan
             if not math.isfinite(x) or token[0] not in "0123456789.+-":
-                raise ValueError(
+                raise bad_input(
                     f"invalid pbrt spectrum file {os.fspath(path)}: line {n}: "
                     f"{token!r} (allowed: numbers)"
                 )
             numbers.append(x)
     if not numbers or len(numbers) % 2:
-        raise ValueError(
+        raise bad_input(
             f"invalid pbrt spectrum file {os.fspath(path)}: {len(numbers)} numbers "
             "(allowed: wavelength-value pairs, at least one)"
         )
     a = np.array(numbers, dtype=np.float64).reshape(-1, 2)
     if np.any(np.diff(a[:, 0]) <= 0):
-        raise ValueError(
+        raise bad_input(
             f"invalid pbrt spectrum file {os.fspath(path)}: wavelengths not strictly "
             "increasing"
         )

@@ -6,6 +6,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from phyllo._errors import bad_input
+
 if TYPE_CHECKING:
     from phyllo.spectrophotometer import Spectrum
 
@@ -39,7 +41,7 @@ def spectra_csv(spectrum: Spectrum) -> str:
     sides side by side."""
     a, b = spectrum["adaxial"], spectrum["abaxial"]
     if not np.array_equal(a.wavelength_nm, b.wavelength_nm):
-        raise ValueError(
+        raise bad_input(
             "invalid spectrum: the sides have different wavelengths (allowed: the same)"
         )
     rows = [line.split(",") for line in spectrum.to_text("csv").splitlines()[1:]]

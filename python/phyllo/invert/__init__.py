@@ -72,6 +72,7 @@ from typing import Any
 import numpy as np
 
 from phyllo import _phyllo
+from phyllo._errors import bad_input
 from phyllo.invert._fit import Problem, run
 from phyllo.invert._params import (
     DEFAULT_FREE,
@@ -142,13 +143,13 @@ def _one_face(
         allowed = {"wavelength_nm", "reflectance", "transmittance", "weight", "name"}
         unknown = sorted(set(measured) - allowed)
         if unknown:
-            raise ValueError(
+            raise bad_input(
                 f"invalid measured: unknown key {unknown[0]!r} (allowed: "
                 f"{', '.join(sorted(allowed))}, or a mapping of faces adaxial, "
                 "abaxial)"
             )
         if "wavelength_nm" not in measured:
-            raise ValueError(
+            raise bad_input(
                 "invalid measured: no wavelength_nm (allowed: a mapping "
                 "with wavelength_nm and reflectance and/or transmittance)"
             )
@@ -160,7 +161,7 @@ def _one_face(
             name=str(measured.get("name", "measured")),
         )
     else:
-        raise ValueError(
+        raise bad_input(
             f"invalid measured: {type(measured).__name__} (allowed: a "
             "MeasuredSpectrum, a CSV path, 'lopex:ID', a mapping of arrays, a "
             "mapping of faces {adaxial: ..., abaxial: ...}, or a list of them)"
@@ -228,26 +229,26 @@ def as_measured(
 def _start_leaf(model: str | None, start: Any) -> _phyllo.Leaf:
     if start is None:
         if model is None:
-            raise ValueError(
+            raise bad_input(
                 f"invalid model: none given (allowed: {', '.join(MODELS)}, or a "
                 "start leaf)"
             )
         if model not in MODELS:
-            raise ValueError(f"invalid model: {model!r} (allowed: {', '.join(MODELS)})")
+            raise bad_input(f"invalid model: {model!r} (allowed: {', '.join(MODELS)})")
         return _phyllo.Leaf.preset(DEFAULT_START[model])
     if isinstance(start, str):
         start = _phyllo.Leaf.preset(start)
     if not isinstance(start, _phyllo.Leaf):
-        raise ValueError(  # noqa: TRY004 (bad input is ValueError throughout)
+        raise bad_input(
             f"invalid start: {type(start).__name__} (allowed: a phyllo.Leaf or a "
             "preset name)"
         )
     if start.model not in MODELS:
-        raise ValueError(
+        raise bad_input(
             f"invalid start: model {start.model!r} (allowed: {', '.join(MODELS)})"
         )
     if model is not None and model != start.model:
-        raise ValueError(
+        raise bad_input(
             f"invalid model: {model!r} (the start leaf is {start.model}; allowed: "
             "the start leaf's model)"
         )
@@ -261,7 +262,7 @@ def _bounds(
     bounds = dict(bounds or {})
     for k in bounds:
         if k not in keys:
-            raise ValueError(
+            raise bad_input(
                 f"invalid bounds: {k!r} is not free (allowed: bounds of the free keys "
                 f"{', '.join(keys)})"
             )
@@ -273,17 +274,17 @@ def _bounds(
             try:
                 a, b = (float(v) for v in bounds[p.key])
             except (TypeError, ValueError):
-                raise ValueError(
+                raise bad_input(
                     f"invalid bounds: {p.key}={bounds[p.key]!r} (allowed: a pair "
                     "(low, high) of numbers)"
                 ) from None
             if not (np.isfinite(a) and np.isfinite(b) and a < b):
-                raise ValueError(
+                raise bad_input(
                     f"invalid bounds: {p.key}=({a:g}, {b:g}) (allowed: finite, low < "
                     "high)"
                 )
         if not a <= x0[i] <= b:
-            raise ValueError(
+            raise bad_input(
                 f"invalid bounds: {p.key} in [{a:g}, {b:g}] excludes the start's "
                 f"{x0[i]:g} (allowed: bounds around the start value, or another "
                 "start)"
@@ -299,18 +300,18 @@ def _prior(
     out = {}
     for k, v in (prior or {}).items():
         if k not in keys:
-            raise ValueError(
+            raise bad_input(
                 f"invalid prior: {k!r} is not free (allowed: priors of the free keys "
                 f"{', '.join(keys)})"
             )
         try:
             mean, sd = (float(x) for x in v)
         except (TypeError, ValueError):
-            raise ValueError(
+            raise bad_input(
                 f"invalid prior: {k}={v!r} (allowed: a pair (mean, sd))"
             ) from None
         if not (np.isfinite(mean) and np.isfinite(sd) and sd > 0):
-            raise ValueError(
+            raise bad_input(
                 f"invalid prior: {k}=({mean:g}, {sd:g}) (allowed: finite mean, sd > 0)"
             )
         out[k] = (mean, sd)
@@ -323,7 +324,7 @@ def _fit_wavelengths(
     if weights is not None:
         w = np.asarray(weights, dtype=np.float64)
         if w.shape != m.wavelength_nm.shape:
-            raise ValueError(
+            raise bad_input(
                 f"invalid weights: {w.size} values (allowed: one per measured "
                 f"wavelength, {len(m.wavelength_nm)})"
             )
@@ -333,13 +334,13 @@ def _fit_wavelengths(
     lo, hi = leaf.wavelength_range_nm
     outside = (m.wavelength_nm < lo) | (m.wavelength_nm > hi)
     if outside.any():
-        raise ValueError(
+        raise bad_input(
             f"invalid wavelengths_nm: {m.wavelength_nm[outside][0]:g} (allowed: "
             f"{lo:g}-{hi:g} nm, the {leaf.model} model's range; choose a subset with "
             "wavelengths_nm)"
         )
     if not any((f.weight > 0).any() for f in m.faces):
-        raise ValueError("invalid weights: all zero at the fit's wavelengths")
+        raise bad_input("invalid weights: all zero at the fit's wavelengths")
     return m
 
 
@@ -432,23 +433,21 @@ def invert(
         or not isinstance(starts, (int, np.integer))
         or starts < 1
     ):
-        raise ValueError(f"invalid starts: {starts!r} (allowed: an integer >= 1)")
+        raise bad_input(f"invalid starts: {starts!r} (allowed: an integer >= 1)")
     if noise_sd is not None and not (np.isfinite(noise_sd) and noise_sd > 0):
-        raise ValueError(f"invalid noise_sd: {noise_sd!r} (allowed: a number > 0)")
+        raise bad_input(f"invalid noise_sd: {noise_sd!r} (allowed: a number > 0)")
     many = isinstance(measured, (list, tuple))
     items = list(measured) if many else [measured]
     if not items:
-        raise ValueError(
+        raise bad_input(
             "invalid measured: an empty list (allowed: one or more spectra)"
         )
     columns = column_mapping(columns)
     if not isinstance(percent, (bool, np.bool_)):
-        raise ValueError(  # noqa: TRY004 (bad input is ValueError throughout)
-            f"invalid percent: {percent!r} (allowed: True or False)"
-        )
+        raise bad_input(f"invalid percent: {percent!r} (allowed: True or False)")
     if (columns or percent) and not _reads_file(items):
         what = "columns" if columns else "percent"
-        raise ValueError(
+        raise bad_input(
             f"invalid {what}: no measured CSV file to read with it (allowed: with "
             "measured CSV files; other inputs are taken as they are)"
         )

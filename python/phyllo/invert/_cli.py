@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from phyllo import _phyllo
+from phyllo._errors import bad_input
 from phyllo._utils import (
     ArgumentParser,
     OutputFile,
@@ -60,11 +61,11 @@ def _number(option: str, key: str, text: str) -> float:
     try:
         v = float(text)
     except ValueError:
-        raise ValueError(
+        raise bad_input(
             f"invalid {option}: {key}={text!r} (allowed: a number)"
         ) from None
     if not np.isfinite(v):
-        raise ValueError(f"invalid {option}: {key}={text!r} (allowed: a finite number)")
+        raise bad_input(f"invalid {option}: {key}={text!r} (allowed: a finite number)")
     return v
 
 
@@ -79,10 +80,10 @@ def _pairs(option: str, text: str | None, shape: str) -> dict[str, str]:
             continue
         key, sep, value = item.partition("=")
         if not sep or not key.strip() or not value.strip():
-            raise ValueError(f"invalid {option}: {item!r} (allowed: {shape})")
+            raise bad_input(f"invalid {option}: {item!r} (allowed: {shape})")
         key = key.strip()
         if key in out:
-            raise ValueError(f"invalid {option}: {key!r} given twice (allowed: once)")
+            raise bad_input(f"invalid {option}: {key!r} given twice (allowed: once)")
         out[key] = value.strip()
     return out
 
@@ -104,7 +105,7 @@ def _ranges(
     for k, v in _pairs(option, text, shape).items():
         a, sep, b = v.partition(":")
         if not sep:
-            raise ValueError(f"invalid {option}: {k}={v!r} (allowed: {shape})")
+            raise bad_input(f"invalid {option}: {k}={v!r} (allowed: {shape})")
         out[k] = (_number(option, k, a), _number(option, k, b))
     return out
 
@@ -139,14 +140,14 @@ def _measured(items: Sequence[str]) -> list[str]:
         elif os.path.isdir(item):
             files = sorted(str(p) for p in Path(item).glob("*.csv"))
             if not files:
-                raise ValueError(
+                raise bad_input(
                     f"invalid --measured: {item} (a directory without *.csv files)"
                 )
             out.extend(files)
         elif os.path.isfile(item):
             out.append(item)
         else:
-            raise ValueError(
+            raise bad_input(
                 f"invalid --measured: {item} (no such file or directory; allowed: a "
                 "CSV file, a directory of them, or lopex:ID)"
             )
@@ -162,11 +163,11 @@ def _start(text: str | None, model: str | None) -> Any:
                 text, model=model if model in ("abmb", "abmu") else None
             )
         except OSError as e:
-            raise ValueError(f"cannot read --start {text}: {e.strerror or e}") from None
+            raise bad_input(f"cannot read --start {text}: {e.strerror or e}") from None
     names = [p["name"] for p in _phyllo.presets()]
     if text in names:
         return _phyllo.Leaf.preset(text)
-    raise ValueError(
+    raise bad_input(
         f"invalid --start: {text} (no such file; allowed: a leaf file or a preset: "
         f"{', '.join(names)})"
     )
@@ -324,11 +325,11 @@ def _int(option: str, text: str | None, low: int) -> int | None:
     try:
         v = int(text)
     except ValueError:
-        raise ValueError(
+        raise bad_input(
             f"invalid {option}: {text!r} (allowed: an integer >= {low})"
         ) from None
     if v < low:
-        raise ValueError(f"invalid {option}: {v} (allowed: an integer >= {low})")
+        raise bad_input(f"invalid {option}: {v} (allowed: an integer >= {low})")
     return v
 
 
@@ -348,7 +349,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         png = None if args.plot is None else OutputFile("--plot", args.plot, ".png")
         targets = [f for f in (out, leaf_out, png) if f is not None]
         if len({f.target for f in targets}) < len(targets):
-            raise ValueError(
+            raise bad_input(
                 "invalid --out-leaf: the same file as another output (allowed: "
                 "separate files for --out, --out-leaf and --plot)"
             )
@@ -356,7 +357,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         many = len(measured) > 1
         if many and (leaf_out is not None or png is not None):
             option = "--out-leaf" if leaf_out is not None else "--plot"
-            raise ValueError(
+            raise bad_input(
                 f"invalid {option}: {len(measured)} spectra (allowed: with one "
                 "measured spectrum)"
             )

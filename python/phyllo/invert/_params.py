@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from phyllo import _phyllo
+from phyllo._errors import bad_input
 from phyllo._utils import model_preset
 
 #: The models an inversion fits.
@@ -182,7 +183,7 @@ def parameters(model: str) -> tuple[Parameter, ...]:
         return _ABM97
     if model == "abm97-reduced":
         return _ABM97[:-1]
-    raise ValueError(f"invalid model: {model!r} (allowed: {', '.join(MODELS)})")
+    raise bad_input(f"invalid model: {model!r} (allowed: {', '.join(MODELS)})")
 
 
 #: Each model's default free parameters: the identifiable absorbers, no geometry.
@@ -347,7 +348,7 @@ def check_free(
     else:
         keys = tuple(free)
     if not keys:
-        raise ValueError(
+        raise bad_input(
             "invalid free: no free parameters (allowed: one or more of "
             f"{', '.join(allowed)})"
         )
@@ -356,14 +357,14 @@ def check_free(
             extra = ""
             if model in ("abm97", "abm97-reduced") and k == "mesophyll_thickness_cm":
                 extra = "; the spectrum does not depend on it"
-            raise ValueError(
+            raise bad_input(
                 f"invalid free: unknown key {k!r} for {model}{extra} (allowed: "
                 f"default, structure, or keys of {', '.join(allowed)})"
             )
         if keys.count(k) > 1:
-            raise ValueError(f"invalid free: {k!r} given twice (allowed: once)")
+            raise bad_input(f"invalid free: {k!r} given twice (allowed: once)")
         if k in fixed:
-            raise ValueError(
+            raise bad_input(
                 f"invalid free: {k!r} is also fixed (allowed: a key either free or "
                 "fixed)"
             )
@@ -371,7 +372,7 @@ def check_free(
         k for k in keys if k in ("protein_g_cm2", "cellulose_g_cm2", "lignin_g_cm2")
     ]
     if "dry_matter_g_cm2" in keys and parts:
-        raise ValueError(
+        raise bad_input(
             f"invalid free: dry_matter_g_cm2 with {parts[0]} (allowed: dry matter or "
             "its parts, not both)"
         )
@@ -394,7 +395,7 @@ def apply_fixed(start: _phyllo.Leaf, fixed: Mapping[str, Any]) -> _phyllo.Leaf:
             own[k] = v
         else:
             allowed = sorted(fit_keys | leaf_keys)
-            raise ValueError(
+            raise bad_input(
                 f"invalid fixed: unknown key {k!r} for {start.model} (allowed: one of "
                 f"{', '.join(allowed)})"
             )
@@ -402,7 +403,7 @@ def apply_fixed(start: _phyllo.Leaf, fixed: Mapping[str, Any]) -> _phyllo.Leaf:
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             if k == "sieve" and isinstance(v, bool):
                 continue
-            raise ValueError(f"invalid fixed: {k}={v!r} (allowed: a number)")
+            raise bad_input(f"invalid fixed: {k}={v!r} (allowed: a number)")
     leaf = start.replace(**own) if own else start
     if fit:
         leaf = LeafMaker(leaf).make({k: float(v) for k, v in fit.items()})

@@ -16,6 +16,7 @@ import numpy as np
 import numpy.typing as npt
 
 from phyllo import _phyllo
+from phyllo._errors import bad_input
 from phyllo._utils import OutputFile, csv_table, figure, number_texts, png_bytes
 from phyllo.measured import MeasuredFaces, MeasuredSpectrum
 
@@ -227,7 +228,7 @@ class Inversion:
         if fmt == "json":
             return json.dumps(self.to_json(), allow_nan=False) + "\n"
         if fmt != "csv":
-            raise ValueError(f"invalid format: {fmt!r} (allowed: csv, json)")
+            raise bad_input(f"invalid format: {fmt!r} (allowed: csv, json)")
         cols: dict[str, list[Any]] = {c: [] for c in CSV_COLUMNS}
         for m in self.faces.faces:
             n = len(m.wavelength_nm)

@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from phyllo import _phyllo
+from phyllo._errors import bad_input
 from phyllo._utils import model_preset
 from phyllo.lut import _sampling, _store
 from phyllo.lut._retrieve import lut_retrieve
@@ -71,30 +72,28 @@ def _sides(side: str | Sequence[str] | None) -> tuple[str, list[str]]:
         return "both", ["adaxial", "abaxial"]
     elif len(list(side)) == 1 and next(iter(side)) in ("adaxial", "abaxial"):
         return next(iter(side)), list(side)
-    raise ValueError(f"invalid sides: {side!r} (allowed: adaxial, abaxial or both)")
+    raise bad_input(f"invalid sides: {side!r} (allowed: adaxial, abaxial or both)")
 
 
 def _int(value: Any, what: str, lo: int, allowed: str) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise ValueError(f"invalid {what}: {value!r} (allowed: {allowed})")  # noqa: TRY004 (bad input is ValueError throughout)
+        raise bad_input(f"invalid {what}: {value!r} (allowed: {allowed})")
     if value < lo:
-        raise ValueError(f"invalid {what}: {value} (allowed: {allowed})")
+        raise bad_input(f"invalid {what}: {value} (allowed: {allowed})")
     return int(value)
 
 
 def _base_leaf(model: str | None, base: Any, fixed: Mapping[str, Any]) -> _phyllo.Leaf:
     if base is None:
         if model is None:
-            raise ValueError("invalid model: None (allowed: a model or a base leaf)")
+            raise bad_input("invalid model: None (allowed: a model or a base leaf)")
         leaf = _phyllo.Leaf.preset(model_preset(model))
     elif isinstance(base, _phyllo.Leaf):
         leaf = base
     else:
-        raise ValueError(
-            f"invalid base: {type(base).__name__} (allowed: a phyllo.Leaf)"
-        )
+        raise bad_input(f"invalid base: {type(base).__name__} (allowed: a phyllo.Leaf)")
     if model is not None and leaf.model != model:
-        raise ValueError(
+        raise bad_input(
             f"invalid base: a {leaf.model} leaf (allowed: a {model} leaf, the model's)"
         )
     if fixed:
@@ -108,12 +107,12 @@ def _wavelengths(leaf: _phyllo.Leaf, wavelengths_nm: Any) -> np.ndarray:
     try:
         w = np.asarray(list(np.atleast_1d(np.asarray(wavelengths_nm, dtype=float))))
     except (TypeError, ValueError):
-        raise ValueError(
+        raise bad_input(
             f"invalid wavelengths_nm: {wavelengths_nm!r} (allowed: numbers, nm)"
         ) from None
     lo, hi = leaf.wavelength_range_nm
     if w.size == 0 or not np.all(np.isfinite(w)) or w.min() < lo or w.max() > hi:
-        raise ValueError(
+        raise bad_input(
             f"invalid wavelengths_nm: {w.min() if w.size else '(none)'}-"
             f"{w.max() if w.size else ''} (allowed: {lo:g}-{hi:g} nm for {leaf.model})"
         )
@@ -156,7 +155,7 @@ class _Run:
                 )
             except (OSError, TimeoutError, ValueError) as e:
                 why = " ".join(str(e).split())[:80]
-                raise ValueError(
+                raise bad_input(
                     f"invalid scheduler: {client} (unreachable within "
                     f"{CONNECT_TIMEOUT_S} s: {why}; allowed: a running Dask "
                     "scheduler's address, tcp://HOST:PORT)"
@@ -165,7 +164,7 @@ class _Run:
         elif hasattr(client, "submit") and hasattr(client, "scheduler"):
             self.client = client
         else:
-            raise ValueError(
+            raise bad_input(
                 f"invalid client: {type(client).__name__} (allowed: None, a "
                 "distributed.Client or a scheduler address)"
             )
@@ -254,11 +253,11 @@ def lut(
     samples = _int(samples, "samples", 1, "an integer >= 1")
     seed = _int(seed, "seed", 0, "an integer >= 0")
     if sampler not in SAMPLERS:
-        raise ValueError(
+        raise bad_input(
             f"invalid sampler: {sampler!r} (allowed: {', '.join(SAMPLERS)})"
         )
     if estimator not in ("exact", "analog"):
-        raise ValueError(f"invalid estimator: {estimator!r} (allowed: exact or analog)")
+        raise bad_input(f"invalid estimator: {estimator!r} (allowed: exact or analog)")
     side, side_list = _sides(sides)
     w = _wavelengths(leaf, wavelengths_nm)
     draws = _sampling.draw(leaf.model, varied, samples, sampler, seed)
@@ -269,7 +268,7 @@ def lut(
     chunk = min(chunk, n)
     store = os.fspath(store)
     if not isinstance(table, bool):
-        raise ValueError(f"invalid table: {table!r} (allowed: True or False)")  # noqa: TRY004
+        raise bad_input(f"invalid table: {table!r} (allowed: True or False)")
     spec: dict[str, Any] = {
         "base": leaf.to_dict(),
         "side": side,
@@ -308,7 +307,7 @@ def lut(
     if existing:
         _store.check_same_call(store, call)
     elif is_dir_missing(store):
-        raise ValueError(
+        raise bad_input(
             f"invalid store: {store} (its folder does not exist; allowed: a path in "
             "an existing folder)"
         )

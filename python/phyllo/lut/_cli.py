@@ -11,6 +11,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from phyllo import _phyllo
+from phyllo._errors import bad_input
 from phyllo._utils import ArgumentParser, load_leaf, option_message, run_command
 
 #: The command line's names of :func:`phyllo.lut.lut`'s parameters.
@@ -40,7 +41,7 @@ def _number(option: str, text: str) -> float:
     try:
         return float(text)
     except ValueError:
-        raise ValueError(f"invalid {option}: {text!r} (allowed: a number)") from None
+        raise bad_input(f"invalid {option}: {text!r} (allowed: a number)") from None
 
 
 def _pairs(option: str, text: str) -> list[tuple[str, str]]:
@@ -48,7 +49,7 @@ def _pairs(option: str, text: str) -> list[tuple[str, str]]:
     for item in text.split(","):
         key, eq, value = item.partition("=")
         if not eq or not key.strip() or not value.strip():
-            raise ValueError(
+            raise bad_input(
                 f"invalid {option}: {item!r} (allowed: KEY=VALUE, comma-separated)"
             )
         out.append((key.strip(), value.strip()))
@@ -86,13 +87,13 @@ def _wavelengths(text: str | None) -> list[float] | None:
     if ":" in text:
         parts = text.split(":")
         if len(parts) != 3:
-            raise ValueError(
+            raise bad_input(
                 f"invalid --wavelengths: {text!r} (allowed: START:END:STEP or a "
                 "comma-separated list, nm)"
             )
         a, b, s = (_number("--wavelengths", p) for p in parts)
         if s <= 0 or b < a:
-            raise ValueError(
+            raise bad_input(
                 f"invalid --wavelengths: {text!r} (allowed: START <= END, STEP > 0)"
             )
         n = int((b - a) / s + 1e-9)
@@ -176,7 +177,7 @@ def _int(option: str, text: str | None) -> int | None:
     try:
         return int(text)
     except ValueError:
-        raise ValueError(f"invalid {option}: {text!r} (allowed: an integer)") from None
+        raise bad_input(f"invalid {option}: {text!r} (allowed: an integer)") from None
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -194,12 +195,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.leaf is not None or args.preset is not None:
             base, _ = load_leaf(args.preset, args.leaf, None)
         elif args.model is None:
-            raise ValueError(
+            raise bad_input(
                 "invalid --model: none (allowed: --model, --leaf or --preset)"
             )
         workers = _int("--workers", args.workers)
         if workers is not None and workers < 1:
-            raise ValueError(f"invalid --workers: {workers} (allowed: >= 1)")
+            raise bad_input(f"invalid --workers: {workers} (allowed: >= 1)")
         samples = _int("--samples", args.samples)
         ds = lut(
             args.model,

@@ -18,6 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from phyllo._errors import bad_input
+
 #: The measured quantities a table holds.
 QUANTITIES = ("reflectance", "transmittance")
 
@@ -32,13 +34,13 @@ def _open(table: Any) -> Any:
         try:
             return xr.open_zarr(os.fspath(table))
         except Exception as e:  # noqa: BLE001 - any reason to fail is the same refusal
-            raise ValueError(
+            raise bad_input(
                 f"invalid table: {os.fspath(table)} ({type(e).__name__}; allowed: a "
                 "phyllo look-up table's store)"
             ) from None
     if isinstance(table, xr.Dataset) and "reflectance" in table:
         return table
-    raise ValueError(
+    raise bad_input(
         f"invalid table: {type(table).__name__} (allowed: an xarray.Dataset from "
         "phyllo.lut or its store's path)"
     )
@@ -52,12 +54,12 @@ def _measured(measured: Any, quantity: str | None) -> Any:
     if isinstance(measured, xr.DataArray):
         q = quantity or measured.name or "reflectance"
         if q not in QUANTITIES:
-            raise ValueError(
+            raise bad_input(
                 f"invalid quantity: {q!r} (allowed: reflectance or transmittance)"
             )
         measured = measured.to_dataset(name=q)
     if not isinstance(measured, xr.Dataset):
-        raise ValueError(  # noqa: TRY004
+        raise bad_input(
             f"invalid measured: {type(measured).__name__} (allowed: an "
             "xarray.DataArray or Dataset with a wavelength_nm dimension)"
         )
@@ -65,13 +67,13 @@ def _measured(measured: Any, quantity: str | None) -> Any:
     if quantity is not None:
         names = [q for q in names if q == quantity]
     if not names:
-        raise ValueError(
+        raise bad_input(
             "invalid measured: no reflectance or transmittance variable (allowed: "
             "a DataArray, or a Dataset holding either or both)"
         )
     for q in names:
         if "wavelength_nm" not in measured[q].dims:
-            raise ValueError(
+            raise bad_input(
                 f"invalid measured: {q} has dimensions {measured[q].dims} (allowed: "
                 "one of them wavelength_nm)"
             )
@@ -104,13 +106,13 @@ def lut_retrieve(
 
     ds = _open(table)
     if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
-        raise ValueError(f"invalid k: {k!r} (allowed: an integer >= 1)")
+        raise bad_input(f"invalid k: {k!r} (allowed: an integer >= 1)")
     n = ds.sizes["sample"]
     if k > n:
-        raise ValueError(f"invalid k: {k} (allowed: at most the table's {n} samples)")
+        raise bad_input(f"invalid k: {k} (allowed: at most the table's {n} samples)")
     sides = [str(s) for s in ds["side"].values]
     if side not in sides:
-        raise ValueError(
+        raise bad_input(
             f"invalid side: {side!r} (allowed: the table's {', '.join(sides)})"
         )
     m = _measured(measured, quantity)
@@ -121,14 +123,14 @@ def lut_retrieve(
     have = np.asarray(ds["wavelength_nm"].values)
     missing = [w for w in wl if not np.any(have == w)]
     if missing or wl.size == 0:
-        raise ValueError(
+        raise bad_input(
             f"invalid wavelengths_nm: {missing[0] if missing else '(none)'} "
             "(allowed: wavelengths the table holds)"
         )
     try:
         m = m.sel(wavelength_nm=wl)
     except KeyError:
-        raise ValueError(
+        raise bad_input(
             "invalid measured: it lacks some of wavelengths_nm (allowed: every "
             "wavelength compared measured)"
         ) from None
@@ -160,7 +162,7 @@ def lut_retrieve(
         keys = list(parameters)
         for key in keys:
             if key not in ds or ds[key].dims != ("sample",):
-                raise ValueError(
+                raise bad_input(
                     f"invalid parameters: {key!r} (allowed: the table's variables "
                     "over sample)"
                 )

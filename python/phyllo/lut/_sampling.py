@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from phyllo import _phyllo
+from phyllo._errors import bad_input
 
 #: The samplers: ``scipy.stats.qmc`` Sobol (scrambled) and Latin hypercube,
 #: independent uniforms, or the full factorial grid.
@@ -69,7 +70,7 @@ def parameter_table(model: str) -> dict[str, Mapping[str, Any]]:
     try:
         rows = _phyllo.parameters(model)
     except ValueError:
-        raise ValueError(
+        raise bad_input(
             f"invalid model: {model!r} (allowed: {', '.join(_phyllo.MODELS)})"
         ) from None
     return {r["key"]: r for r in rows}
@@ -90,7 +91,7 @@ def check_value(row: Mapping[str, Any], value: float, what: str) -> None:
     ok = ok and (hi is None or value <= hi)
     if not ok:
         unit = row.get("unit") or "-"
-        raise ValueError(
+        raise bad_input(
             f"invalid {what}: {value:g} (allowed: {row['key']} in {_allowed(row)}, "
             f"{unit}, the model's range)"
         )
@@ -98,7 +99,7 @@ def check_value(row: Mapping[str, Any], value: float, what: str) -> None:
 
 def _number(value: Any, what: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
-        raise ValueError(f"invalid {what}: {value!r} (allowed: a number)")  # noqa: TRY004
+        raise bad_input(f"invalid {what}: {value!r} (allowed: a number)")
     return float(value)
 
 
@@ -109,7 +110,7 @@ def parse_vary(
     model's table; ``ValueError`` naming the key for an unknown key, ``lo >= hi``,
     a value outside the model's range, or a key both varied and fixed."""
     if not isinstance(vary, Mapping) or not vary:
-        raise ValueError(
+        raise bad_input(
             f"invalid vary: {vary!r} (allowed: a mapping of at least one parameter "
             "to (lo, hi), [values] or a scipy.stats distribution)"
         )
@@ -117,12 +118,12 @@ def parse_vary(
     out = []
     for key, spec in vary.items():
         if key not in table:
-            raise ValueError(
+            raise bad_input(
                 f"invalid vary: unknown key {key!r} for {model} (allowed: one of "
                 f"{', '.join(table)})"
             )
         if key in fixed:
-            raise ValueError(
+            raise bad_input(
                 f"invalid vary: {key} is also fixed (allowed: each key varied or "
                 "fixed, not both)"
             )
@@ -131,12 +132,12 @@ def parse_vary(
             out.append(Varied(key, "distribution", spec))
         elif isinstance(spec, tuple):
             if len(spec) != 2:
-                raise ValueError(
+                raise bad_input(
                     f"invalid vary {key}: {spec!r} (allowed: a range (lo, hi))"
                 )
             lo, hi = (_number(v, f"vary {key}") for v in spec)
             if not lo < hi:
-                raise ValueError(
+                raise bad_input(
                     f"invalid vary {key}: ({lo:g}, {hi:g}) (allowed: lo < hi)"
                 )
             check_value(row, lo, f"vary {key}")
@@ -145,14 +146,12 @@ def parse_vary(
         elif isinstance(spec, (list, np.ndarray)) and not isinstance(spec, str):
             values = [_number(v, f"vary {key}") for v in spec]
             if not values:
-                raise ValueError(
-                    f"invalid vary {key}: [] (allowed: at least one value)"
-                )
+                raise bad_input(f"invalid vary {key}: [] (allowed: at least one value)")
             for v in values:
                 check_value(row, v, f"vary {key}")
             out.append(Varied(key, "values", tuple(values)))
         else:
-            raise ValueError(
+            raise bad_input(
                 f"invalid vary {key}: {spec!r} (allowed: (lo, hi), [values] or a "
                 "scipy.stats distribution)"
             )

@@ -46,6 +46,8 @@ from typing import Any
 
 import numpy as np
 
+from phyllo._errors import bad_input
+
 # Zarr pads the last chunk of a table with the fill value (NaN) before the
 # 16-bit quantiser sees it; those padding values are never read.
 warnings.filterwarnings(
@@ -159,12 +161,12 @@ def read_attrs(store: str) -> dict[str, Any]:
         g = zarr.open_group(store, mode="r")
         attrs = dict(g.attrs)
     except Exception as e:  # noqa: BLE001 - any reason is the same refusal
-        raise ValueError(
+        raise bad_input(
             f"invalid store: {store} exists and is not a Zarr store "
             f"({type(e).__name__}; allowed: a phyllo look-up table or a new path)"
         ) from None
     if "phyllo_call" not in attrs:
-        raise ValueError(
+        raise bad_input(
             f"invalid store: {store} exists and is not a phyllo look-up table "
             "(allowed: a new path, or a table made by the same call)"
         )
@@ -178,7 +180,7 @@ def check_same_call(store: str, call: Mapping[str, Any]) -> None:
         return
     keys = list(call) + [k for k in made if k not in call]
     diff = next((k for k in keys if made.get(k) != call.get(k)), "?")
-    raise ValueError(
+    raise bad_input(
         f"invalid store: {store} was made by another call (its {diff} is "
         f"{json.dumps(made.get(diff))[:60]}; allowed: the same call to resume it, or "
         "a new path)"

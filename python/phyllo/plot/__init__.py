@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from phyllo._errors import bad_input
 from phyllo._result import draw
 from phyllo._utils import (
     BAND_SE,
@@ -108,7 +109,7 @@ def plot_spectrum(
     else:
         axes = list(ax)
         if len(axes) != 2:
-            raise ValueError(
+            raise bad_input(
                 f"invalid ax: {len(axes)} axes (allowed: two, reflectance and transmittance)"
             )
         fig = axes[0].get_figure()
@@ -267,7 +268,7 @@ def plot_gonio(
     else:
         axes = list(ax)
         if len(axes) != 2 or any(getattr(a, "name", "") != "polar" for a in axes):
-            raise ValueError(
+            raise bad_input(
                 f"invalid ax: {len(axes)} axes (allowed: two polar axes, BRDF and BTDF)"
             )
         fig = axes[0].get_figure()
@@ -387,7 +388,7 @@ def plot_interactions(
     else:
         axes = list(ax)
         if len(axes) != n_axes:
-            raise ValueError(
+            raise bad_input(
                 f"invalid ax: {len(axes)} axes (allowed: {n_axes}, one per panel)"
             )
         fig = axes[0].get_figure()

@@ -41,6 +41,7 @@ from starlette.routing import Route
 
 import phyllo
 from phyllo import _phyllo
+from phyllo._errors import bad_input
 from phyllo.serve import _invert, _solver
 from phyllo.serve._gonio import GonioRuns, GonioStream
 from phyllo.serve._guard import LOOPBACK_NAMES, MAX_BODY_BYTES, BodyTooLarge, Guard
@@ -101,7 +102,7 @@ async def _body(request: Request) -> dict[str, Any]:
     try:
         body = json.loads(raw)
     except (ValueError, UnicodeDecodeError) as e:
-        raise ValueError(f"invalid request body: not JSON ({e})") from None
+        raise bad_input(f"invalid request body: not JSON ({e})") from None
     if not isinstance(body, dict):
         raise TypeError(f"invalid request body: {echo(body)} (allowed: a JSON object)")
     return body

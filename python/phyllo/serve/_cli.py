@@ -148,6 +148,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         stopped = _stopped_in(e)
         if stopped is None:
             raise
+        # A signal inside the event loop's constructor leaves a half-built loop
+        # whose finaliser fails when it is collected; the process is stopping and
+        # says so in one line, so such errors at exit are not printed.
+        sys.unraisablehook = lambda _: None
         print(f"{PROG}: stopped ({stopped})", file=sys.stderr)
         return 128 + stopped.signum
 

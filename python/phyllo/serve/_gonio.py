@@ -40,6 +40,7 @@ import anyio
 import numpy as np
 
 import phyllo
+from phyllo._errors import bad_input
 from phyllo.serve._leaf import echo, leaf_from_request
 from phyllo.serve._spectrum import check_keys
 
@@ -170,16 +171,14 @@ class GonioRuns:
         check_keys(body, KEYS)
         side = body.get("side", "adaxial")
         if side not in ("adaxial", "abaxial"):
-            raise ValueError(
-                f"invalid side: {echo(side)} (allowed: adaxial or abaxial)"
-            )
+            raise bad_input(f"invalid side: {echo(side)} (allowed: adaxial or abaxial)")
         rays = body.get("rays", DEFAULT_RAYS)
         if (
             isinstance(rays, bool)
             or not isinstance(rays, int)
             or not (1 <= rays <= MAX_RAYS)
         ):
-            raise ValueError(
+            raise bad_input(
                 f"invalid rays: {echo(rays)} (allowed: an integer from 1 to "
                 f"{MAX_RAYS} in phyllo serve)"
             )

@@ -54,6 +54,7 @@ import numpy as np
 
 import phyllo
 from phyllo import _phyllo
+from phyllo._errors import bad_input
 from phyllo.invert import DEFAULT_FREE, Parameter, parameters
 from phyllo.invert._params import check_free
 from phyllo.measured import (
@@ -152,13 +153,13 @@ def _measured(body: Mapping[str, Any], side: Any) -> MeasuredFaces:
     lit = side if side in SIDES else "adaxial"
     given = [k for k in ("measured", "spectrum", "csv") if k in body]
     if len(given) != 1:
-        raise ValueError(
+        raise bad_input(
             'invalid request: give the measured spectrum as exactly one of "measured" '
             '(a shipped spectrum\'s id), "spectrum" (an object of arrays wavelength_nm, '
             'reflectance and/or transmittance) and "csv" (a measured CSV file\'s text)'
         )
     if "filename" in body and given != ["csv"]:
-        raise ValueError(
+        raise bad_input(
             f'invalid filename: {echo(body["filename"])} (allowed: only with "csv")'
         )
     if given == ["measured"]:
@@ -194,11 +195,11 @@ def _measured(body: Mapping[str, Any], side: Any) -> MeasuredFaces:
         )
     for k in spec:
         if k not in _SPECTRUM_KEYS:
-            raise ValueError(
+            raise bad_input(
                 f"invalid spectrum: unknown key {echo(k)} (allowed: {allowed})"
             )
     if "wavelength_nm" not in spec:
-        raise ValueError(
+        raise bad_input(
             "invalid spectrum: no wavelength_nm (allowed: an object of arrays "
             "wavelength_nm and reflectance and/or transmittance)"
         )
@@ -222,7 +223,7 @@ def _listed(value: Any) -> np.ndarray:
     )
     n = wavelength_count(value)
     if n is not None and n > MAX_FIT_WAVELENGTHS:
-        raise ValueError(
+        raise bad_input(
             f"invalid wavelengths: {echo(value)} (allowed: at most "
             f"{MAX_FIT_WAVELENGTHS} wavelengths a fit in phyllo serve; {n} asked)"
         )
@@ -264,7 +265,7 @@ def fit_wavelengths(m: MeasuredFaces, leaf: phyllo.Leaf, value: Any) -> np.ndarr
     lo, hi = float(np.min(grid)), float(np.max(grid))
     w = m.wavelength_nm[(m.wavelength_nm >= lo) & (m.wavelength_nm <= hi)]
     if len(w) == 0:
-        raise ValueError(
+        raise bad_input(
             f"invalid wavelengths: none of the measured {m.wavelength_nm[0]:g}-"
             f"{m.wavelength_nm[-1]:g} nm lies in {lo:g}-{hi:g} nm, the {leaf.model} "
             'model\'s grid (allowed: name them in "wavelengths")'
@@ -283,7 +284,7 @@ def _free(leaf: phyllo.Leaf, free: Any) -> tuple[str, ...]:
         )
     keys = check_free(leaf.model, free, {})
     if len(keys) > MAX_FREE:
-        raise ValueError(
+        raise bad_input(
             f"invalid free: {len(keys)} parameters (allowed: at most {MAX_FREE} a fit "
             "in phyllo serve; phyllo invert has no such bound)"
         )

@@ -19,6 +19,7 @@ from typing import Any
 
 import phyllo
 from phyllo import _phyllo
+from phyllo._errors import bad_input
 
 #: The leaf files' keys that are not numbers, which the parameter tables leave out:
 #: the choices of each string key and the boolean keys, per model. The tests check
@@ -58,14 +59,14 @@ def leaf_from_request(body: Mapping[str, Any]) -> phyllo.Leaf:
     """The leaf of a request: exactly one of ``"preset"`` and ``"leaf"``."""
     has_preset, has_leaf = "preset" in body, "leaf" in body
     if has_preset == has_leaf:
-        raise ValueError(
+        raise bad_input(
             'invalid request: give the leaf as exactly one of "preset" (a name) '
             'and "leaf" (an object of leaf-file keys with "model")'
         )
     if has_preset:
         name = body["preset"]
         if not isinstance(name, str):
-            raise ValueError(f"invalid preset: {echo(name)} (allowed: a preset's name)")
+            raise bad_input(f"invalid preset: {echo(name)} (allowed: a preset's name)")
         return phyllo.Leaf.preset(name)
     return leaf_from_dict(body["leaf"])
 
@@ -79,7 +80,7 @@ def leaf_from_dict(leaf: Any) -> phyllo.Leaf:
         )
     params = dict(leaf)
     if "model" not in params:
-        raise ValueError(f"leaf: missing key `model` (one of {_models_text()})")
+        raise bad_input(f"leaf: missing key `model` (one of {_models_text()})")
     model = params.pop("model")
     if not isinstance(model, str):
         raise TypeError(f"unknown model: {echo(model)} (allowed: {_models_text()})")
@@ -93,11 +94,11 @@ def _toml_value(value: Any) -> str:
         return str(value)
     if isinstance(value, float):
         if not math.isfinite(value):
-            raise ValueError(f"invalid leaf value: {value!r} (allowed: finite numbers)")
+            raise bad_input(f"invalid leaf value: {value!r} (allowed: finite numbers)")
         return repr(value)
     if isinstance(value, str):
         return json.dumps(value)
-    raise ValueError(
+    raise bad_input(
         f"invalid leaf value: {echo(value)} (allowed: numbers, text, booleans)"
     )
 
@@ -144,7 +145,7 @@ def leaf_from_upload(text: Any, filename: Any, model: Any) -> phyllo.Leaf:
         try:
             return phyllo.Leaf.from_file(path, model=model)
         except ValueError as e:
-            raise ValueError(str(e).replace(path, name)) from None
+            raise bad_input(str(e).replace(path, name)) from None
 
 
 def _grid_text(w: Any) -> str:

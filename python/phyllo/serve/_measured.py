@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 import phyllo
+from phyllo._errors import bad_input
 
 #: Where the CSV files may be, in order.
 _PACKAGE_DATA = ("data", "lopex")
@@ -97,7 +98,7 @@ def measured(spectrum_id: str) -> dict[str, Any]:
     spectra = measured_spectra()
     if spectrum_id not in spectra:
         allowed = ", ".join(spectra) or "none shipped with this installation"
-        raise ValueError(
+        raise bad_input(
             f"unknown measured spectrum: {_short(spectrum_id)} (allowed: {allowed})"
         )
     return spectra[spectrum_id]

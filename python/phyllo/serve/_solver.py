@@ -26,6 +26,8 @@ from typing import Any
 
 import anyio
 
+from phyllo._errors import bad_input
+
 #: Longest a spectrum request may compute, s.
 SOLVE_SECONDS = 60.0
 #: Longest a worker may take to start (spawn, import phyllo), s.
@@ -156,7 +158,7 @@ class SolverPool:
         (default :data:`SOLVE_SECONDS`), :class:`ClientGone` when ``await
         disconnected()`` returns first (the worker is then replaced)."""
         if task not in TASKS:
-            raise ValueError(f"unknown task: {task!r} (allowed: {', '.join(TASKS)})")
+            raise bad_input(f"unknown task: {task!r} (allowed: {', '.join(TASKS)})")
         bound = SOLVE_SECONDS if seconds is None else seconds
         self.start()
         assert self._slots is not None

@@ -26,6 +26,7 @@ from typing import Any
 
 import phyllo
 from phyllo import _phyllo
+from phyllo._errors import bad_input
 from phyllo._geometry_cache import GeometryCache
 from phyllo.serve._leaf import echo, leaf_from_request
 
@@ -58,7 +59,7 @@ def check_keys(body: Mapping[str, Any], keys: tuple[str, ...]) -> None:
     """Refuse a request key that is not one of ``keys``."""
     for k in body:
         if k not in keys:
-            raise ValueError(
+            raise bad_input(
                 f"invalid request key: {echo(k)} (allowed: {', '.join(keys)})"
             )
 
@@ -87,7 +88,7 @@ def wavelength_count(w: Any) -> int | None:
 def check_wavelengths(w: Any, field: str = "wavelengths") -> None:
     n = wavelength_count(w)
     if n is not None and n > MAX_WAVELENGTHS:
-        raise ValueError(
+        raise bad_input(
             f"invalid {field}: {echo(w)} (allowed: at most {MAX_WAVELENGTHS} "
             f"wavelengths a request in phyllo serve; {n} asked)"
         )
@@ -98,7 +99,7 @@ def measure(body: Mapping[str, Any]) -> phyllo.Spectrum:
     check_keys(body, KEYS)
     estimator = body.get("estimator", "exact")
     if estimator != "exact":
-        raise ValueError(
+        raise bad_input(
             f"invalid estimator: {echo(estimator)} (allowed: exact; Monte Carlo "
             "runs are the goniophotometer's, POST /api/gonio)"
         )
@@ -125,7 +126,7 @@ def spectrum_text(body: Mapping[str, Any]) -> tuple[str, str]:
     json|csv`` prints for the request."""
     fmt = body.get("format", "json")
     if fmt not in ("json", "csv"):
-        raise ValueError(f"invalid format: {echo(fmt)} (allowed: json or csv)")
+        raise bad_input(f"invalid format: {echo(fmt)} (allowed: json or csv)")
     spec = measure(body)
     text = _phyllo.format_result("spectrum", spec.to_json(), fmt)
     return text, ("application/json" if fmt == "json" else "text/csv; charset=utf-8")
