@@ -58,3 +58,15 @@ def small_spectrum(soybean):
         seed=7,
         estimator="analog",
     )
+
+
+@pytest.fixture(scope="module")
+def server():
+    """``phyllo serve`` in a child process on 127.0.0.1 (a free port) for one test
+    module, stopped by its PID with SIGTERM: it must say so in one line."""
+    from phyllo.serve.loadtest import ServerProcess
+
+    s = ServerProcess().start()
+    yield s
+    rc, err = s.stop()
+    assert rc == 143 and err.strip() == "phyllo serve: stopped (SIGTERM)", (rc, err)
