@@ -1,5 +1,6 @@
 """The bindings and the CLI are thin layers over the same core call: for the same
-arguments they write the same CSV and the same JSON (skipped without the CLI)."""
+arguments they write the same CSV and the same JSON (the CLI is part of the install:
+a missing or failing one fails them)."""
 
 import json
 import os
@@ -21,8 +22,7 @@ def _cli():
     ):
         if cand and os.access(cand, os.X_OK):
             return cand
-    pytest.skip("the phyllo CLI is not built")
-    return None
+    pytest.fail("the phyllo CLI is not on PATH nor in target/ (scripts/setup.sh builds it)")
 
 
 ARGS = ["--preset", "soybean-1997", "--side", "both", "--wavelengths", "500:600:50"]
@@ -46,8 +46,7 @@ def _run(*extra):
         text=True,
         timeout=120,
     )
-    if r.returncode != 0:
-        pytest.skip(f"this CLI does not take these arguments: {r.stderr.strip()}")
+    assert r.returncode == 0, f"phyllo spectrum {' '.join(extra)}: {r.stderr.strip()}"
     return r.stdout
 
 
