@@ -149,3 +149,17 @@ def test_no_python_file_is_over_600_lines():
         if (n := len(p.read_text(encoding="utf-8").splitlines())) > 600
     }
     assert long == {}
+
+
+def test_every_compiled_class_is_importable_from_the_module_it_names():
+    import importlib
+
+    from phyllo import _phyllo
+
+    for name in dir(_phyllo):
+        cls = getattr(_phyllo, name)
+        if isinstance(cls, type) and not issubclass(cls, BaseException):
+            module = importlib.import_module(cls.__module__)
+            assert getattr(module, cls.__qualname__, None) is cls, (
+                f"{cls.__module__}.{cls.__qualname__}"
+            )

@@ -17,7 +17,7 @@ use pyo3::types::PyDict;
 use rayon::prelude::*;
 
 /// A leaf's exact-solver geometry, prepared once (`phyllo.prepare`).
-#[pyclass(name = "Prepared", module = "phyllo", frozen)]
+#[pyclass(name = "Prepared", module = "phyllo._phyllo", frozen)]
 pub struct PyPrepared {
     inner: Prepared,
     leaf: Leaf,

@@ -234,7 +234,7 @@ pub fn format_numbers(values: &Bound<'_, PyAny>) -> PyResult<Vec<String>> {
 /// A reusable set of walks (spec 4.2): `phyllo.walk` shoots once; `spectrum` evaluates
 /// any wavelengths and any pigment contents of the same leaf geometry without new
 /// walks. Memory: a histogram of path lengths, 63 KB per side, whatever the rays.
-#[pyclass(name = "PathSet", module = "phyllo", frozen)]
+#[pyclass(name = "PathSet", module = "phyllo._phyllo", frozen)]
 pub struct PyPathSet {
     inner: PathSet,
     rays: u64,
