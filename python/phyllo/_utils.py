@@ -483,3 +483,15 @@ def model_preset(model: str) -> str:
         if p["model"] == model:
             return str(p["name"])
     raise bad_input(f"invalid model: {model!r} (allowed: {', '.join(_phyllo.MODELS)})")
+
+
+def table_destination(out: Any, other_output: bool) -> tuple[Any, bool]:
+    """Where a command line's table goes, as the core's commands decide it
+    (crates/phyllo-cli/src/output.rs): ``(the --out path to check, whether to print
+    it)``. ``--out FILE`` writes FILE, ``--out -`` prints, and without ``--out`` it
+    is printed unless another output (``--plot``, ``--out-leaf``) was asked for."""
+    if out is not None and str(out) == "-":
+        return None, True
+    if out is not None:
+        return out, False
+    return None, not other_output

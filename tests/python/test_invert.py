@@ -315,10 +315,8 @@ def test_csv_leaves_unmeasured_columns_empty_and_batches_give_a_row_each(tmp_pat
         "400:2500:300",
     )
     assert p.returncode == 0, p.stderr
-    assert [json.loads(x)["name"] for x in p.stdout.splitlines()] == [
-        "r",
-        "lopex:soybean",
-    ]
+    # Several fits: one JSON document, an array.
+    assert [f["name"] for f in json.loads(p.stdout)] == ["r", "lopex:soybean"]
 
 
 def test_measured_csv_reader_takes_lopex_files_and_a_weight_column():

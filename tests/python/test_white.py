@@ -48,6 +48,18 @@ def test_unknown_estimator_is_a_value_error(soybean):
         phyllo.spectrum(soybean, wavelengths_nm=550.0, rays=10, estimator="fast")
 
 
+def test_white_on_a_leaf_it_cannot_serve_names_the_estimators_that_can():
+    """ABM-B's indices vary with wavelength: the refusal names both estimators that
+    do take the leaf (the walk and the exact solver), and why."""
+    leaf = phyllo.Leaf.preset("soybean-0219")
+    with pytest.raises(phyllo.InvalidParameter) as e:
+        phyllo.spectrum(leaf, wavelengths_nm=[550.0, 600.0], estimator="white")
+    assert (e.value.field, e.value.value) == ("estimator", "white")
+    assert e.value.allowed.startswith("analog or exact for this leaf: the abmb model")
+    for ok in ("analog", "exact"):
+        phyllo.spectrum(leaf, wavelengths_nm=[550.0, 600.0], estimator=ok, rays=1000)
+
+
 def test_a_path_set_reweights_to_a_new_chlorophyll_content(soybean):
     wl = np.arange(400.0, 701.0, 30.0)
     paths = phyllo.walk(soybean, side="both", rays=80_000, seed=3)

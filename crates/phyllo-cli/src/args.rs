@@ -103,7 +103,8 @@ pub struct OutputArgs {
     #[arg(long, value_enum, default_value = "csv")]
     pub format: Format,
     /// Write the output to FILE instead of standard output (atomically: a regular file
-    /// is replaced whole or not at all; a device or pipe is written in place).
+    /// is replaced whole or not at all; a device or pipe is written in place); `-`:
+    /// standard output. Without --out the table is printed unless --plot is given.
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
     /// Also draw the result to FILE.png; needs the phyllo Python package with

@@ -98,8 +98,10 @@ pub fn run(a: GonioArgs) -> Result<(), Failure> {
     let g = Goniophotometer::new(a.source.source(), a.incidence.0, a.azimuth, a.patches)?;
     let request = Request::new(a.side.sides(), wavelengths, a.rays, a.run.seed);
     request.validate().map_err(crate::args::as_options)?;
+    let (table_out, print_table) =
+        output::table_destination(a.output.out.as_deref(), a.output.plot.is_some());
     let files = output::check_all(&[
-        ("--out", a.output.out.as_deref(), None),
+        ("--out", table_out, None),
         ("--plot", a.output.plot.as_deref(), Some("png")),
     ])?;
     let bdfs = measure(&leaf, &g, &request, a.run.threads)?;
@@ -111,5 +113,5 @@ pub fn run(a: GonioArgs) -> Result<(), Failure> {
         Format::Csv => phyllo_core::records::bdf_csv(&json)?,
         Format::Json => phyllo_core::measurement::pretty(&json),
     };
-    output::emit(&text, files[0].as_ref())
+    output::emit_table(&text, files[0].as_ref(), print_table)
 }

@@ -75,8 +75,10 @@ pub fn run(a: InteractionsArgs) -> Result<(), Failure> {
     let sp = Spectrophotometer::new(a.source.source(), a.incidence)?;
     let request = Request::new(a.side.sides(), wavelengths, a.rays, a.run.seed);
     request.validate().map_err(crate::args::as_options)?;
+    let (table_out, print_table) =
+        output::table_destination(a.output.out.as_deref(), a.output.plot.is_some());
     let files = output::check_all(&[
-        ("--out", a.output.out.as_deref(), None),
+        ("--out", table_out, None),
         ("--plot", a.output.plot.as_deref(), Some("png")),
     ])?;
     let hist = measure(&leaf, &sp, &request, a.max_events, a.run.threads)?;
@@ -95,5 +97,5 @@ pub fn run(a: InteractionsArgs) -> Result<(), Failure> {
         Format::Csv => phyllo_core::records::interactions_csv(&json)?,
         Format::Json => phyllo_core::measurement::pretty(&json),
     };
-    output::emit(&text, files[0].as_ref())
+    output::emit_table(&text, files[0].as_ref(), print_table)
 }

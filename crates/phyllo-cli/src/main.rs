@@ -205,8 +205,10 @@ fn spectrum(a: SpectrumArgs) -> Result<(), Failure> {
         grid: a.grid,
     };
     let m = options.resolve(&leaf).map_err(args::as_options)?;
+    let (table_out, print_table) =
+        output::table_destination(a.output.out.as_deref(), a.output.plot.is_some());
     let files = output::check_all(&[
-        ("--out", a.output.out.as_deref(), None),
+        ("--out", table_out, None),
         ("--plot", a.output.plot.as_deref(), Some("png")),
     ])?;
     let total = m.provenance.rays * (m.request.sides.len() * m.request.wavelengths_nm.len()) as u64;
@@ -236,7 +238,7 @@ fn spectrum(a: SpectrumArgs) -> Result<(), Failure> {
         args::Format::Csv => spectrum.to_csv(),
         args::Format::Json => phyllo_core::measurement::pretty(&json),
     };
-    output::emit(&text, files[0].as_ref())
+    output::emit_table(&text, files[0].as_ref(), print_table)
 }
 
 fn list_presets() -> Result<(), Failure> {

@@ -256,6 +256,27 @@ pub fn write_file(dir: &Path, name: &str, bytes: &[u8]) -> Result<(), Failure> {
     OutputFile::inside(dir, name).write(bytes)
 }
 
+/// Where a command's table goes: `(the --out file to check, whether to print it)`.
+/// `--out FILE` writes FILE; `--out -` prints it; without `--out` it is printed
+/// unless another output was asked for (`--plot`), so that `--plot FILE` alone
+/// writes the figure and prints nothing.
+pub fn table_destination(out: Option<&Path>, other_output: bool) -> (Option<&Path>, bool) {
+    match out {
+        Some(p) if p == Path::new("-") => (None, true),
+        Some(p) => (Some(p), false),
+        None => (None, !other_output),
+    }
+}
+
+/// [`emit`] where [`table_destination`] said so: to `out`, or printed if `print`.
+pub fn emit_table(text: &str, out: Option<&OutputFile>, print: bool) -> Result<(), Failure> {
+    if out.is_some() || print {
+        emit(text, out)
+    } else {
+        Ok(())
+    }
+}
+
 /// Print `text` to stdout, or write it to `out`.
 pub fn emit(text: &str, out: Option<&OutputFile>) -> Result<(), Failure> {
     match out {

@@ -432,7 +432,7 @@ pub fn white_geometry(leaf: &Leaf, wavelengths_nm: &[f64]) -> Result<(Stack, Vec
         Error::invalid(
             "estimator",
             "white",
-            &format!("analog for this leaf: {why}"),
+            &format!("analog or exact for this leaf: {why}"),
         )
     };
     let first = &stacks[0];

@@ -17,6 +17,7 @@ from phyllo._utils import (
     option_message,
     png_bytes,
     run_command,
+    table_destination,
     write_files,
 )
 from phyllo.canopy._inputs import LEAF_SIDES
@@ -167,7 +168,11 @@ def _parser() -> argparse.ArgumentParser:
         "covering 400-700 nm)",
     )
     p.add_argument("--format", choices=("csv", "json"), default="csv")
-    p.add_argument("--out", metavar="FILE", help="output file (default stdout)")
+    p.add_argument(
+        "--out",
+        metavar="FILE",
+        help="output file; - for stdout (default stdout, unless --plot is given)",
+    )
     p.add_argument("--plot", metavar="FILE.png", help="also draw the spectrum there")
     return p
 
@@ -179,7 +184,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
 
     def run() -> int:
-        out = None if args.out is None else OutputFile("--out", args.out)
+        table_out, print_table = table_destination(args.out, args.plot is not None)
+        out = None if table_out is None else OutputFile("--out", table_out)
         png = None if args.plot is None else OutputFile("--plot", args.plot, ".png")
         if out is not None and png is not None and out.target == png.target:
             raise bad_input(
@@ -219,7 +225,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if png is not None:
             files.append((png, png_bytes(canopy_figure(canopy, bands, offscreen=True))))
         write_files(files)
-        if out is None:
+        if print_table:
             sys.stdout.write(text)
         if files:
             print(f"wrote {', '.join(f.shown for f, _ in files)}", file=sys.stderr)

@@ -20,6 +20,7 @@ from phyllo._utils import (
     option_message,
     png_bytes,
     run_command,
+    table_destination,
     write_files,
 )
 from phyllo.invert._params import MODELS
@@ -189,12 +190,15 @@ def _parser() -> argparse.ArgumentParser:
             "stripped, with aliases wavelength, wl, lambda, wavelength (nm); r, "
             "refl; t, trans (other columns are ignored; two columns meaning one "
             "quantity are refused); the delimiter is the header's: comma, "
-            "semicolon, tab or runs of whitespace; a decimal point. Output: JSON (one line per spectrum: leaf, free, values, "
+            "semicolon, tab or runs of whitespace; a decimal point. Output: JSON (an "
+            "object per spectrum, an array of them for several, one per line with "
+            "--format jsonl or an --out FILE.jsonl: leaf, free, values, "
             "uncertainty (one standard deviation), correlation, derived, rms, "
             "rms_sides, rms_bands, results (one per face), evaluations, seconds) or CSV (one spectrum: a row "
             "per wavelength, side,wavelength_nm,measured_reflectance,reflectance,"
             "measured_transmittance,transmittance, empty where not measured; several "
-            "spectra: a row per spectrum), on stdout or to --out. Files are written "
+            "spectra: a row per spectrum), on stdout (unless --plot or --out-leaf "
+            "is given; --out - prints it too) or to --out. Files are written "
             "atomically, only after every fit succeeded. Bad input: one line on "
             "stderr, exit code 2, nothing written."
         ),
@@ -306,8 +310,21 @@ def _parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--seed", default="0", metavar="S", help="the look-up table's seed")
     p.add_argument("--threads", metavar="N", help="threads (default all cores)")
-    p.add_argument("--format", choices=("csv", "json"), default="json")
-    p.add_argument("--out", metavar="FILE", help="output file (default stdout)")
+    p.add_argument(
+        "--format",
+        choices=("csv", "json", "jsonl"),
+        default="json",
+        help="json (default): one fit's JSON object, or an array of them for several "
+        "spectra (JSON Lines where --out ends in .jsonl); jsonl: a fit's object per "
+        "line; csv: a row per wavelength for one spectrum, a row per spectrum for "
+        "several",
+    )
+    p.add_argument(
+        "--out",
+        metavar="FILE",
+        help="output file; - for stdout (default stdout, unless --plot or "
+        "--out-leaf is given)",
+    )
     p.add_argument(
         "--out-leaf", metavar="FILE.toml", help="the fitted leaf file (one spectrum)"
     )
@@ -342,7 +359,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     def run() -> int:
         from phyllo.invert import invert
 
-        out = None if args.out is None else OutputFile("--out", args.out)
+        table_out, print_table = table_destination(
+            args.out, args.out_leaf is not None or args.plot is not None
+        )
+        out = None if table_out is None else OutputFile("--out", table_out)
         leaf_out = (
             None if args.out_leaf is None else OutputFile("--out-leaf", args.out_leaf)
         )
@@ -386,8 +406,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             percent=args.percent,
         )
         fits = fits if many else [fits]
-        if args.format == "json":
+        lines = args.format == "jsonl" or (
+            args.format == "json" and str(args.out or "").endswith(".jsonl")
+        )
+        if lines:
             text = "".join(f.to_text("json") for f in fits)
+        elif args.format == "json":
+            docs = [f.to_text("json").rstrip("\n") for f in fits]
+            text = "[\n" + ",\n".join(docs) + "\n]\n" if many else docs[0] + "\n"
         elif many:
             text = summary_csv(fits)
         else:
@@ -400,7 +426,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if png is not None:
             files.append((png, png_bytes(fits[0].figure(offscreen=True))))
         write_files(files)
-        if out is None:
+        if print_table:
             sys.stdout.write(text)
         if files:
             print(f"wrote {', '.join(f.shown for f, _ in files)}", file=sys.stderr)
