@@ -39,6 +39,7 @@ CSV_COLUMNS = (
     "transmittance",
     "transmittance_se",
     "absorptance",
+    "absorptance_se",
 )
 
 _ARRAYS = (
@@ -150,7 +151,6 @@ class Spectrum(Result):
     @classmethod
     def _from_object(cls, obj: Mapping[str, Any]) -> Spectrum:
         leaf, instrument, results = cls._parts(obj)
-        rays = instrument.get("rays")
         sides = []
         for i, r in enumerate(results):
             where = f"results[{i}]"
@@ -165,11 +165,10 @@ class Spectrum(Result):
                     r["absorptance_se"], f"{where}.absorptance_se"
                 )
             else:
+                # A file from before the field was written: its error is unknown
+                # (no formula serves every estimator).
                 a = np.asarray(fields["absorptance"], dtype=np.float64)
-                if isinstance(rays, int) and rays >= 1:
-                    fields["absorptance_se"] = np.sqrt(a * (1.0 - a) / max(rays - 1, 1))
-                else:
-                    fields["absorptance_se"] = np.full_like(a, math.nan)
+                fields["absorptance_se"] = np.full_like(a, math.nan)
             sides.append(SideSpectrum(**fields))
         return cls(leaf, instrument, sides)
 
@@ -219,7 +218,7 @@ class Spectrum(Result):
         """The object ``phyllo spectrum --format json`` prints: ``{"leaf": {...},
         "instrument": {...}, "results": [{"side", "wavelength_nm", "reflectance",
         "reflectance_se", "transmittance", "transmittance_se", "absorptance",
-        "rays"}, ...]}`` with lists of floats (``rays`` of ints, where known);
+        "absorptance_se", "rays"}, ...]}`` with lists of floats (``rays`` of ints, where known);
         :meth:`to_text` gives its text."""
         return {
             "leaf": self.leaf,
@@ -236,7 +235,8 @@ class Spectrum(Result):
 
     def to_csv(self, path: str | os.PathLike[str] | None = None) -> str:
         """The CSV of ``phyllo spectrum`` (columns ``side, wavelength_nm,
-        reflectance, reflectance_se, transmittance, transmittance_se, absorptance``,
+        reflectance, reflectance_se, transmittance, transmittance_se, absorptance,
+        absorptance_se``,
         one row per side and wavelength, numbers as the CLI writes them).
 
         Returns the text; with ``path``, also writes it there as the CLI writes its

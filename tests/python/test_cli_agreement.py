@@ -22,7 +22,9 @@ def _cli():
     ):
         if cand and os.access(cand, os.X_OK):
             return cand
-    pytest.fail("the phyllo CLI is not on PATH nor in target/ (scripts/setup.sh builds it)")
+    pytest.fail(
+        "the phyllo CLI is not on PATH nor in target/ (scripts/setup.sh builds it)"
+    )
 
 
 ARGS = ["--preset", "soybean-1997", "--side", "both", "--wavelengths", "500:600:50"]

@@ -179,6 +179,7 @@ def test_factors_give_back_the_leafs_albedos_at_normal_incidence(exported):
 
 def test_colours_are_those_of_phyllo_export():
     from phyllo import export
+
     spec = leaf_spectrum(phyllo.Leaf.preset("soybean-1997"))
     s = spec["adaxial"]
     theirs = export.srgb_colour(s.wavelength_nm, s.reflectance)["srgb_linear"]

@@ -281,7 +281,7 @@ def test_a_spectrum_csv_with_both_faces_still_reads_as_two_faces():
     text = s.to_csv()
     assert text.splitlines()[0] == (
         "side,wavelength_nm,reflectance,reflectance_se,transmittance,"
-        "transmittance_se,absorptance"
+        "transmittance_se,absorptance,absorptance_se"
     )
     faces = parse_measured_faces(text, "dv")
     assert faces.sides == ("adaxial", "abaxial")

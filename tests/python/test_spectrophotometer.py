@@ -219,3 +219,26 @@ def test_ctrl_c_stops_a_long_run_with_keyboard_interrupt(soybean):
         signal.signal(signal.SIGINT, previous)
     # The extension is usable again at once.
     assert phyllo.spectrum(soybean, wavelengths_nm=550, rays=100).rays == 100
+
+
+@pytest.mark.parametrize("estimator", ["analog", "white", "exact"])
+def test_absorptance_se_round_trips_through_json_and_csv_for_every_estimator(
+    soybean, estimator
+):
+    """Every field of a spectrum survives its JSON and CSV, the absorptance's
+    standard error included (each estimator's own, not rebuilt by a formula)."""
+    rays = {} if estimator == "exact" else {"rays": 20_000}
+    s = phyllo.spectrum(
+        soybean, side="both", wavelengths_nm=[450.0, 550.0], estimator=estimator,
+        **rays,
+    )  # fmt: skip
+    back = phyllo.Spectrum.from_json(s.to_json())
+    rows = [line.split(",") for line in s.to_csv().splitlines()]
+    assert rows[0][-1] == "absorptance_se"
+    for k, side in enumerate(("adaxial", "abaxial")):
+        a, b = s[side], back[side]
+        for name in ("reflectance", "reflectance_se", "absorptance", "absorptance_se"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+        assert np.all(a.absorptance_se > 0)
+        csv_se = [float(r[-1]) for r in rows[1:] if r[0] == side]
+        np.testing.assert_array_equal(csv_se, a.absorptance_se)

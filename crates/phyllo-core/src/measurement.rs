@@ -335,21 +335,22 @@ impl Spectrum {
 
     /// The spectrum as CSV: a header and one row per side and wavelength, `side,
     /// wavelength_nm, reflectance, reflectance_se, transmittance, transmittance_se,
-    /// absorptance` (numbers in their shortest round-trip form).
+    /// absorptance, absorptance_se` (numbers in their shortest round-trip form).
     pub fn to_csv(&self) -> String {
         let mut out = String::from(CSV_HEADER);
         out.push('\n');
         for r in &self.sides {
             for i in 0..r.wavelength_nm.len() {
                 out.push_str(&format!(
-                    "{},{},{},{},{},{},{}\n",
+                    "{},{},{},{},{},{},{},{}\n",
                     r.side.name(),
                     r.wavelength_nm[i],
                     r.reflectance[i],
                     r.reflectance_se[i],
                     r.transmittance[i],
                     r.transmittance_se[i],
-                    r.absorptance[i]
+                    r.absorptance[i],
+                    r.absorptance_se[i]
                 ));
             }
         }
@@ -358,7 +359,8 @@ impl Spectrum {
 
     /// The spectrum as the JSON object `{"leaf", "instrument", "results"}`, with
     /// `results` one object per side (`side`, `wavelength_nm`, `reflectance`,
-    /// `reflectance_se`, `transmittance`, `transmittance_se`, `absorptance`, `rays`).
+    /// `reflectance_se`, `transmittance`, `transmittance_se`, `absorptance`,
+    /// `absorptance_se`, `rays`).
     pub fn to_json(
         &self,
         leaf: &serde_json::Value,
@@ -376,6 +378,7 @@ impl Spectrum {
                     "transmittance": r.transmittance,
                     "transmittance_se": r.transmittance_se,
                     "absorptance": r.absorptance,
+                    "absorptance_se": r.absorptance_se,
                     "rays": r.rays,
                 })
             })
@@ -395,5 +398,5 @@ pub fn pretty(value: &serde_json::Value) -> String {
 }
 
 /// The header of [`Spectrum::to_csv`].
-pub const CSV_HEADER: &str =
-    "side,wavelength_nm,reflectance,reflectance_se,transmittance,transmittance_se,absorptance";
+pub const CSV_HEADER: &str = "side,wavelength_nm,reflectance,reflectance_se,transmittance,\
+transmittance_se,absorptance,absorptance_se";

@@ -145,7 +145,11 @@ fn side_of(d: &Bound<'_, PyAny>) -> PyResult<SideSpectrum> {
         transmittance: arr("transmittance")?,
         transmittance_se: arr("transmittance_se")?,
         absorptance: arr("absorptance")?,
-        absorptance_se: vec![0.0; n],
+        // A record from before the field was written: its error unknown.
+        absorptance_se: match d.get_item("absorptance_se") {
+            Ok(v) => numbers("absorptance_se", &v)?,
+            Err(_) => vec![f64::NAN; n],
+        },
         rays: vec![0; n],
         walks: 0,
         events: 0,
@@ -163,6 +167,7 @@ fn side_of(d: &Bound<'_, PyAny>) -> PyResult<SideSpectrum> {
         ("transmittance", &s.transmittance),
         ("transmittance_se", &s.transmittance_se),
         ("absorptance", &s.absorptance),
+        ("absorptance_se", &s.absorptance_se),
     ] {
         if v.len() != n {
             return Err(to_py(Error::invalid(

@@ -22,7 +22,7 @@ fn csv_has_the_contract_columns_and_a_row_per_side_and_wavelength() {
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(
         lines[0],
-        "side,wavelength_nm,reflectance,reflectance_se,transmittance,transmittance_se,absorptance"
+        "side,wavelength_nm,reflectance,reflectance_se,transmittance,transmittance_se,absorptance,absorptance_se"
     );
     assert_eq!(lines.len(), 1 + 2 * 4);
     assert!(lines[1].starts_with("adaxial,400,"));
