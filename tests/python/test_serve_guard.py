@@ -187,6 +187,22 @@ def test_open_hands_the_address_to_the_browser(tmp_path):
         s.stop()
 
 
+def test_open_without_a_browser_says_so_and_serves(tmp_path):
+    """No browser to hand the address to (an empty PATH for the lookup, no
+    BROWSER, no display): one line says so, and the server serves."""
+    env = {k: v for k, v in os.environ.items() if k not in ("BROWSER", "DISPLAY")}
+    env.pop("WAYLAND_DISPLAY", None)
+    env["PATH"] = str(tmp_path)
+    s = ServerProcess("--open", env=env).start()
+    try:
+        status, _, _ = request(s, "GET", "/api/info")
+        assert status == 200
+    finally:
+        rc, err = s.stop()
+    assert rc == 143
+    assert f"--open: no browser to open here (set BROWSER, or open {s.url}/" in err
+
+
 def test_the_default_is_the_loopback_address(server):
     assert (
         server.first_line

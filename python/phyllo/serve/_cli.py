@@ -167,6 +167,16 @@ def _stopped_in(e: BaseException | None) -> _Stopped | None:
     return None
 
 
+def _open(browser: webbrowser.BaseBrowser, url: str) -> None:
+    """Hand ``url`` to ``browser``, saying so in one line if it would not take it."""
+    try:
+        opened = browser.open(url)
+    except Exception:  # noqa: BLE001 (a browser's failure is never the server's)
+        opened = False
+    if not opened:
+        print(f"{PROG}: --open: the browser did not open {url}", file=sys.stderr)
+
+
 def _serve(args: argparse.Namespace) -> int:
     loopback = _is_loopback(args.host)
     try:
@@ -223,7 +233,17 @@ def _run(args: argparse.Namespace, sock: socket.socket, loopback: bool) -> int:
     )
     server = uvicorn.Server(config)
     if args.open:
-        threading.Timer(0.5, webbrowser.open, args=(url,)).start()
+        try:
+            browser = webbrowser.get()
+        except webbrowser.Error:
+            print(
+                f"{PROG}: --open: no browser to open here (set BROWSER, or open "
+                f"{url} yourself)",
+                file=sys.stderr,
+                flush=True,
+            )
+        else:
+            threading.Timer(0.5, _open, args=(browser, url)).start()
     # uvicorn shuts down gracefully on SIGINT/SIGTERM, then raises the signal again
     # with the handlers above restored.
     server.run(sockets=[sock])
