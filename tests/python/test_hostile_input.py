@@ -155,3 +155,44 @@ def test_walk_on_abmb_says_path_sets_need_constant_indices():
     msg = _one_line_naming(lambda: phyllo.walk(abmb, rays=100), "abmb")
     assert "path set" in msg and "vary with wavelength" in msg
     assert "estimator" not in msg
+
+
+@pytest.mark.parametrize(
+    ("call", "field"),
+    [
+        (lambda: phyllo.sail(phyllo.Leaf.preset("soybean-0219"), lai=True), "lai"),
+        (lambda: phyllo.sail(phyllo.Leaf.preset("soybean-0219"), lai=10**400), "lai"),
+        (lambda: phyllo.invert("lopex:soybean", model="abmb", seed=1.5), "seed"),
+        (lambda: phyllo.invert("lopex:soybean", model="abmb", prior=5), "prior"),
+        (lambda: phyllo.invert("lopex:soybean", model="abmb", free=5), "free"),
+        (
+            lambda: phyllo.invert("lopex:soybean", model="abmb", noise_sd="0.01"),
+            "noise_sd",
+        ),
+    ],
+)
+def test_a_python_argument_of_the_wrong_kind_is_one_line_naming_it(call, field):
+    """Flags, text, huge integers and other kinds where a number, an integer or a
+    mapping belongs: InvalidParameter naming the argument, not a TypeError or a
+    silently converted value."""
+    pytest.importorskip("scipy")
+    pytest.importorskip("prosail")
+    with pytest.raises(phyllo.InvalidParameter) as e:
+        call()
+    assert e.value.field.startswith(field) and "\n" not in str(e.value)
+    assert len(str(e.value)) < 400
+
+
+def test_lut_workers_must_be_a_positive_integer(tmp_path):
+    pytest.importorskip("distributed")
+    for bad in (0, "2", 1.5, True):
+        with pytest.raises(phyllo.InvalidParameter, match="invalid workers: "):
+            phyllo.lut(
+                model="abm97",
+                vary={"chlorophyll_ug_cm2": (5.0, 80.0)},
+                samples=2,
+                wavelengths_nm=[500.0],
+                workers=bad,
+                store=str(tmp_path / "t.zarr"),
+            )
+    assert list(tmp_path.iterdir()) == []

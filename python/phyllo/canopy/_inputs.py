@@ -49,14 +49,20 @@ def prosail_module() -> Any:
 
 
 def _shown(value: Any) -> str:
-    """A value as an error message shows it: text as typed, anything else repr."""
-    return value.strip() if isinstance(value, str) else repr(value)
+    """A value as an error message shows it: text as typed, anything else repr, cut
+    to 80 characters."""
+    text = value.strip() if isinstance(value, str) else repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
 
 
 def _number(field: str, value: Any, allowed: str) -> float:
+    # A number (or the command line's text of one), not a flag or a complex number
+    # that happens to convert: True is not an LAI of 1.
+    if isinstance(value, (bool, np.bool_, bytes, complex)):
+        raise bad_input(f"invalid {field}: {_shown(value)} (allowed: {allowed})")
     try:
         x = float(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         x = math.nan
     if not math.isfinite(x):
         raise bad_input(f"invalid {field}: {_shown(value)} (allowed: {allowed})")

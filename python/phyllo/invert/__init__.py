@@ -434,8 +434,20 @@ def invert(
         or starts < 1
     ):
         raise bad_input(f"invalid starts: {starts!r} (allowed: an integer >= 1)")
-    if noise_sd is not None and not (np.isfinite(noise_sd) and noise_sd > 0):
+    if noise_sd is not None and not (
+        isinstance(noise_sd, (int, float, np.integer, np.floating))
+        and not isinstance(noise_sd, bool)
+        and np.isfinite(noise_sd)
+        and noise_sd > 0
+    ):
         raise bad_input(f"invalid noise_sd: {noise_sd!r} (allowed: a number > 0)")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise bad_input(f"invalid seed: {seed!r} (allowed: an integer >= 0)")
+    if prior is not None and not isinstance(prior, Mapping):
+        raise bad_input(
+            f"invalid prior: {prior!r} (allowed: a mapping {{key: (mean, sd)}} of "
+            "free keys)"
+        )
     many = isinstance(measured, (list, tuple))
     items = list(measured) if many else [measured]
     if not items:

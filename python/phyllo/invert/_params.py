@@ -338,6 +338,13 @@ def check_free(
     allowed = [p.key for p in parameters(model)]
     if isinstance(free, str):
         free = [k.strip() for k in free.split(",") if k.strip()]
+    elif free is not None and (
+        not isinstance(free, (list, tuple)) or not all(isinstance(k, str) for k in free)
+    ):
+        raise bad_input(
+            f"invalid free: {free!r} (allowed: a list of keys or a comma-separated "
+            f"string of them, 'default' or 'structure'; keys: {', '.join(allowed)})"
+        )
     if free is None or list(free) in (["default"], ["structure"]):
         named = (
             STRUCTURE_FREE

@@ -311,6 +311,8 @@ def lut(
             f"invalid store: {store} (its folder does not exist; allowed: a path in "
             "an existing folder)"
         )
+    if workers is not None:
+        workers = _int(workers, "workers", 1, "an integer >= 1, or None")
     run = _Run(client, workers)
     try:
         if not existing:
