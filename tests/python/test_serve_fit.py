@@ -231,7 +231,8 @@ def _core(fn):
             {**SOY_FIT, "estimator": "analog"},
             (
                 'invalid request key: "estimator" (allowed: measured, spectrum, csv, '
-                "filename, leaf, preset, free, wavelengths, side, source, incidence)"
+                "filename, columns, percent, leaf, preset, free, wavelengths, side, "
+                "source, incidence)"
             ),
         ),
         (
@@ -296,7 +297,10 @@ def _core(fn):
                 "csv": "wavelength_nm,ref\n500,0.1\n",
                 "filename": "/home/me/leaf.csv",
             },
-            _core(lambda: parse_measured("wavelength_nm,ref\n500,0.1\n", "leaf.csv")),
+            # The reader's message, its mapping hint in the API's words.
+            lambda: core_message(
+                lambda: parse_measured("wavelength_nm,ref\n500,0.1\n", "leaf.csv")
+            ).replace("columns={", '"columns": {'),
         ),
         (
             {"preset": "soybean-0219", "csv": "wavelength_nm,reflectance\n500,x\n"},

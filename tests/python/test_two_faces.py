@@ -310,3 +310,33 @@ def test_compare_fits_a_one_face_leaf_on_that_face_only(tmp_path):
     line = markdown(results).splitlines()[2]
     assert line.startswith("| dorsiventral | 0.0") and "| - / - |" in line
     json.dumps(summary(results), allow_nan=False)
+
+
+def test_the_servers_fit_reads_a_percent_file_with_its_own_column_names():
+    """``POST /api/invert``'s ``csv`` with ``columns`` and ``percent``, as the
+    reader takes them; a percent file without ``percent`` is refused in the API's
+    words."""
+    from phyllo.serve._invert import invert_request
+
+    s = phyllo.spectrum(_truth(), side="adaxial", wavelengths_nm=W, estimator="exact")[
+        "adaxial"
+    ]
+    rows = "".join(
+        f"{w:g};{100 * float(r)!r};{100 * float(t)!r}\n"
+        for w, r, t in zip(W, s.reflectance, s.transmittance)
+    )
+    text = "Lambda;Refl;Trans\n" + rows
+    body = {"preset": "soybean-0219-dorsiventral", "csv": text, "filename": "p.csv"}
+    with pytest.raises(ValueError) as e:
+        invert_request({**body, "columns": {"wl": "Lambda"}})
+    assert "looks like percent" in str(e.value) and '"percent": true' in str(e.value)
+    fit = invert_request({**body, "columns": {"wl": "Lambda"}, "percent": True})
+    assert fit["rms"]["reflectance"] < 1e-3
+    with pytest.raises(TypeError, match='invalid percent: "yes"'):
+        invert_request({**body, "percent": "yes"})
+    with pytest.raises(
+        ValueError, match='invalid percent: true .allowed: only with "csv"'
+    ):
+        invert_request(
+            {"measured": "soybean", "preset": "soybean-0219", "percent": True}
+        )

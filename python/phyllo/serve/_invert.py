@@ -10,7 +10,9 @@ Request keys (JSON object):
   ``"weight"``) and ``"csv"`` (the text of a measured CSV file, as ``phyllo invert
   --measured`` reads one, with its ``"filename"`` for messages; with a ``side``
   column, as ``phyllo spectrum`` writes, one leaf's two faces): parsed in memory,
-  never written to disk;
+  never written to disk; with ``"csv"``, ``"columns"`` (the file's own column
+  names, ``{"wavelength_nm": "Lambda", "R": "Refl"}``) and ``"percent"`` (``true``:
+  R and T in percent) as :func:`phyllo.measured.parse_measured` takes them;
 - the start leaf as ``"preset"`` or ``"leaf"`` (as ``POST /api/spectrum``): it holds
   every parameter that is not free;
 - ``"free"``: keys of the model's fit parameters (:func:`fit_parameters`, per-area
@@ -75,6 +77,8 @@ KEYS = (
     "spectrum",
     "csv",
     "filename",
+    "columns",
+    "percent",
     "leaf",
     "preset",
     "free",
@@ -158,10 +162,11 @@ def _measured(body: Mapping[str, Any], side: Any) -> MeasuredFaces:
             '(a shipped spectrum\'s id), "spectrum" (an object of arrays wavelength_nm, '
             'reflectance and/or transmittance) and "csv" (a measured CSV file\'s text)'
         )
-    if "filename" in body and given != ["csv"]:
-        raise bad_input(
-            f'invalid filename: {echo(body["filename"])} (allowed: only with "csv")'
-        )
+    for key in ("filename", "columns", "percent"):
+        if key in body and given != ["csv"]:
+            raise bad_input(
+                f'invalid {key}: {echo(body[key])} (allowed: only with "csv")'
+            )
     if given == ["measured"]:
         sid = body["measured"]
         if not isinstance(sid, str):
@@ -186,7 +191,18 @@ def _measured(body: Mapping[str, Any], side: Any) -> MeasuredFaces:
                 f"invalid csv: {echo(text)} (allowed: the text of a measured CSV file)"
             )
         name = display_name(body.get("filename"))
-        return parse_measured_faces(text, name, lit).only(side)
+        percent = body.get("percent", False)
+        if not isinstance(percent, bool):
+            raise TypeError(
+                f"invalid percent: {echo(percent)} (allowed: true or false)"
+            )
+        try:
+            faces = parse_measured_faces(
+                text, name, lit, columns=body.get("columns"), percent=percent
+            )
+        except ValueError as e:
+            raise bad_input(_api_words(str(e))) from None
+        return faces.only(side)
     spec = body["spectrum"]
     allowed = ", ".join(_SPECTRUM_KEYS)
     if not isinstance(spec, Mapping):
@@ -212,6 +228,13 @@ def _measured(body: Mapping[str, Any], side: Any) -> MeasuredFaces:
         name="spectrum",
     )
     return measured_faces(one).only(side)
+
+
+def _api_words(message: str) -> str:
+    """A reader's message in this API's words (``"percent": true``)."""
+    return message.replace("percent=True", '"percent": true').replace(
+        "columns={", '"columns": {'
+    )
 
 
 def _listed(value: Any) -> np.ndarray:
