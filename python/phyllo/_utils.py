@@ -162,7 +162,7 @@ class OutputFile:
         self.target = os.path.realpath(self.shown)
 
         def bad(why: str) -> ValueError:
-            return ValueError(f"invalid {field}: {self.shown} ({why})")
+            return bad_input(f"invalid {field}: {self.shown} ({why})")
 
         try:
             st = os.stat(self.target)

@@ -71,12 +71,12 @@ def test_bad_input_picks_the_class_from_the_message():
 
 
 def test_the_python_layer_raises_no_bare_value_error():
-    """Every bad-input raise of the package goes through ``bad_input``."""
+    """Every bad-input error of the package is made by ``bad_input``."""
     found = []
     for path in sorted(PACKAGE.rglob("*.py")):
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-            if isinstance(node, ast.Raise) and isinstance(node.exc, ast.Call):
-                f = node.exc.func
-                if isinstance(f, ast.Name) and f.id == "ValueError":
-                    found.append(f"{path.relative_to(PACKAGE)}:{node.lineno}")
+            # Raised, or made to be raised later: either way through bad_input.
+            f = node.func if isinstance(node, ast.Call) else None
+            if isinstance(f, ast.Name) and f.id == "ValueError":
+                found.append(f"{path.relative_to(PACKAGE)}:{node.lineno}")
     assert found == []

@@ -343,6 +343,10 @@ def run_cli(*args):
     [
         (["--vary", "nope=1:2"], "phyllo lut: invalid --vary: unknown key 'nope'"),
         (["--vary", "chlorophyll_ug_cm2=9:3"], "lo < hi"),
+        (
+            ["--vary", "chlorophyll_ug_cm2=5:10,chlorophyll_ug_cm2=50:60"],
+            "phyllo lut: invalid --vary: chlorophyll_ug_cm2 given twice",
+        ),
         (["--vary", "chlorophyll_ug_cm2=1:900"], "the model's range"),
         (["--vary", "chlorophyll_ug_cm2=1:9", "--samples", "0"], "invalid --samples"),
         (["--vary", "chlorophyll_ug_cm2"], "invalid --vary"),

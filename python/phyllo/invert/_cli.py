@@ -115,7 +115,7 @@ def _wavelengths(text: str | None) -> np.ndarray | None:
     """``400:2500:5`` (end included) or ``450,550,680``."""
     if text is None:
         return None
-    bad = ValueError(
+    bad = bad_input(
         f"invalid --wavelengths: {text!r} (allowed: START:STOP:STEP in nm, end "
         "included, or a comma-separated list)"
     )

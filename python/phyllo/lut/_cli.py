@@ -52,7 +52,12 @@ def _pairs(option: str, text: str) -> list[tuple[str, str]]:
             raise bad_input(
                 f"invalid {option}: {item!r} (allowed: KEY=VALUE, comma-separated)"
             )
-        out.append((key.strip(), value.strip()))
+        key = key.strip()
+        if any(key == k for k, _ in out):
+            raise bad_input(
+                f"invalid {option}: {key} given twice (allowed: each key once)"
+            )
+        out.append((key, value.strip()))
     return out
 
 

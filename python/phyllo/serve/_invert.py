@@ -240,7 +240,7 @@ def _api_words(message: str) -> str:
 def _listed(value: Any) -> np.ndarray:
     """``"START:END:STEP"`` (end included), ``"450,550"``, a number or a list, as
     wavelengths (nm); its count checked before it is built."""
-    bad = ValueError(
+    bad = bad_input(
         f"invalid wavelengths: {echo(value)} (allowed: START:END:STEP in nm, end "
         "included, a list 450,550, a number or a list of numbers)"
     )
