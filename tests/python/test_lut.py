@@ -238,6 +238,23 @@ def test_a_table_retrieves_the_leaves_it_holds(client, tmp_path):
         str(tmp_path / "t.zarr"), both, k=1, side="abaxial", wavelengths_nm=WL[1:]
     )
     np.testing.assert_array_equal(fit["sample"].values[:, 0], truth)
+    # A pixel with a value missing matches nothing; the others are unchanged.
+    holes = refl.copy()
+    holes[0, 1, 2] = np.nan
+    holes[1, 2, :] = np.nan
+    gappy = xr.DataArray(
+        holes,
+        dims=("y", "x", "wavelength_nm"),
+        coords={"wavelength_nm": WL},
+        name="reflectance",
+    ).chunk({"y": 1})
+    fit = phyllo.lut_retrieve(ds, gappy, k=5)
+    best = fit["sample"].values[..., 0].ravel()
+    assert best[1] == best[5] == -1
+    np.testing.assert_array_equal(best[[0, 2, 3, 4]], np.array(truth)[[0, 2, 3, 4]])
+    assert np.isnan(fit["rms"].values[0, 1]).all()
+    assert np.isnan(fit["chlorophyll_ug_cm2"].values.ravel()[[1, 5]]).all()
+    assert np.isfinite(fit["chlorophyll_ug_cm2"].values.ravel()[[0, 2, 3, 4]]).all()
     with pytest.raises(ValueError, match="invalid wavelengths_nm: 405"):
         phyllo.lut_retrieve(ds, measured, wavelengths_nm=[405.0])
     with pytest.raises(ValueError, match="invalid k"):

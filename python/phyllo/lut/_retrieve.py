@@ -101,7 +101,8 @@ def lut_retrieve(
     ``sample`` and ``rms`` over a new dimension ``rank`` (``k``, best first), and for
     each of ``parameters`` (default the varied ones and the per-area contents) its
     median over the ``k`` (``KEY``) and spread (``KEY_spread``, half the 16-84
-    percentile range)."""
+    percentile range). A spectrum with a value missing (NaN) gets ``sample`` -1 and
+    NaN for the rest."""
     import xarray as xr
 
     ds = _open(table)
@@ -180,6 +181,11 @@ def lut_retrieve(
     def best(x: np.ndarray) -> tuple[np.ndarray, ...]:
         shape = x.shape[:-1]
         flat = np.asarray(x, dtype=np.float64).reshape(-1, x.shape[-1])
+        # A pixel with a value missing (NaN, inf) matches nothing: its sample is -1
+        # and its RMS and parameters NaN, not the table's nearest by chance.
+        bad = ~np.isfinite(flat).all(axis=1)
+        if bad.any():
+            flat = np.where(bad[:, None], 0.0, flat)
         idx = np.empty((len(flat), k), dtype=np.int64)
         rms = np.empty((len(flat), k))
         for a in range(0, len(flat), _BLOCK):
@@ -200,6 +206,11 @@ def lut_retrieve(
         med = np.median(v, axis=1)
         lo, hi = np.percentile(v, [16.0, 84.0], axis=1)
         spread = (hi - lo) / 2.0
+        if bad.any():
+            idx[bad] = -1
+            rms[bad] = np.nan
+            med[bad] = np.nan
+            spread[bad] = np.nan
         nk = values.shape[1]
         return (
             idx.reshape(*shape, k),
