@@ -196,3 +196,17 @@ def test_lut_workers_must_be_a_positive_integer(tmp_path):
                 store=str(tmp_path / "t.zarr"),
             )
     assert list(tmp_path.iterdir()) == []
+
+
+def test_an_underdetermined_fit_is_refused_not_reported_with_tiny_uncertainties():
+    """One wavelength (R and T: 2 values) for 4 free parameters: refused, naming the
+    counts; with the noise known, as many values as parameters will do."""
+    pytest.importorskip("scipy")
+    with pytest.raises(phyllo.InvalidParameter) as e:
+        phyllo.invert("lopex:soybean", model="abmb", wavelengths_nm=[550.0])
+    assert e.value.field == "wavelengths_nm"
+    assert "give 2 measured value(s) for 4 free parameters" in str(e.value)
+    fit = phyllo.invert(
+        "lopex:soybean", model="abmb", wavelengths_nm=[550.0, 700.0], noise_sd=0.01
+    )
+    assert all(v > 0 for v in fit.uncertainty.values())

@@ -344,6 +344,33 @@ def _fit_wavelengths(
     return m
 
 
+def _check_determined(
+    m: MeasuredFaces, keys: tuple[str, ...], prior: Mapping[str, Any], noise_sd: Any
+) -> None:
+    """Refuse a fit with fewer measured values (weighted above 0) than free
+    parameters, or, with the noise to be estimated from the residuals, no more: its
+    optimum is not unique and its uncertainties would mean nothing. A prior on a
+    key counts as one value."""
+    values = sum(
+        int(np.count_nonzero(f.weight > 0))
+        * ((f.reflectance is not None) + (f.transmittance is not None))
+        for f in m.faces
+    ) + sum(1 for k in keys if k in prior)
+    need = len(keys) + (1 if noise_sd is None else 0)
+    if values < need:
+        hint = (
+            ", one more than the free parameters, to estimate the noise from; or "
+            "give noise_sd"
+            if noise_sd is None
+            else ""
+        )
+        raise bad_input(
+            f"invalid wavelengths_nm: {len(m.wavelength_nm)} wavelength(s) of "
+            f"{m.name} give {values} measured value(s) for {len(keys)} free "
+            f"parameters (allowed: at least {need}{hint})"
+        )
+
+
 def _problem(
     m: MeasuredFaces,
     start: _phyllo.Leaf,
@@ -476,6 +503,8 @@ def invert(
             "table": bool(table),
         }
         problems.append(_problem(m, leaf, keys, bounds, prior, settings, noise_sd))
+    for m in spectra:
+        _check_determined(m, keys, prior or {}, noise_sd)
     if len(problems) > 1:
         # Prepare the shared geometry once before the threads start.
         problems[0][0].solve([problems[0][1]])
