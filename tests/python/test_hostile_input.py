@@ -210,3 +210,17 @@ def test_an_underdetermined_fit_is_refused_not_reported_with_tiny_uncertainties(
         "lopex:soybean", model="abmb", wavelengths_nm=[550.0, 700.0], noise_sd=0.01
     )
     assert all(v > 0 for v in fit.uncertainty.values())
+
+
+def test_weights_are_relative_a_tiny_uniform_weight_fits_as_one_does():
+    """A uniform weight of 1e-30 is the same fit as 1 (it returned the start leaf
+    unfitted, with uncertainties as if fitted)."""
+    pytest.importorskip("scipy")
+    m = phyllo.measured.lopex("soybean")
+    w = np.arange(400.0, 2501.0, 50.0)
+    one = phyllo.invert(m, model="abmb", wavelengths_nm=w)
+    tiny = phyllo.invert(
+        m, model="abmb", wavelengths_nm=w, weights=np.full(len(m.wavelength_nm), 1e-30)
+    )
+    assert tiny.values == pytest.approx(one.values, rel=1e-9)
+    assert tiny.uncertainty == pytest.approx(one.uncertainty, rel=1e-6)

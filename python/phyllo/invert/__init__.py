@@ -341,6 +341,16 @@ def _fit_wavelengths(
         )
     if not any((f.weight > 0).any() for f in m.faces):
         raise bad_input("invalid weights: all zero at the fit's wavelengths")
+    # Weights are relative: scaled to a mean of 1 over the values fitted, so that a
+    # uniform weight of 1e-30 fits as 1 does (and noise_sd is at the mean weight).
+    positive = np.concatenate([f.weight[f.weight > 0] for f in m.faces])
+    mean = float(np.mean(positive))
+    if not (np.isfinite(mean) and mean > 0):
+        raise bad_input(
+            f"invalid weights: mean {mean:g} (allowed: finite relative weights >= 0)"
+        )
+    if mean != 1.0:
+        m = MeasuredFaces(tuple(f.replace(weight=f.weight / mean) for f in m.faces))
     return m
 
 
@@ -438,7 +448,8 @@ def invert(
     start. ``source``, ``incidence_deg``, ``grid``, ``threads``: the instrument
     and solver, as :func:`phyllo.prepare`. ``starts``: least-squares runs from the
     best candidates of the look-up table (default 1). ``noise_sd``: the
-    measurement's standard deviation at weight 1, if known (default estimated from
+    measurement's standard deviation at the mean weight (weights are relative, scaled
+    to a mean of 1), if known (default estimated from
     the residuals). ``seed``: the look-up table's Sobol scrambling. ``table``:
     solve by :func:`phyllo.prepare`'s table in the absorbing layer's optical depth
     where the model has one (``abm97``, ``abmb``: within 3e-8 of the exact values,
