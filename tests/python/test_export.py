@@ -19,6 +19,7 @@ CLI_RESULT_KEYS = [
     "transmittance",
     "transmittance_se",
     "absorptance",
+    "absorptance_se",
     "rays",
 ]
 
@@ -75,9 +76,14 @@ def test_json_is_the_clis_object(small_spectrum):
     text = json.dumps(obj)  # plain Python values only
     again = phyllo.Spectrum.from_json(text)
     for a, b in zip(small_spectrum, again):
-        for f in ("wavelength_nm", "reflectance", "transmittance_se", "absorptance"):
+        for f in (
+            "wavelength_nm",
+            "reflectance",
+            "transmittance_se",
+            "absorptance",
+            "absorptance_se",
+        ):
             np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
-        np.testing.assert_allclose(b.absorptance_se, a.absorptance_se, rtol=1e-12)
     assert (
         again.leaf == small_spectrum.leaf
         and again.instrument == small_spectrum.instrument
@@ -107,7 +113,8 @@ def test_pandas_frame_is_long_format(small_spectrum):
     pd = pytest.importorskip("pandas")
     df = small_spectrum.to_pandas()
     assert isinstance(df, pd.DataFrame)
-    assert list(df.columns) == [*CSV_COLUMNS, "absorptance_se"]
+    assert list(df.columns) == list(CSV_COLUMNS)
+    assert CSV_COLUMNS[-1] == "absorptance_se"
     assert len(df) == 10
     ab = df[df["side"] == "abaxial"]
     np.testing.assert_array_equal(
