@@ -56,8 +56,8 @@ def test_white_on_a_leaf_it_cannot_serve_names_the_estimators_that_can():
         phyllo.spectrum(leaf, wavelengths_nm=[550.0, 600.0], estimator="white")
     assert (e.value.field, e.value.value) == ("estimator", "white")
     assert e.value.allowed.startswith("analog or exact for this leaf: the abmb model")
-    for ok in ("analog", "exact"):
-        phyllo.spectrum(leaf, wavelengths_nm=[550.0, 600.0], estimator=ok, rays=1000)
+    phyllo.spectrum(leaf, wavelengths_nm=[550.0, 600.0], estimator="analog", rays=1000)
+    phyllo.spectrum(leaf, wavelengths_nm=[550.0, 600.0], estimator="exact")
 
 
 def test_a_path_set_reweights_to_a_new_chlorophyll_content(soybean):
