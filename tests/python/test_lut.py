@@ -203,17 +203,22 @@ def test_lists_and_distributions_vary_too(client, tmp_path):
     assert set(ds["mesophyll_thickness_cm"].values) == {0.006, 0.008}
 
 
-def test_a_table_retrieves_the_leaves_it_holds(client, tmp_path):
-    ds = make(client, tmp_path / "t.zarr", samples=256, chunk=128)
-    truth = [5, 77, 190, 201, 13, 250]
-    # An "image" of 2 x 3 pixels of table spectra, chunked with Dask.
-    refl = ds["reflectance"].sel(side="adaxial").values[truth].reshape(2, 3, len(WL))
-    measured = xr.DataArray(
+def _image(refl):
+    """An "image" of reflectance spectra (y, x, wavelength_nm), chunked with Dask."""
+    return xr.DataArray(
         refl,
         dims=("y", "x", "wavelength_nm"),
         coords={"wavelength_nm": WL},
         name="reflectance",
     ).chunk({"y": 1})
+
+
+def test_a_table_retrieves_the_leaves_it_holds(client, tmp_path):
+    ds = make(client, tmp_path / "t.zarr", samples=256, chunk=128)
+    truth = [5, 77, 190, 201, 13, 250]
+    # An "image" of 2 x 3 pixels of table spectra, chunked with Dask.
+    refl = ds["reflectance"].sel(side="adaxial").values[truth].reshape(2, 3, len(WL))
+    measured = _image(refl)
     fit = phyllo.lut_retrieve(ds, measured, k=5)
     assert fit["sample"].dims == ("y", "x", "rank")
     np.testing.assert_array_equal(fit["sample"].values[..., 0].ravel(), truth)
@@ -242,12 +247,7 @@ def test_a_table_retrieves_the_leaves_it_holds(client, tmp_path):
     holes = refl.copy()
     holes[0, 1, 2] = np.nan
     holes[1, 2, :] = np.nan
-    gappy = xr.DataArray(
-        holes,
-        dims=("y", "x", "wavelength_nm"),
-        coords={"wavelength_nm": WL},
-        name="reflectance",
-    ).chunk({"y": 1})
+    gappy = _image(holes)
     fit = phyllo.lut_retrieve(ds, gappy, k=5)
     best = fit["sample"].values[..., 0].ravel()
     assert best[1] == best[5] == -1
