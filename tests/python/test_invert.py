@@ -135,6 +135,21 @@ def test_recovery_from_reflectance_alone_and_the_abaxial_side():
     assert abs(fit.derived["water_cm"] / 0.010 - 1) < 0.05
 
 
+def test_arrays_as_a_tuple_are_one_spectrum_and_a_tuple_of_inputs_many():
+    """``(wavelength_nm, reflectance[, transmittance])`` is one spectrum, fitted as
+    the same arrays in a mapping are; a tuple of inputs is several."""
+    rng = np.random.default_rng(3)
+    truth = _truth("abmb", 35.0, 7.0, 0.010, 0.005)
+    r, t = _noisy(truth, W, rng)
+    as_map = invert({"wavelength_nm": W, "reflectance": r}, model="abmb")
+    as_tuple = invert((W, r), model="abmb")
+    assert as_tuple.values == as_map.values
+    both = invert((W, r, t), model="abmb")
+    assert both.measured.transmittance is not None
+    many = invert(((W, r), {"wavelength_nm": W, "reflectance": r}), model="abmb")
+    assert [f.values for f in many] == [as_map.values, as_map.values]
+
+
 def test_abm97_chlorophyll_comes_back_from_visible_reflectance_and_transmittance():
     rng = np.random.default_rng(11)
     truth = phyllo.Leaf.preset("soybean-1997").replace(chlorophyll_ug_cm2=30.0)

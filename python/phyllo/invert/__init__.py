@@ -136,7 +136,7 @@ def _one_face(
         return read_measured_faces(
             measured, side=face or "adaxial", columns=columns, percent=percent
         )
-    elif isinstance(measured, tuple) and len(measured) in (2, 3):
+    elif isinstance(measured, tuple) and _is_arrays(measured):
         # (wavelength_nm, reflectance) or (wavelength_nm, reflectance, transmittance)
         m = measured_spectrum(*measured)
     elif isinstance(measured, Mapping):
@@ -486,7 +486,11 @@ def invert(
             f"invalid prior: {prior!r} (allowed: a mapping {{key: (mean, sd)}} of "
             "free keys)"
         )
-    many = isinstance(measured, (list, tuple))
+    # A list (or a tuple of inputs) is many spectra; ``(wavelength_nm, R[, T])`` is
+    # one.
+    many = isinstance(measured, list) or (
+        isinstance(measured, tuple) and not _is_arrays(measured)
+    )
     items = list(measured) if many else [measured]
     if not items:
         raise bad_input(
