@@ -81,8 +81,8 @@ def _key(cell: str) -> str:
 
 
 def _map_hint(key: str) -> str:
-    """The Python words of a mapping of ``key`` (:func:`cli_message` has the
-    command line's)."""
+    """The Python words of a mapping of ``key`` (:func:`cli_message` and
+    :func:`api_message` have the command line's and a request's)."""
     return f'columns={{"{key}": NAME}}'
 
 
@@ -94,6 +94,16 @@ def cli_message(message: str) -> str:
         message = message.replace(
             _map_hint(key), f"--columns {_SHORT.get(key, key)}=NAME"
         )
+    return message
+
+
+def api_message(message: str) -> str:
+    """A reader's message in a JSON request's words (``phyllo serve``):
+    ``percent=True`` as ``"percent": true``, ``columns={...}`` as ``"columns":
+    {...}``."""
+    message = message.replace("percent=True", '"percent": true')
+    for key in CSV_COLUMNS:
+        message = message.replace(_map_hint(key), f'"columns": {{"{key}": NAME}}')
     return message
 
 

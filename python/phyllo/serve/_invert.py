@@ -57,6 +57,7 @@ import numpy as np
 import phyllo
 from phyllo import _phyllo
 from phyllo._errors import bad_input
+from phyllo._measured_table import api_message
 from phyllo.invert import DEFAULT_FREE, Parameter, parameters
 from phyllo.invert._params import check_free
 from phyllo.measured import (
@@ -201,7 +202,7 @@ def _measured(body: Mapping[str, Any], side: Any) -> MeasuredFaces:
                 text, name, lit, columns=body.get("columns"), percent=percent
             )
         except ValueError as e:
-            raise bad_input(_api_words(str(e))) from None
+            raise bad_input(api_message(str(e))) from None
         return faces.only(side)
     spec = body["spectrum"]
     allowed = ", ".join(_SPECTRUM_KEYS)
@@ -228,13 +229,6 @@ def _measured(body: Mapping[str, Any], side: Any) -> MeasuredFaces:
         name="spectrum",
     )
     return measured_faces(one).only(side)
-
-
-def _api_words(message: str) -> str:
-    """A reader's message in this API's words (``"percent": true``)."""
-    return message.replace("percent=True", '"percent": true').replace(
-        "columns={", '"columns": {'
-    )
 
 
 def _listed(value: Any) -> np.ndarray:
